@@ -1,0 +1,1 @@
+"""The ``boundtrack`` command line."""

@@ -1,0 +1,190 @@
+"""The linear-algebra tracking law of Eqs. 10, 11 and 22 (SPEC §2), and the per-sample gain problem (SPEC §3).
+
+Notation (SPEC §1-2), with ``s = 1 - kv`` and ``q = 1 - kw``::
+
+    e = pd(n) - p(n),  d = pd(n+1) - pd(n)
+    Delta(kv) = d + s e,    th_ez = atan2(Delta),    V = |Delta| / T0          (Eqs. 10-11)
+    W = [a + q b] / T0                                                          (Eq. 11)
+
+``a`` and ``b`` depend on the heading look-ahead:
+
+* ``predict`` (default): ``a = wrap(th_ez1 - th_ez)``, ``b = wrap(th_ez - th)`` with th_ez1 the heading of
+  ``Delta1 = (pd(n+2) - pd(n+1)) + s (pd(n+1) - p_hat(n+1))`` and ``p_hat(n+1) = p + T0 V (cos th, sin th)``;
+  exact ``th_ez(n+1) - th(n+1) = kw (th_ez(n) - th(n))`` on the Euler model.
+* ``previous``: causal, ``a = wrap(th_ez - th_ez_prev)``, ``b = wrap(th_ez_prev - th)``.
+* ``same``: ``a = 0``, ``b = wrap(th_ez - th)``, a pure P law (ablation only).
+
+The scalar functions here are written on plain floats because they run once per sample in a control loop;
+:func:`angular_terms_array` is the vectorised twin used by the 1-D search of the exact solver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from boundtrack.core.angles import TWO_PI
+from boundtrack.core.params import check_finite, check_positive
+
+HeadingLookahead = Literal["predict", "previous", "same"]
+LOOKAHEADS: tuple[str, ...] = ("predict", "previous", "same")
+
+#: Below this |Delta| (m) the heading is undefined; th_ez keeps the robot heading (SPEC §2).
+DELTA_EPS = 1e-12
+
+_PI = math.pi
+
+
+def angular_terms(
+    s: float, x: float, y: float, th: float,
+    x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
+    mode: str, th_prev: float,
+) -> tuple[float, float, float, float]:
+    """Return ``(a, b, r, th_ez)`` at ``s = 1 - kv``: W = (a + q b)/T0 and ``r = |Delta| = T0 V`` (m).
+
+    ``th_prev`` is used by the ``previous`` mode only (pass th_ez of the previous sample).
+    """
+    dx = (x1 - x0) + s * (x0 - x)
+    dy = (y1 - y0) + s * (y0 - y)
+    r = math.hypot(dx, dy)
+    tez = math.atan2(dy, dx) if r >= DELTA_EPS else th
+    if mode == "predict":
+        px = x + r * math.cos(th)
+        py = y + r * math.sin(th)
+        ux = (x2 - x1) + s * (x1 - px)
+        uy = (y2 - y1) + s * (y1 - py)
+        tez1 = math.atan2(uy, ux) if math.hypot(ux, uy) >= DELTA_EPS else tez
+        a = (tez1 - tez + _PI) % TWO_PI - _PI
+        b = (tez - th + _PI) % TWO_PI - _PI
+    elif mode == "previous":
+        a = (tez - th_prev + _PI) % TWO_PI - _PI
+        b = (th_prev - th + _PI) % TWO_PI - _PI
+    else:  # "same"
+        a = 0.0
+        b = (tez - th + _PI) % TWO_PI - _PI
+    return a, b, r, tez
+
+
+def angular_terms_array(
+    s: np.ndarray, x: float, y: float, th: float,
+    x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
+    mode: str, th_prev: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :func:`angular_terms` over ``s (M,)``; returns ``(a (M,), b (M,))``."""
+    dx = (x1 - x0) + s * (x0 - x)
+    dy = (y1 - y0) + s * (y0 - y)
+    r = np.hypot(dx, dy)
+    tez = np.where(r >= DELTA_EPS, np.arctan2(dy, dx), th)
+    if mode == "predict":
+        ux = (x2 - x1) + s * (x1 - (x + r * math.cos(th)))
+        uy = (y2 - y1) + s * (y1 - (y + r * math.sin(th)))
+        tez1 = np.where(np.hypot(ux, uy) >= DELTA_EPS, np.arctan2(uy, ux), tez)
+        a = np.mod(tez1 - tez + _PI, TWO_PI) - _PI
+        b = np.mod(tez - th + _PI, TWO_PI) - _PI
+    elif mode == "previous":
+        a = np.mod(tez - th_prev + _PI, TWO_PI) - _PI
+        b = np.full_like(s, (th_prev - th + _PI) % TWO_PI - _PI)
+    else:
+        a = np.zeros_like(s)
+        b = np.mod(tez - th + _PI, TWO_PI) - _PI
+    return a, b
+
+
+def _point(name: str, p: object) -> tuple[float, float]:
+    try:
+        px, py = p  # type: ignore[misc]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a point (x, y), got {p!r}") from None
+    return check_finite(f"{name}.x", px), check_finite(f"{name}.y", py)
+
+
+@dataclass(frozen=True, slots=True)
+class GainProblem:
+    """The NLP of Section 3.2 at one sample (SPEC §3)::
+
+        minimise kv^2 + kw^2  s.t. |V(kv)| <= v_max, |W(kv, kw)| <= w_max, kv in [kv_min, kv_max],
+                                   kw in [kw_min, kw_max]
+
+    Parameters
+    ----------
+    pose : (x m, y m, theta rad), the robot at sample n.
+    ref : (pd(n), pd(n+1), pd(n+2)), three reference points (m).
+    sample_time : T0, s.  v_max, w_max : bounds, m/s and rad/s.
+    kv_min, kw_min, kv_max, kw_max : gain intervals (Eqs. 23-24, closed).
+    heading_lookahead : "predict" | "previous" | "same" (SPEC §2).
+    th_ez_prev : th_ez of the previous sample (rad), for ``previous``; None means "first sample".
+    """
+
+    pose: tuple[float, float, float]
+    ref: tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+    sample_time: float
+    v_max: float
+    w_max: float
+    kv_min: float = 0.92
+    kw_min: float = 0.94
+    kv_max: float = 1.0
+    kw_max: float = 1.0
+    heading_lookahead: str = "predict"
+    th_ez_prev: float | None = None
+
+    def __post_init__(self) -> None:
+        try:
+            x, y, th = self.pose
+        except (TypeError, ValueError):
+            raise ValueError(f"pose: expected (x, y, theta), got {self.pose!r}") from None
+        pose = (check_finite("pose.x", x), check_finite("pose.y", y), check_finite("pose.theta", th))
+        try:
+            p0, p1, p2 = self.ref
+        except (TypeError, ValueError):
+            raise ValueError(f"ref: expected three points (pd(n), pd(n+1), pd(n+2)), got {self.ref!r}") from None
+        ref = (_point("ref[0]", p0), _point("ref[1]", p1), _point("ref[2]", p2))
+        object.__setattr__(self, "pose", pose)
+        object.__setattr__(self, "ref", ref)
+        for name in ("sample_time", "v_max", "w_max"):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        for name in ("kv_min", "kw_min", "kv_max", "kw_max"):
+            v = check_finite(name, getattr(self, name))
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name}: must lie in [0, 1], got {v}")
+            object.__setattr__(self, name, v)
+        if self.kv_min > self.kv_max:
+            raise ValueError(f"kv_min: {self.kv_min} is above kv_max {self.kv_max} (inverted gain bounds)")
+        if self.kw_min > self.kw_max:
+            raise ValueError(f"kw_min: {self.kw_min} is above kw_max {self.kw_max} (inverted gain bounds)")
+        if self.heading_lookahead not in LOOKAHEADS:
+            raise ValueError(f"heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {self.heading_lookahead!r}")
+        if self.th_ez_prev is not None:
+            object.__setattr__(self, "th_ez_prev", check_finite("th_ez_prev", self.th_ez_prev))
+
+    @property
+    def flat(self) -> tuple[float, ...]:
+        """``(x, y, th, x0, y0, x1, y1, x2, y2)`` as plain floats."""
+        (x0, y0), (x1, y1), (x2, y2) = self.ref
+        return (*self.pose, x0, y0, x1, y1, x2, y2)
+
+    def _prev(self, s: float) -> float:
+        if self.th_ez_prev is not None:
+            return self.th_ez_prev
+        # First sample of the causal mode: th_ez_prev := th_ez (SPEC §2).
+        return angular_terms(s, *self.flat, "same", 0.0)[3]
+
+    def terms(self, kv: float) -> tuple[float, float, float, float]:
+        """``(a, b, |Delta|, th_ez)`` at gain ``kv`` (see module docstring)."""
+        s = 1.0 - kv
+        return angular_terms(s, *self.flat, self.heading_lookahead, self._prev(s))
+
+    def heading(self, kv: float) -> float:
+        """``th_ez(n)`` of Eq. 10 at gain ``kv``, rad."""
+        return self.terms(kv)[3]
+
+    def commands(self, kv: float, kw: float) -> tuple[float, float]:
+        """``(V m/s, W rad/s)`` of Eq. 11 for the given gains, before any saturation."""
+        a, b, r, _ = self.terms(kv)
+        return r / self.sample_time, (a + (1.0 - kw) * b) / self.sample_time
+
+    def objective(self, kv: float, kw: float) -> float:
+        """Eq. 25: ``kv^2 + kw^2``."""
+        return kv * kv + kw * kw

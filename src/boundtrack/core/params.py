@@ -1,0 +1,64 @@
+"""Validated parameter objects shared by every layer.
+
+Each raises :class:`ValueError` naming the field when a value is not finite or out of range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+def check_finite(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise ``ValueError`` naming ``name`` if it is NaN/inf/not a number."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name}: must be finite, got {v}")
+    return v
+
+
+def check_positive(name: str, value: float) -> float:
+    """Return ``value`` as float, or raise ``ValueError`` unless it is finite and > 0."""
+    v = check_finite(name, value)
+    if v <= 0.0:
+        raise ValueError(f"{name}: must be > 0, got {v}")
+    return v
+
+
+@dataclass(frozen=True, slots=True)
+class Limits:
+    """Hard bounds on the commands: ``|V| <= v_max`` (m/s) and ``|W| <= w_max`` (rad/s)."""
+
+    v_max: float
+    w_max: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "v_max", check_positive("v_max", self.v_max))
+        object.__setattr__(self, "w_max", check_positive("w_max", self.w_max))
+
+
+@dataclass(frozen=True, slots=True)
+class GainBounds:
+    """Closed intervals for the gains, Eqs. 23-24: ``kv in [kv_min, kv_max]``, ``kw in [kw_min, kw_max]``.
+
+    The paper writes open intervals ``0.92 < kv < 1`` and ``0.94 < kw < 1``; SPEC §3 closes them.
+    """
+
+    kv_min: float = 0.92
+    kw_min: float = 0.94
+    kv_max: float = 1.0
+    kw_max: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("kv_min", "kw_min", "kv_max", "kw_max"):
+            v = check_finite(name, getattr(self, name))
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name}: must lie in [0, 1], got {v}")
+            object.__setattr__(self, name, v)
+        if self.kv_min > self.kv_max:
+            raise ValueError(f"kv_min: {self.kv_min} is above kv_max {self.kv_max} (inverted gain bounds)")
+        if self.kw_min > self.kw_max:
+            raise ValueError(f"kw_min: {self.kw_min} is above kw_max {self.kw_max} (inverted gain bounds)")

@@ -1,0 +1,1 @@
+"""Files: scenario and world TOML, reference CSV, run outputs (CSV/JSON), all written atomically."""

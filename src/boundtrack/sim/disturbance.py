@@ -1,0 +1,62 @@
+"""Disturbances on the applied velocities (SPEC §1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from boundtrack.core.params import check_finite
+from boundtrack.core.reference import Reference
+
+
+class Disturbance(Protocol):
+    """``apply(n, v, w, reference)`` returns the velocities the plant actually applies at sample n."""
+
+    name: str
+
+    def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]: ...
+
+
+@dataclass(frozen=True, slots=True)
+class ProportionalToReference:
+    """Eq. 26: the plant applies ``V - k Vd``, ``W - k Wd`` with Vd, Wd of Eqs. 13-14 at that sample (k = 0.1)."""
+
+    factor: float = 0.1
+    name: str = "eq26"
+
+    def __post_init__(self) -> None:
+        check_finite("disturbance factor", self.factor)
+
+    def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
+        k = min(n, len(reference) - 1)
+        return v - self.factor * float(reference.v[k]), w - self.factor * float(reference.w[k])
+
+
+@dataclass(slots=True)
+class GaussianNoise:
+    """Additive white noise ``N(bias, sigma^2)`` on V (m/s) and W (rad/s), from an explicit generator."""
+
+    sigma_v: float
+    sigma_w: float
+    rng: np.random.Generator
+    bias_v: float = 0.0
+    bias_w: float = 0.0
+    name: str = field(default="gaussian")
+
+    def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
+        dv, dw = self.rng.normal(0.0, 1.0, 2)
+        return v + self.bias_v + self.sigma_v * float(dv), w + self.bias_w + self.sigma_w * float(dw)
+
+
+@dataclass(frozen=True, slots=True)
+class WheelSlip:
+    """Multiplicative slip: the plant applies ``(1 - slip_v) V`` and ``(1 - slip_w) W``."""
+
+    slip_v: float = 0.05
+    slip_w: float = 0.05
+    name: str = "slip"
+
+    def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
+        return (1.0 - self.slip_v) * v, (1.0 - self.slip_w) * w

@@ -1,0 +1,105 @@
+"""Metrics of a run (SPEC §4): Table I cost, errors, convergence and its physical lower bound, statuses."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from boundtrack.control.base import Status
+from boundtrack.sim.loop import RunResult
+
+
+def table1_cost(v: np.ndarray, w: np.ndarray) -> float:
+    """Table I: ``C = sum_n 0.5 V(n)^2 + sum_n 0.5 W(n)^2`` (a per-sample sum: it doubles when T0 halves)."""
+    return float(0.5 * np.sum(np.square(v)) + 0.5 * np.sum(np.square(w)))
+
+
+def convergence_time(t: np.ndarray, error: np.ndarray, threshold: float) -> float | None:
+    """First time (s, from the run's start) after which ``error`` stays below ``threshold`` m; None if never."""
+    above = np.flatnonzero(error >= threshold)
+    if above.size == 0:
+        return 0.0
+    k = int(above[-1]) + 1
+    return None if k >= t.size else float(t[k] - t[0])
+
+
+def reach_bound(t: np.ndarray, ref_xy: np.ndarray, start_xy: tuple[float, float], v_max: float) -> float | None:
+    """Earliest time (s) at which a robot at ``v_max`` from ``start_xy`` could be on the moving reference.
+
+    ``min t : |pd(t) - p(0)| <= v_max t``, heading ignored (SPEC §4), on the sample grid.
+    """
+    tt = t - t[0]
+    dist = np.hypot(ref_xy[:, 0] - start_xy[0], ref_xy[:, 1] - start_xy[1])
+    ok = np.flatnonzero(dist <= v_max * tt + 1e-12)
+    return None if ok.size == 0 else float(tt[ok[0]])
+
+
+def summarize(
+    run: RunResult, *, v_max: float, w_max: float, threshold: float = 0.05, steady_after: float | None = None
+) -> dict[str, object]:
+    """The summary of SPEC §4 as a JSON-ready dict.
+
+    ``threshold`` (m) defines convergence; ``steady_after`` (s) starts the window of the error after
+    convergence (default: the convergence time itself, or half the run when it never converges).
+    """
+    t = run["t"]
+    err = run["error"]
+    t0 = run.sample_time
+    tc = convergence_time(t, err, threshold)
+    start = (float(run["x"][0]), float(run["y"][0]))
+    bound = reach_bound(t, np.column_stack((run["x_ref"], run["y_ref"])), start, v_max)
+    if steady_after is None:
+        steady_after = tc if tc is not None else 0.5 * float(t[-1] - t[0])
+    steady = (t - t[0]) >= steady_after
+    if not steady.any():
+        steady = np.zeros_like(steady)
+        steady[-1] = True
+    counts = Counter(run["status"].tolist())
+    v, w = run["v"], run["w"]
+    ex = run["x_ref"] - run["x"]
+    ey = run["y_ref"] - run["y"]
+    solve = run["solve_time_us"]
+    tol = 1e-9
+    return {
+        "samples": len(run),
+        "sample_time": t0,
+        "duration": float(t[-1] - t[0]),
+        "cost": table1_cost(v, w),
+        "cost_v": table1_cost(v, np.zeros_like(w)),
+        "cost_w": table1_cost(np.zeros_like(v), w),
+        "cost_law": table1_cost(run["v_cmd"], run["w_cmd"]),
+        "cost_applied": table1_cost(run["v_applied"], run["w_applied"]),
+        "max_abs_v": float(np.max(np.abs(v))),
+        "max_abs_w": float(np.max(np.abs(w))),
+        "max_abs_v_cmd": float(np.max(np.abs(run["v_cmd"]))),
+        "max_abs_w_cmd": float(np.max(np.abs(run["w_cmd"]))),
+        "max_abs_v_applied": float(np.max(np.abs(run["v_applied"]))),
+        "max_abs_w_applied": float(np.max(np.abs(run["w_applied"]))),
+        "violations": int(np.sum((np.abs(v) > v_max * (1 + tol)) | (np.abs(w) > w_max * (1 + tol)))),
+        "iae": float(np.sum(err) * t0),
+        "max_error": float(np.max(err)),
+        "max_abs_error_x": float(np.max(np.abs(ex))),
+        "max_abs_error_y": float(np.max(np.abs(ey))),
+        "convergence_threshold": threshold,
+        "convergence_time": tc,
+        "reach_bound": bound,
+        "convergence_ratio": None if (tc is None or not bound) else tc / bound,
+        "steady_after": steady_after,
+        "error_after_convergence_max": float(np.max(err[steady])),
+        "error_after_convergence_mean": float(np.mean(err[steady])),
+        "status_counts": {s: int(counts.get(s, 0)) for s in Status.ALL if counts.get(s, 0)},
+        "solve_time_us_median": float(np.median(solve)),
+        "solve_time_us_p99": float(np.percentile(solve, 99)),
+        "solve_time_us_max": float(np.max(solve)),
+    }
+
+
+def first_time_at_bound(run: RunResult, v_max: float, rel: float = 1e-6) -> float:
+    """How long (s) V stays at ``v_max`` from the start (Section 4.4: ~8.7 s)."""
+    at = np.abs(run["v"] - v_max) <= rel * v_max
+    if not at[0]:
+        return 0.0
+    k = int(np.argmin(at)) if not at.all() else at.size
+    return k * run.sample_time if math.isfinite(run.sample_time) else 0.0

@@ -1,0 +1,158 @@
+"""Plants: the robot being controlled in simulation (SPEC §1).
+
+Each plant maps a state and the velocities *applied* over one sample (zero-order hold) to the next state.
+A state is a tuple of floats whose first three entries are the pose ``(x m, y m, theta rad)``; the Pioneer
+model adds its measured velocities ``(u m/s, omega rad/s)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+from boundtrack.core.params import check_positive
+
+State = tuple[float, ...]
+
+#: Below this |W T0| (rad) the arc is integrated as a straight line (SPEC §1, singular limit).
+ARC_EPS = 1e-9
+
+
+class Plant(Protocol):
+    """What the simulator integrates. ``step(state, v, w)`` advances one sample of ``sample_time`` s."""
+
+    name: str
+    sample_time: float
+
+    def initial(self, pose: tuple[float, float, float]) -> State: ...
+
+    def step(self, state: State, v: float, w: float) -> State: ...
+
+
+@dataclass(frozen=True, slots=True)
+class EulerPlant:
+    """Eq. 2 exactly: the controller's own model (zero model error)."""
+
+    sample_time: float
+    name: str = "euler"
+
+    def initial(self, pose: tuple[float, float, float]) -> State:
+        return (float(pose[0]), float(pose[1]), float(pose[2]))
+
+    def step(self, state: State, v: float, w: float) -> State:
+        x, y, th = state[0], state[1], state[2]
+        t0 = self.sample_time
+        return (x + t0 * v * math.cos(th), y + t0 * v * math.sin(th), th + t0 * w)
+
+
+@dataclass(frozen=True, slots=True)
+class ArcPlant:
+    """Exact integration of Eq. 1 under zero-order hold: a circular arc (straight line if |W T0| < 1e-9)."""
+
+    sample_time: float
+    name: str = "arc"
+
+    def initial(self, pose: tuple[float, float, float]) -> State:
+        return (float(pose[0]), float(pose[1]), float(pose[2]))
+
+    def step(self, state: State, v: float, w: float) -> State:
+        x, y, th = state[0], state[1], state[2]
+        t0 = self.sample_time
+        dth = w * t0
+        if abs(dth) < ARC_EPS:
+            # Straight-line limit; the second-order term keeps the two branches continuous.
+            c = v * t0
+            return (x + c * math.cos(th + 0.5 * dth), y + c * math.sin(th + 0.5 * dth), th + dth)
+        rho = v / w
+        th1 = th + dth
+        return (x + rho * (math.sin(th1) - math.sin(th)), y - rho * (math.cos(th1) - math.cos(th)), th1)
+
+
+#: Identified parameters theta1..theta6 of the Pioneer 3-DX (SPEC §1).
+PIONEER_PARAMS: dict[str, tuple[float, float, float, float, float, float]] = {
+    "p3dx-laser": (0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768),
+    "p3dx": (0.5338, 0.2168, -0.0134, 0.9560, -0.0843, 1.0590),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class PioneerPlant:
+    """Velocity-input dynamic model of De La Cruz & Carelli / Martins et al. (SPEC §1)::
+
+        xdot = u cos th, ydot = u sin th, thdot = omega
+        udot = (t3/t1) omega^2 - (t4/t1) u + u_ref / t1
+        omegadot = -(t5/t2) u omega - (t6/t2) omega + omega_ref / t2
+
+    The inputs are the references sent to the on-board PID; integrated by RK4 with ``inner_step`` s.
+    State ``(x, y, theta, u, omega)``; the robot starts at rest.
+    """
+
+    sample_time: float
+    params: tuple[float, float, float, float, float, float] = PIONEER_PARAMS["p3dx-laser"]
+    inner_step: float = 0.005
+    name: str = "pioneer"
+
+    def __post_init__(self) -> None:
+        check_positive("sample_time", self.sample_time)
+        check_positive("inner_step", self.inner_step)
+        if self.params[0] == 0 or self.params[1] == 0:
+            raise ValueError("params: theta1 and theta2 must be non-zero")
+
+    def initial(self, pose: tuple[float, float, float]) -> State:
+        return (float(pose[0]), float(pose[1]), float(pose[2]), 0.0, 0.0)
+
+    def step(self, state: State, v: float, w: float) -> State:
+        t1, t2, t3, t4, t5, t6 = self.params
+        k = max(1, int(round(self.sample_time / self.inner_step)))
+        h = self.sample_time / k
+        x, y, th, u, om = state
+
+        def f(th: float, u: float, om: float) -> tuple[float, float, float, float, float]:
+            return (u * math.cos(th), u * math.sin(th), om,
+                    (t3 / t1) * om * om - (t4 / t1) * u + v / t1,
+                    -(t5 / t2) * u * om - (t6 / t2) * om + w / t2)
+
+        for _ in range(k):
+            a = f(th, u, om)
+            b = f(th + 0.5 * h * a[2], u + 0.5 * h * a[3], om + 0.5 * h * a[4])
+            c = f(th + 0.5 * h * b[2], u + 0.5 * h * b[3], om + 0.5 * h * b[4])
+            d = f(th + h * c[2], u + h * c[3], om + h * c[4])
+            x += h / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
+            y += h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
+            th += h / 6 * (a[2] + 2 * b[2] + 2 * c[2] + d[2])
+            u += h / 6 * (a[3] + 2 * b[3] + 2 * c[3] + d[3])
+            om += h / 6 * (a[4] + 2 * b[4] + 2 * c[4] + d[4])
+        return (x, y, th, u, om)
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorLimits:
+    """Clip what is applied: |V| <= v_max, |W| <= w_max (Pioneer 3-AT hardware: 0.7 m/s, 2.44 rad/s)."""
+
+    v_max: float = 0.7
+    w_max: float = 2.44
+
+    def __post_init__(self) -> None:
+        check_positive("actuator v_max", self.v_max)
+        check_positive("actuator w_max", self.w_max)
+
+    def apply(self, v: float, w: float) -> tuple[float, float]:
+        return min(max(v, -self.v_max), self.v_max), min(max(w, -self.w_max), self.w_max)
+
+
+PLANTS: tuple[str, ...] = ("euler", "arc", "pioneer", "pioneer-p3dx")
+
+
+def make_plant(name: str, sample_time: float) -> EulerPlant | ArcPlant | PioneerPlant:
+    """Plant by name: ``euler``, ``arc`` (default), ``pioneer`` (3-DX with laser), ``pioneer-p3dx``."""
+    check_positive("sample_time", sample_time)
+    if name == "euler":
+        return EulerPlant(sample_time)
+    if name == "arc":
+        return ArcPlant(sample_time)
+    if name == "pioneer":
+        return PioneerPlant(sample_time, PIONEER_PARAMS["p3dx-laser"])
+    if name == "pioneer-p3dx":
+        return PioneerPlant(sample_time, PIONEER_PARAMS["p3dx"], name="pioneer-p3dx")
+    raise ValueError(f"plant: expected one of {', '.join(PLANTS)}, got {name!r}")
