@@ -1,0 +1,33 @@
+"""boundtrack: trajectory tracking of wheeled mobile robots with hard velocity limits.
+
+Implements Serrano, Scaglia, Auat Cheein, Mut, Ortiz, "Trajectory-tracking controller design with
+constraints in the control signals: a case study in mobile robots" (Robotica): the linear-algebra tracking
+law of Eq. 11 whose gains are re-chosen at every sample by the NLP of Section 3.2, solved exactly.
+
+Public API::
+
+    prob = boundtrack.GainProblem(pose=(x, y, th), ref=(pd0, pd1, pd2), sample_time=0.1, v_max=0.5, w_max=0.45)
+    v, w = prob.commands(kv, kw)
+    sol = boundtrack.solve_gains(prob)            # method="exact" | "slsqp" | "trust-constr"
+    ctrl = boundtrack.ConstrainedController(boundtrack.Limits(0.5, 0.45), 0.1)
+    cmd = ctrl.step((x, y, th), reference, n)      # cmd.v, cmd.w always inside the bounds
+"""
+
+from boundtrack._version import __version__
+
+from boundtrack.control import Command, ConstrainedController, Controller, FixedGainController, Status
+from boundtrack.core.law import GainProblem
+from boundtrack.core.params import GainBounds, Limits
+from boundtrack.core.reference import Reference, figure_eight, from_samples, from_segments, from_velocities, square
+from boundtrack.sim import ActuatorLimits, RunResult, make_plant, simulate
+from boundtrack.sim.disturbance import GaussianNoise, ProportionalToReference, WheelSlip
+from boundtrack.sim.metrics import summarize
+from boundtrack.solvers import GainSolution, solve_gains
+
+__all__ = [
+    "__version__", "GainProblem", "GainSolution", "solve_gains", "Limits", "GainBounds",
+    "Command", "Controller", "ConstrainedController", "FixedGainController", "Status",
+    "Reference", "from_segments", "from_velocities", "from_samples", "square", "figure_eight",
+    "simulate", "RunResult", "make_plant", "ActuatorLimits", "ProportionalToReference", "GaussianNoise",
+    "WheelSlip", "summarize",
+]

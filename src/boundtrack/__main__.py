@@ -1,0 +1,5 @@
+"""``python -m boundtrack`` is the ``boundtrack`` command."""
+
+from boundtrack.cli.main import main
+
+raise SystemExit(main())

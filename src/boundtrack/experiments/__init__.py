@@ -1,0 +1,1 @@
+"""Experiments: runs written to disk, the paper's reproduction, comparison campaigns."""

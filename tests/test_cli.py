@@ -1,0 +1,181 @@
+"""The command line: runs, outputs, and every bad input of issue 2 item 9 (one-line error, exit 2, no folder)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from boundtrack.cli.main import main
+from boundtrack.sim.loop import COLUMNS
+
+
+def _run(argv: list[str], capsys) -> tuple[int, str, str]:
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _write_csv(path: Path, rows: list[str]) -> Path:
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_run_scenario_writes_round_trip_csv_summary_and_figures(tmp_path: Path, capsys) -> None:
+    rc, out, err = _run(["run", "paper-4.4-nlp", "--out", str(tmp_path)], capsys)
+    assert rc == 0, err
+    folder = tmp_path / "paper-4.4-nlp"
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "commands.png", "errors.png", "gains.png", "path.png", "summary.json", "timeseries.csv"]
+    with open(folder / "timeseries.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == list(COLUMNS)
+    summary = json.loads((folder / "summary.json").read_text())
+    # The CSV's floats parse back to exactly the numbers the summary was computed from.
+    v = np.array([float(r["v"]) for r in rows])
+    w = np.array([float(r["w"]) for r in rows])
+    assert 0.5 * np.sum(v**2) + 0.5 * np.sum(w**2) == summary["cost"]
+    assert max(abs(v)) <= 0.5 and max(abs(w)) <= 0.45
+    assert summary["status_counts"] == {"interior": 743, "v_bound": 87}
+    assert "paper-4.4-nlp" in out
+
+
+def test_run_user_csv_reference_and_options(tmp_path: Path, capsys) -> None:
+    t = np.arange(0, 20.01, 0.5)
+    rows = ["t,x,y"] + [f"{ti},{0.2 * ti},{math.sin(0.1 * ti)}" for ti in t]
+    ref = _write_csv(tmp_path / "path.csv", rows)
+    rc, out, err = _run(["run", "--reference", str(ref), "--name", "mine", "--start", "0,-0.5,0", "--plant", "pioneer",
+                         "--heading-lookahead", "previous", "--v-max", "0.4", "--w-max", "0.6", "--no-figures",
+                         "--out", str(tmp_path / "o")], capsys)
+    assert rc == 0, err
+    summary = json.loads((tmp_path / "o" / "mine" / "summary.json").read_text())
+    assert summary["settings"]["plant"]["kind"] == "pioneer"
+    assert summary["settings"]["controller"]["heading_lookahead"] == "previous"
+    assert summary["max_abs_v"] <= 0.4 and summary["max_abs_w"] <= 0.6
+    assert summary["samples"] == 201  # 20 s resampled at T0 = 0.1 s
+
+
+def test_user_toml_with_same_schema(tmp_path: Path, capsys) -> None:
+    toml = tmp_path / "mine.toml"
+    toml.write_text('name = "circle"\nsample_time = 0.1\nstart = [0.0, -1.0, 0.0]\n[reference]\nkind = "segments"\n'
+                    'start = [0.0, 0.0]\nsegments = [[0.3, 0.2, 20.0]]\n[plant]\nkind = "euler"\n')
+    rc, _, err = _run(["run", str(toml), "--out", str(tmp_path), "--no-figures"], capsys)
+    assert rc == 0, err
+    assert json.loads((tmp_path / "circle" / "summary.json").read_text())["settings"]["plant"]["kind"] == "euler"
+
+
+def test_infeasible_reference_refused_then_allowed(tmp_path: Path, capsys) -> None:
+    ref = _write_csv(tmp_path / "fast.csv", ["t,x,y", "0,0,0", "1,0.3,0", "2,0.6,0", "3,2.0,0"])
+    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and "t = 2 s" in err and "v_max" in err
+    assert not (tmp_path / "o" / "fast").exists()
+    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "o"), "--allow-infeasible-reference",
+                       "--no-figures"], capsys)
+    assert rc == 0, err
+    with open(tmp_path / "o" / "fast" / "timeseries.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert any(r["status"] == "infeasible_v" for r in rows)
+    assert all(abs(float(r["v"])) <= 0.5 for r in rows)
+
+
+BAD_CSV = {
+    "empty": ([], "empty file"),
+    "header-only": (["t,x,y"], "at least 2 data rows"),
+    "missing-column": (["t,x", "0,0", "1,1"], "missing column(s) y"),
+    "text-cell": (["t,x,y", "0,0,0", "1,abc,0"], "row 3, column x: not a number"),
+    "nan": (["t,x,y", "0,0,0", "1,nan,0"], "row 3, column x: must be finite"),
+    "non-increasing": (["t,x,y", "0,0,0", "1,0.1,0", "1,0.2,0"], "strictly increasing"),
+    "short-row": (["t,x,y", "0,0,0", "1,0.1"], "row 3: expected 3 fields"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CSV))
+def test_bad_csv_is_a_one_line_error(case: str, tmp_path: Path, capsys) -> None:
+    rows, message = BAD_CSV[case]
+    path = tmp_path / f"{case}.csv"
+    path.write_text("\n".join(rows) + ("\n" if rows else ""))
+    rc, _, err = _run(["run", "--reference", str(path), "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2
+    assert message in err and err.startswith("boundtrack: error: ") and err.count("\n") == 1
+    assert "Traceback" not in err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_binary_and_missing_files(tmp_path: Path, capsys) -> None:
+    b = tmp_path / "b.csv"
+    b.write_bytes(b"\x89PNG\x00\x01\x02")
+    rc, _, err = _run(["run", "--reference", str(b)], capsys)
+    assert rc == 2 and "binary file" in err
+    rc, _, err = _run(["run", "--reference", str(tmp_path / "none.csv")], capsys)
+    assert rc == 2 and "no such file" in err
+    rc, _, err = _run(["run", str(tmp_path / "none.toml")], capsys)
+    assert rc == 2 and "no such file" in err
+
+
+def test_unknown_scenario_lists_known_ones(capsys) -> None:
+    rc, _, err = _run(["run", "paper-9.9"], capsys)
+    assert rc == 2 and "unknown scenario 'paper-9.9'" in err and "paper-4.4-nlp" in err
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("name = \n", "malformed TOML"),
+    ('colour = "red"\n[reference]\nkind = "square"\n', "colour: unknown key"),
+    ('[reference]\nkind = "square"\nwibble = 1\n', "reference.wibble: unknown key"),
+    ('[reference]\nkind = "square"\n[controller]\nmethod = "newton"\n', "controller.method: expected one of"),
+    ('[reference]\nkind = "spiral"\n', "reference.kind: expected one of"),
+    ('sample_time = -0.1\n[reference]\nkind = "square"\n', "sample_time: must be > 0"),
+    ('[limits]\nv_max = 0\n[reference]\nkind = "square"\n', "v_max: must be > 0"),
+    ('[reference]\nkind = "square"\n[controller]\nkv_min = 0.99\nkv_max = 0.95\n', "inverted gain bounds"),
+    ('sample_time = 0.1\n', "missing section [reference]"),
+])
+def test_bad_toml(text: str, message: str, tmp_path: Path, capsys) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    rc, _, err = _run(["run", str(path), "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2, err
+    assert message in err and str(path) in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--sample-time", "0"], "sample_time: must be > 0"),
+    (["--v-max", "-1"], "v_max: must be > 0"),
+    (["--w-max", "0"], "w_max: must be > 0"),
+    (["--kv-min", "0.99", "--kv-max", "0.95"], "inverted gain bounds"),
+    (["--start", "1,2"], "--start: expected 3 comma-separated numbers"),
+    (["--start", "1,2,nan"], "start[2]: must be finite"),
+])
+def test_bad_options(argv: list[str], message: str, tmp_path: Path, capsys) -> None:
+    rc, _, err = _run(["run", "paper-4.1-line-circle", "--out", str(tmp_path / "o"), *argv], capsys)
+    assert rc == 2 and message in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_failed_rerun_keeps_previous_good_folder(tmp_path: Path, capsys) -> None:
+    good = tmp_path / "paper-4.1-line-circle"
+    assert _run(["run", "paper-4.1-line-circle", "--out", str(tmp_path), "--no-figures"], capsys)[0] == 0
+    before = (good / "summary.json").read_bytes()
+    rc, _, _ = _run(["run", "paper-4.1-line-circle", "--out", str(tmp_path), "--kv-min", "2"], capsys)
+    assert rc == 2
+    assert (good / "summary.json").read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["paper-4.1-line-circle"]
+
+
+def test_scenarios_lists_six_paper_scenarios(capsys) -> None:
+    rc, out, _ = _run(["scenarios"], capsys)
+    names = {line.split()[0] for line in out.splitlines()}
+    assert rc == 0
+    assert {"paper-4.1-line-circle", "paper-4.1-square", "paper-4.2-disturbance", "paper-4.3-disturbance-T0-0.05",
+            "paper-4.4-nlp", "paper-4.4-fixed"} <= names
+
+
+def test_help_and_no_command(capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    assert "reproduce" in capsys.readouterr().out
+    assert main([]) == 2
