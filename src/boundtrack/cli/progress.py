@@ -9,39 +9,48 @@ from typing import TypeVar
 
 T = TypeVar("T")
 
+_WIDTH = 28
+
 
 def progress(items: Iterable[T], label: str, *, total: int | None = None, enabled: bool = True) -> Iterator[T]:
-    """Yield ``items`` while drawing ``label [#####.....] k/N elapsed`` on stderr.
+    """Yield ``items`` while drawing ``label [#####.....] k/N elapsed, eta`` on stderr.
 
-    On a non-terminal stderr (CI, a pipe) it prints one line per item instead of redrawing.
+    On a terminal the bar is redrawn in place; elsewhere (CI, a pipe) a line is printed at every tenth of the
+    work so logs stay short.
     """
     if total is None and isinstance(items, Sized):
         total = len(items)
     stream = sys.stderr
-    tty = enabled and stream.isatty()
+    tty = stream.isatty()
     start = time.perf_counter()
-    k = 0
+    step = max(1, total // 10) if total else 10
 
-    def draw(final: bool = False) -> None:
-        if not enabled:
-            return
+    def line(k: int) -> str:
         el = time.perf_counter() - start
-        if total:
-            width = 28
-            fill = int(width * k / total)
-            bar = "#" * fill + "." * (width - fill)
-            text = f"{label} [{bar}] {k}/{total} {el:5.1f}s"
-        else:
-            text = f"{label} {k} {el:5.1f}s"
-        if tty:
-            stream.write("\r" + text + ("\n" if final else ""))
-        elif final or k:
-            stream.write(text + "\n")
-        stream.flush()
+        if not total:
+            return f"{label} {k} done {el:5.1f}s"
+        fill = int(_WIDTH * k / total)
+        eta = el / k * (total - k) if k else 0.0
+        return f"{label} [{'#' * fill}{'.' * (_WIDTH - fill)}] {k}/{total} {el:5.1f}s eta {eta:5.1f}s"
 
+    k = 0
+    if enabled and tty:
+        stream.write("\r" + line(0))
+        stream.flush()
     for item in items:
         yield item
         k += 1
-        if tty or (total and k < total):
-            draw()
-    draw(final=True)
+        if not enabled:
+            continue
+        if tty:
+            stream.write("\r" + line(k))
+            stream.flush()
+        elif k % step == 0 or k == total:
+            stream.write(line(k) + "\n")
+            stream.flush()
+    if enabled:
+        if tty:
+            stream.write("\n")
+        elif total is None or k != total:
+            stream.write(line(k) + "\n")
+        stream.flush()
