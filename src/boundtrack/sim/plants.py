@@ -64,9 +64,11 @@ class ArcPlant:
             # Straight-line limit; the second-order term keeps the two branches continuous.
             c = v * t0
             return (x + c * math.cos(th + 0.5 * dth), y + c * math.sin(th + 0.5 * dth), th + dth)
-        rho = v / w
-        th1 = th + dth
-        return (x + rho * (math.sin(th1) - math.sin(th)), y - rho * (math.cos(th1) - math.cos(th)), th1)
+        # Chord of the arc, 2 (v/w) sin(dth/2), along the mid-heading: the same as
+        # rho (sin th1 - sin th), -rho (cos th1 - cos th) but without their cancellation for small dth.
+        half = 0.5 * dth
+        c = v * t0 * math.sin(half) / half
+        return (x + c * math.cos(th + half), y + c * math.sin(th + half), th + dth)
 
 
 #: Identified parameters theta1..theta6 of the Pioneer 3-DX (SPEC §1).

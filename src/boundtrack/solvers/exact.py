@@ -23,7 +23,7 @@ from boundtrack.core.law import angular_terms, angular_terms_array
 
 INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V = "interior", "v_bound", "w_bound", "infeasible_w", "infeasible_v"
 
-_GRID = 33  # first sampling of the 1-D search
+_GRID = 65  # first sampling of the 1-D search (one vectorised evaluation)
 _REFINE_ROUNDS = 12  # each halves the cells where a or a + q b still moves more than c/2
 _ROOT_TOL = 1e-14
 _GOLD = 0.3819660112501051
@@ -85,6 +85,11 @@ class _Problem:
         dist = lo if lo > 0.0 else (-hi if hi < 0.0 else 0.0)
         return self.c - dist
 
+    def margin_hi(self, s: float) -> float:
+        """``c - |a + q_hi b|``: >= 0 where the smallest gain kw = kw_min satisfies the W bound at s."""
+        a, b, _, _ = angular_terms(s, *self.args, self.mode, self.th_prev)
+        return self.c - abs(a + self.q_hi * b)
+
     def cost(self, s: float) -> float:
         """``g(s) = (1-s)^2 + (1-q*(s))^2``, inf where the W bound cannot hold."""
         a, b, _, _ = angular_terms(s, *self.args, self.mode, self.th_prev)
@@ -99,24 +104,31 @@ class _Problem:
         return angular_terms_array(s, *self.args, self.mode, self.th_prev)
 
 
-def _edge(p: _Problem, s_in: float, s_out: float) -> float:
-    """Feasible point nearest the boundary between feasible ``s_in`` and infeasible ``s_out`` (secant + bisection)."""
-    f_in, f_out = p.margin(s_in), p.margin(s_out)
-    for _ in range(60):
-        if abs(s_out - s_in) <= _ROOT_TOL * max(1.0, abs(s_in)):
+def _root(f, s_in: float, f_in: float, s_out: float, f_out: float) -> float:
+    """Feasible point within ~1e-13 of the boundary between ``f(s_in) >= 0`` and ``f(s_out) < 0``.
+
+    Illinois (regula falsi that halves the stale end's value), bisection when a step leaves the bracket; the
+    returned end is always one where ``f >= 0``. ``f_in``, ``f_out`` are the known values at the ends.
+    """
+    side = 0
+    for _ in range(80):
+        w = s_out - s_in
+        if abs(w) <= _ROOT_TOL:
             break
-        # Illinois-style secant step, guarded to stay inside the bracket; bisection otherwise.
-        t = s_in + (s_out - s_in) * f_in / (f_in - f_out) if f_in != f_out else 0.5 * (s_in + s_out)
-        lo, hi = min(s_in, s_out), max(s_in, s_out)
-        if not lo + 0.01 * (hi - lo) < t < hi - 0.01 * (hi - lo):
-            t = 0.5 * (s_in + s_out)
-        ft = p.margin(t)
+        t = s_in - f_in * w / (f_out - f_in) if f_out != f_in else s_in + 0.5 * w
+        if not 0.0 < (t - s_in) / w < 1.0:
+            t = s_in + 0.5 * w
+        ft = f(t)
         if ft >= 0.0:
             s_in, f_in = t, ft
-            f_out *= 0.5
+            if side == 1:
+                f_out *= 0.5
+            side = 1
         else:
             s_out, f_out = t, ft
-            f_in *= 0.5
+            if side == -1:
+                f_in *= 0.5
+            side = -1
     return s_in
 
 
@@ -142,6 +154,47 @@ def _golden_max(f, lo: float, hi: float, iters: int) -> tuple[float, float]:
     return best
 
 
+def _polish_min(f, x0: float, f0: float, x1: float, f1: float, x2: float, f2: float, *, xtol: float = 1e-10,
+                stop: float = -math.inf) -> tuple[float, float]:
+    """Minimise ``f`` from a bracket ``x0 < x1 < x2`` with ``f1 <= f0, f2`` (values known).
+
+    Safeguarded parabolic steps (golden steps where the vertex is unusable), as Brent's method; ends when a
+    step is below ``xtol``, the bracket is, or ``f <= stop``. Returns the best (x, f(x)) seen.
+    """
+    for _ in range(40):
+        if x2 - x0 <= xtol or f1 <= stop:
+            break
+        xv = _vertex(x0, f0, x1, f1, x2, f2) if math.isfinite(f0) and math.isfinite(f2) else None
+        if xv is None or not x0 < xv < x2 or abs(xv - x1) < 0.5 * xtol:
+            if xv is not None and abs(xv - x1) < 0.5 * xtol and math.isfinite(f0) and math.isfinite(f2):
+                break  # converged: the parabola's vertex is where we already are
+            xv = x1 + _GOLD * (x2 - x1) if x2 - x1 > x1 - x0 else x1 - _GOLD * (x1 - x0)
+        fv = f(xv)
+        if fv < f1:
+            if xv < x1:
+                x2, f2 = x1, f1
+            else:
+                x0, f0 = x1, f1
+            x1, f1 = xv, fv
+        elif xv < x1:
+            x0, f0 = xv, fv
+        else:
+            x2, f2 = xv, fv
+    return x1, f1
+
+
+def _vertex(x0: float, f0: float, x1: float, f1: float, x2: float, f2: float) -> float | None:
+    """Abscissa of the vertex of the parabola through three points, or None if it opens downwards."""
+    if not x0 < x1 < x2:
+        return None
+    d1 = (f1 - f0) / (x1 - x0)
+    d2 = (f2 - f1) / (x2 - x1)
+    curv = (d2 - d1) / (x2 - x0)
+    if not curv > 0.0:
+        return None
+    return 0.5 * (x0 + x1) - d1 / (2.0 * curv)
+
+
 def _samples(p: _Problem, s_lo: float, s_hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample s on [s_lo, s_hi], refined where the W endpoints move more than c/2 between neighbours."""
     s = np.linspace(s_lo, s_hi, _GRID)
@@ -163,73 +216,106 @@ def _samples(p: _Problem, s_lo: float, s_hi: float) -> tuple[np.ndarray, np.ndar
     return s, a, b
 
 
+def _hidden_pieces(f, s: list[float], val: list[float], cells: list[int]) -> list[tuple[float, float]]:
+    """Pieces where ``f >= 0`` hidden inside cells around infeasible sampled local maxima of ``f``.
+
+    ``cells`` are interior sample indices k of such maxima; each probe maximises f on [s[k-1], s[k+1]] and,
+    if it reaches f >= 0, returns the piece's (left, right) feasible edges.
+    """
+    out: list[tuple[float, float]] = []
+    neg = lambda x: -f(x)  # noqa: E731
+    for k in cells:
+        lo_s, hi_s = s[k - 1], s[k + 1]
+        sm, fm = _polish_min(neg, lo_s, -val[k - 1], s[k], -val[k], hi_s, -val[k + 1], xtol=1e-13, stop=0.0)
+        fm = -fm
+        if fm >= 0.0:
+            left = _root(f, sm, fm, lo_s, val[k - 1]) if val[k - 1] < 0.0 else lo_s
+            right = _root(f, sm, fm, hi_s, val[k + 1]) if val[k + 1] < 0.0 else hi_s
+            out.append((left, right))
+    return out
+
+
+def _near_maxima(val: np.ndarray, reach: float) -> list[int]:
+    """Interior indices of sampled local maxima of ``val`` with ``-reach <= val < 0``.
+
+    (At the ends of the interval the sampled end value is already the edge of the search.)"""
+    mid = val[1:-1]
+    hit = (mid >= val[:-2]) & (mid >= val[2:]) & (mid < 0.0) & (mid >= -reach)
+    return (np.flatnonzero(hit) + 1).tolist()
+
+
 def search(p: _Problem, s_lo: float, s_hi: float) -> tuple[float, float] | None:
-    """Global minimum of ``g(s)`` over the W-feasible part of [s_lo, s_hi]; returns (s, q) or None."""
-    s, a, b = _samples(p, s_lo, s_hi)
+    """Global minimum of ``g(s)`` over the W-feasible part of [s_lo, s_hi]; returns (s, q) or None.
+
+    The minimum of ``g`` is at one of: an edge of a feasible window; the right end of a piece of the set
+    where ``q = q_hi`` (kw = kw_min) is feasible (there g = (1-s)^2 + const decreases in s); or a smooth
+    local minimum where the W bound is active with q < q_hi. All three kinds are located and compared with
+    the best sample. Samples come from one vectorised evaluation; the few refinements are scalar.
+    """
+    s_a, a, b = _samples(p, s_lo, s_hi)
     c, q_lo, q_hi = p.c, p.q_lo, p.q_hi
     e0 = a + q_lo * b
     e1 = a + q_hi * b
-    lo = np.minimum(e0, e1)
-    hi = np.maximum(e0, e1)
-    margin = c - np.where(lo > 0.0, lo, np.where(hi < 0.0, -hi, 0.0))
-    feas = margin >= 0.0
-    # Windows [start, end] of feasible s, as (left edge, right edge, sample indices inside).
-    windows: list[tuple[float, float]] = []
-    n = s.size
-    i = 0
-    while i < n:
-        if not feas[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < n and feas[j + 1]:
-            j += 1
-        left = s[i] if i == 0 else _edge(p, float(s[i]), float(s[i - 1]))
-        right = s[j] if j == n - 1 else _edge(p, float(s[j]), float(s[j + 1]))
-        windows.append((float(left), float(right)))
-        i = j + 1
-    # Near-tangent windows: an infeasible local maximum of the margin that comes within c of zero.
-    for k in range(n):
-        if feas[k] or margin[k] < -c:
-            continue
-        left_ok = k == 0 or margin[k] >= margin[k - 1]
-        right_ok = k == n - 1 or margin[k] >= margin[k + 1]
-        if not (left_ok and right_ok):
-            continue
-        lo_s, hi_s = float(s[max(k - 1, 0)]), float(s[min(k + 1, n - 1)])
-        if hi_s <= lo_s:
-            continue
-        sm, fm = _golden_max(p.margin, lo_s, hi_s, 40)
-        if fm >= 0.0:
-            windows.append((_edge(p, sm, lo_s) if p.margin(lo_s) < 0 else lo_s,
-                            _edge(p, sm, hi_s) if p.margin(hi_s) < 0 else hi_s))
-    if not windows:
+    margin_a = c - np.where(np.minimum(e0, e1) > 0.0, np.minimum(e0, e1),
+                            np.where(np.maximum(e0, e1) < 0.0, -np.maximum(e0, e1), 0.0))
+    mhi_a = c - np.abs(e1)
+    g_a = _costs_ab(s_a, a, b, c, q_lo, q_hi)
+    k = int(np.argmin(g_a))
+    best_s, best_g = float(s_a[k]), float(g_a[k])
+    feas = margin_a >= 0.0
+    hf = mhi_a >= 0.0
+    # Cells where something happens: feasibility changes, kw_min stops being feasible, hidden pieces.
+    up = np.flatnonzero(~feas[:-1] & feas[1:]).tolist()
+    down = np.flatnonzero(feas[:-1] & ~feas[1:]).tolist()
+    kink = np.flatnonzero(hf[:-1] & ~hf[1:]).tolist()
+    hid_w = _near_maxima(margin_a, c)
+    hid_h = _near_maxima(mhi_a, c)
+    gmin = (np.isfinite(g_a) & np.concatenate(([True], g_a[1:] <= g_a[:-1]))
+            & np.concatenate((g_a[:-1] <= g_a[1:], [True])))
+    smooth = np.flatnonzero(gmin[1:-1]).tolist()
+    if not (up or down or kink or hid_w or hid_h or smooth) and not math.isfinite(best_g):
         return None
-    neg_cost = lambda x: -p.cost(x)  # noqa: E731
-    best_s, best_g = math.nan, math.inf
-    for left, right in windows:
-        # Candidates: both edges, the samples inside, then a golden polish around the best one.
-        inside = s[(s > left) & (s < right)]
-        cand = np.concatenate(([left], inside, [right]))
-        costs = np.array([p.cost(float(x)) for x in cand]) if cand.size <= 8 else _costs(p, cand)
-        k = int(np.argmin(costs))
-        if costs[k] < best_g:
-            best_s, best_g = float(cand[k]), float(costs[k])
-        lo_s, hi_s = float(cand[max(k - 1, 0)]), float(cand[min(k + 1, cand.size - 1)])
-        if hi_s > lo_s:
-            sm, gm = _golden_max(neg_cost, lo_s, hi_s, 30)
-            if -gm < best_g:
-                best_s, best_g = sm, -gm
+    s = s_a.tolist()
+    margin = margin_a.tolist()
+    mhi = mhi_a.tolist()
+    g = g_a.tolist()
+    cost, fw, fh = p.cost, p.margin, p.margin_hi
+    cands: list[float] = []
+    cands += [_root(fw, s[i + 1], margin[i + 1], s[i], margin[i]) for i in up]
+    cands += [_root(fw, s[i], margin[i], s[i + 1], margin[i + 1]) for i in down]
+    cands += [_root(fh, s[i], mhi[i], s[i + 1], mhi[i + 1]) for i in kink]
+    for left, right in _hidden_pieces(fw, s, margin, hid_w):
+        cands += [left, right]
+    cands += [right for _, right in _hidden_pieces(fh, s, mhi, hid_h)]
+    for x in cands:
+        gx = cost(x)
+        if gx < best_g:
+            best_s, best_g = x, gx
+    # Smooth local minima of g: polish from the sampled minimum and its neighbours (skip one whose
+    # parabola through the three samples cannot come within 1e-6 of the best point: g is ~quadratic there).
+    for j in smooth:
+        k = j + 1
+        if not s[k - 1] < s[k] < s[k + 1]:
+            continue
+        xv = _vertex(s[k - 1], g[k - 1], s[k], g[k], s[k + 1], g[k + 1])
+        if xv is not None:
+            h = s[k + 1] - s[k - 1]
+            d1 = (g[k] - g[k - 1]) / (s[k] - s[k - 1])
+            curv = ((g[k + 1] - g[k]) / (s[k + 1] - s[k]) - d1) / h
+            pred = g[k] - curv * (xv - s[k]) ** 2
+            if pred > best_g + 1e-6:
+                continue
+        xm, gm = _polish_min(cost, s[k - 1], g[k - 1], s[k], g[k], s[k + 1], g[k + 1])
+        if gm < best_g:
+            best_s, best_g = xm, gm
     if not math.isfinite(best_g):
         return None
     q = p.q_of(best_s)
     return None if q is None else (best_s, q)
 
 
-def _costs(p: _Problem, s: np.ndarray) -> np.ndarray:
-    """Vectorised ``g(s)``."""
-    a, b = p.sample(s)
-    c, q_lo, q_hi = p.c, p.q_lo, p.q_hi
+def _costs_ab(s: np.ndarray, a: np.ndarray, b: np.ndarray, c: float, q_lo: float, q_hi: float) -> np.ndarray:
+    """Vectorised ``g(s)`` from sampled ``a(s), b(s)``; inf where no q satisfies the W bound."""
     with np.errstate(divide="ignore", invalid="ignore"):
         sg = np.sign(b)
         ab = np.abs(b)

@@ -1,0 +1,19 @@
+"""Baseline trackers people use instead of boundtrack's, behind the same :class:`~boundtrack.control.Controller`.
+
+* :class:`KanayamaController` - Kanayama et al. 1990, limits clipped per axis or scaled (curvature kept).
+* :class:`MPCController` - linear tracking-error MPC after Klančar & Škrjanc 2007, limits as hard QP
+  constraints (OSQP, optional extra ``boundtrack[mpc]``).
+* :class:`PurePursuitController` - pure pursuit (Coulter 1992) on the timed reference, limits applied.
+
+:func:`make_controller` builds any of them, or boundtrack's own controllers, by name (:data:`CONTROLLERS`).
+"""
+
+from boundtrack.baselines.kanayama import KanayamaController, KanayamaGains
+from boundtrack.baselines.mpc import MPCController, MPCParams
+from boundtrack.baselines.pure_pursuit import PurePursuitController, PurePursuitParams
+from boundtrack.baselines.registry import CONTROLLERS, PARAMETERS, make_controller
+
+__all__ = [
+    "KanayamaController", "KanayamaGains", "MPCController", "MPCParams", "PurePursuitController",
+    "PurePursuitParams", "CONTROLLERS", "PARAMETERS", "make_controller",
+]

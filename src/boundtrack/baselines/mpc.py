@@ -1,0 +1,260 @@
+"""Linear tracking-error MPC after Klančar & Škrjanc (2007), with the velocity limits as hard QP constraints.
+
+osqp is an optional dependency (``pip install 'boundtrack[mpc]'``), imported when a controller is built.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from boundtrack.baselines._common import NAN, check_pose, check_reference, robot_frame_error
+from boundtrack.control.base import Command, Pose, Status
+from boundtrack.core.params import Limits, check_positive
+from boundtrack.core.reference import Reference
+
+#: A QP solution may sit this far (absolute, m/s or rad/s) outside a bound before the projection onto the
+#: bounds counts as a clip: OSQP's polished solutions land on active bounds to ~1e-9.
+PROJECTION_TOL = 1e-6
+
+
+def _import_osqp() -> Any:
+    try:
+        import osqp
+    except ImportError as exc:  # pragma: no cover - exercised only without the extra
+        raise ImportError("the MPC baseline needs osqp: pip install 'boundtrack[mpc]'") from exc
+    return osqp
+
+
+@dataclass(frozen=True, slots=True)
+class MPCParams:
+    """Horizon and weights of the tracking-error MPC.
+
+    ``horizon`` H (samples, >= 1); state weights ``q_x, q_y`` (1/m^2) and ``q_th`` (1/rad^2) on the predicted
+    error posture ``e_1..e_H``; input weights ``r_v`` (s^2/m^2), ``r_w`` (s^2/rad^2) on the feedback
+    ``u_0..u_{H-1}``; ``terminal`` multiplies the weight of ``e_H``. OSQP tolerances ``eps`` (absolute and
+    relative) and ``max_iter``.
+    """
+
+    horizon: int = 10
+    q_x: float = 1.0
+    q_y: float = 1.0
+    q_th: float = 0.1
+    r_v: float = 0.1
+    r_w: float = 0.1
+    terminal: float = 1.0
+    eps: float = 1e-5
+    max_iter: int = 4000
+
+    def __post_init__(self) -> None:
+        if int(self.horizon) != self.horizon or self.horizon < 1:
+            raise ValueError(f"horizon: must be an integer >= 1, got {self.horizon!r}")
+        object.__setattr__(self, "horizon", int(self.horizon))
+        for name in ("q_x", "q_y", "q_th", "r_v", "r_w", "terminal", "eps"):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
+            raise ValueError(f"max_iter: must be an integer >= 1, got {self.max_iter!r}")
+
+
+class MPCController:
+    """Feed-forward plus a QP feedback on the linearized tracking-error dynamics, limits as hard constraints.
+
+    Error posture ``e = (e_x, e_y, e_th)`` of the reference in the robot frame (as Kanayama's). Following
+    Klančar & Škrjanc, the command is the feed-forward minus a feedback ``u = (u_1, u_2)``::
+
+        v = v_r cos(e_th) - u_1,     w = w_r - u_2
+
+    which makes the error dynamics, linearized about ``e = 0, u = 0`` and discretized by Euler with T0::
+
+        e(k+1) = A(k) e(k) + B u(k),  A(k) = [[1, T0 w_r(k), 0], [-T0 w_r(k), 1, T0 v_r(k)], [0, 0, 1]],
+                                      B = [[T0, 0], [0, 0], [0, T0]]
+
+    with the reference's velocities ``v_r(k), w_r(k)`` (Eqs. 13-14) along the horizon. At each sample the QP::
+
+        minimise  sum_{k=1..H} e_k' Q e_k (x terminal at k = H) + sum_{k=0..H-1} u_k' R u_k
+        s.t.      e_{k+1} = A(k) e_k + B u_k,   e_0 = the measured error
+                  |v_r(k) c_k - u_1,k| <= v_max,   |w_r(k) - u_2,k| <= w_max      (k = 0..H-1)
+
+    bounds the **total** command (feed-forward plus feedback). ``c_0 = cos(e_th,0)``, so at k = 0 the bound is
+    exactly on the command sent; for k >= 1 ``c_k = 1`` (the linearization point). Sparse formulation (states
+    and inputs as variables): the cost matrix is constant, only the dynamics' entries and the bounds change,
+    updated in place; OSQP is warm-started from the previous solution shifted by one sample.
+
+    The sent command is projected onto the bounds (OSQP's tolerance can leave it ~eps outside); status
+    ``free``, or ``clipped`` when the projection moved it by more than ``PROJECTION_TOL`` or the QP failed. On
+    a failure (OSQP status other than solved / solved inaccurate, or a non-finite solution) the feed-forward
+    is clipped to the bounds and :attr:`failures` counts it.
+
+    Source: G. Klančar, I. Škrjanc, "Tracking-error model-based predictive control for mobile robots in real
+    time", Robotics and Autonomous Systems 55 (2007) 460-469 (ref. [3] of the paper); their controller has no
+    constraints and an explicit solution, adding the input bounds as hard QP constraints is the standard
+    extension [choice]. Solver: B. Stellato et al., "OSQP: an operator splitting solver for quadratic
+    programs", Math. Prog. Comp. 12 (2020).
+
+    Parameters
+    ----------
+    limits : the bounds |v| <= v_max (m/s), |w| <= w_max (rad/s) (required: they are the constraints).
+    sample_time : T0, s.
+    params : :class:`MPCParams`.
+    """
+
+    def __init__(self, limits: Limits, sample_time: float, *, params: MPCParams = MPCParams(),
+                 name: str = "mpc") -> None:
+        if not isinstance(limits, Limits):
+            raise ValueError(f"limits: the MPC needs Limits(v_max, w_max), got {limits!r}")
+        self._osqp = _import_osqp()
+        self.limits = limits
+        self.sample_time = check_positive("sample_time", sample_time)
+        self.params = params
+        self.name = name
+        self.failures = 0
+        self._build()
+
+    # --- QP structure -------------------------------------------------------------------------------------
+    def _build(self) -> None:
+        import scipy.sparse as sp
+
+        h, t0, p = self.params.horizon, self.sample_time, self.params
+        ne, nu = 3 * h, 2 * h
+        nz = ne + nu
+        self._h, self._ne = h, ne
+
+        qd = np.tile([p.q_x, p.q_y, p.q_th], h)
+        qd[-3:] *= p.terminal
+        rd = np.tile([p.r_v, p.r_w], h)
+        # OSQP minimises 0.5 z'Pz + q'z, so P = 2 diag(Q, R).
+        self._P = sp.diags(2.0 * np.concatenate((qd, rd))).tocsc()
+        self._q = np.zeros(nz)
+
+        # Constraint rows: 3H dynamics equalities e_{k+1} - A(k) e_k - B u_k = (A(0) e_0 if k == 0), then
+        # 2H box rows on u. Entries of A(k) that depend on the reference get a placeholder and their position
+        # in the CSC data array is found by tagging every entry with its COO index.
+        rows: list[int] = []
+        cols: list[int] = []
+        vals: list[float] = []
+        varying: dict[tuple[str, int], int] = {}
+
+        def add(r: int, c: int, v: float, tag: tuple[str, int] | None = None) -> None:
+            if tag is not None:
+                varying[tag] = len(vals)
+            rows.append(r)
+            cols.append(c)
+            vals.append(v)
+
+        for k in range(h):
+            r0 = 3 * k  # rows of e_{k+1}
+            for i in range(3):
+                add(r0 + i, r0 + i, 1.0)  # e_{k+1}
+            if k >= 1:
+                c0 = 3 * (k - 1)  # columns of e_k
+                for i in range(3):
+                    add(r0 + i, c0 + i, -1.0)
+                add(r0 + 0, c0 + 1, 1.0, ("wx", k))  # -T0 w_r(k) on e_y in the e_x row
+                add(r0 + 1, c0 + 0, 1.0, ("wy", k))  # +T0 w_r(k) on e_x in the e_y row
+                add(r0 + 1, c0 + 2, 1.0, ("v", k))  # -T0 v_r(k) on e_th in the e_y row
+            cu = ne + 2 * k
+            add(r0 + 0, cu + 0, -t0)
+            add(r0 + 2, cu + 1, -t0)
+        for j in range(nu):
+            add(ne + j, ne + j, 1.0)
+
+        coo = sp.coo_matrix((np.arange(1, len(vals) + 1, dtype=float), (rows, cols)), shape=(ne + nu, nz))
+        order = coo.tocsc()
+        order.sort_indices()
+        perm = order.data.astype(int) - 1  # CSC slot -> COO index
+        slot = np.empty_like(perm)
+        slot[perm] = np.arange(perm.size)  # COO index -> CSC slot
+        self._A = sp.csc_matrix((np.asarray(vals)[perm], order.indices.copy(), order.indptr.copy()),
+                                shape=order.shape)
+        ks = np.arange(1, h)
+        self._slot_wx = np.array([slot[varying[("wx", k)]] for k in ks], dtype=int)
+        self._slot_wy = np.array([slot[varying[("wy", k)]] for k in ks], dtype=int)
+        self._slot_v = np.array([slot[varying[("v", k)]] for k in ks], dtype=int)
+        self._Ax = self._A.data.copy()
+        self._l = np.zeros(ne + nu)
+        self._u = np.zeros(ne + nu)
+        self._solver: Any = None
+        self._solve_kwargs: dict[str, bool] = {}
+        self._z_prev: np.ndarray | None = None
+
+    def _setup(self) -> None:
+        osqp = self._osqp
+        # osqp 1.x renamed the settings (polish -> polishing, warm_start -> warm_starting) and warns unless
+        # solve() is told whether to raise; 0.6.x has neither.
+        modern = int(str(getattr(osqp, "__version__", "0")).split(".")[0]) >= 1
+        names = ("polishing", "warm_starting") if modern else ("polish", "warm_start")
+        self._solve_kwargs = {"raise_error": False} if modern else {}
+        self._solver = osqp.OSQP()
+        self._solver.setup(self._P, self._q, self._A, self._l, self._u, verbose=False,
+                           eps_abs=self.params.eps, eps_rel=self.params.eps, max_iter=self.params.max_iter,
+                           **{names[0]: True, names[1]: True})
+
+    def reset(self) -> None:
+        """Forget the warm start and the failure count before a new run."""
+        self._solver = None
+        self._z_prev = None
+        self.failures = 0
+
+    # --- one sample ---------------------------------------------------------------------------------------
+    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+        """Command for sample ``n`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        check_reference(reference, self.sample_time)
+        x, y, th = check_pose(pose)
+        n = int(n)
+        h, ne, t0 = self._h, self._ne, self.sample_time
+        lim = self.limits
+        last = len(reference) - 1
+        k = np.minimum(np.arange(n, n + h), last)
+        vr = reference.v[k]
+        wr = reference.w[k]
+        xd, yd = reference.point(n)
+        ex, ey, eth = robot_frame_error(x, y, th, xd, yd, float(reference.theta[k[0]]))
+
+        ax = self._Ax
+        ax[self._slot_wx] = -t0 * wr[1:]
+        ax[self._slot_wy] = t0 * wr[1:]
+        ax[self._slot_v] = -t0 * vr[1:]
+        # e_1 - B u_0 = A(0) e_0
+        w0, v0 = float(wr[0]), float(vr[0])
+        l, u = self._l, self._u
+        l[0] = u[0] = ex + t0 * w0 * ey
+        l[1] = u[1] = -t0 * w0 * ex + ey + t0 * v0 * eth
+        l[2] = u[2] = eth
+        vff = vr.copy()
+        vff[0] = v0 * math.cos(eth)
+        # v = vff - u1 in [-v_max, v_max]  <=>  u1 in [vff - v_max, vff + v_max]; likewise u2 with w_r.
+        l[ne::2] = vff - lim.v_max
+        u[ne::2] = vff + lim.v_max
+        l[ne + 1::2] = wr - lim.w_max
+        u[ne + 1::2] = wr + lim.w_max
+
+        if self._solver is None:
+            self._setup()
+            self._solver.update(Ax=ax, l=l, u=u)
+        else:
+            self._solver.update(Ax=ax, l=l, u=u)
+            if self._z_prev is not None:
+                self._solver.warm_start(x=self._z_prev)
+        res = self._solver.solve(**self._solve_kwargs)
+        z = res.x
+        ok = res.info.status_val in (1, 2) and z is not None and np.all(np.isfinite(z))  # solved (inaccurate)
+        if ok:
+            v_law = vff[0] - float(z[ne])
+            w_law = w0 - float(z[ne + 1])
+            # Shift the solution one sample for the next warm start (last block repeated).
+            zs = np.empty_like(z)
+            zs[:ne - 3], zs[ne - 3:ne] = z[3:ne], z[ne - 3:ne]
+            zs[ne:-2], zs[-2:] = z[ne + 2:], z[-2:]
+            self._z_prev = zs
+        else:
+            self.failures += 1
+            self._z_prev = None
+            v_law, w_law = float(vff[0]), w0
+        v = min(max(v_law, -lim.v_max), lim.v_max)
+        w = min(max(w_law, -lim.w_max), lim.w_max)
+        moved = abs(v - v_law) > PROJECTION_TOL or abs(w - w_law) > PROJECTION_TOL
+        status = Status.CLIPPED if (moved or not ok) else Status.FREE
+        return Command(v, w, v_law, w_law, NAN, NAN, status)

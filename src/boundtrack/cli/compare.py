@@ -1,0 +1,103 @@
+"""``boundtrack compare``: boundtrack against Kanayama, MPC, pure pursuit and the clipped original, in one run."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from boundtrack.cli.progress import progress
+
+
+def _split(values: list[str] | None) -> tuple[str, ...] | None:
+    """Accept both ``--x a b`` and ``--x a,b``."""
+    if values is None:
+        return None
+    out = tuple(p.strip() for v in values for p in v.split(",") if p.strip())
+    return out or None
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``compare`` subcommand to ``subparsers`` (from ``ArgumentParser.add_subparsers``)."""
+    from boundtrack.baselines import CONTROLLERS
+    from boundtrack.experiments.compare import DEFAULT_PLANTS, GROUPS, TUNING_BUDGET
+
+    sp = subparsers.add_parser(
+        "compare", help="compare boundtrack with Kanayama, MPC, pure pursuit and the clipped original",
+        description="Tune the baselines on a separate tuning set, then run every controller on every scenario "
+                    "x plant x disturbance and write DIR/comparison.csv, comparison.md (tables and verdict), "
+                    "tuning.json and figures/. DIR is replaced whole when the run completes.",
+        epilog="Examples: boundtrack compare --quick | boundtrack compare --scenarios paper far "
+               "--controllers boundtrack mpc --plant arc --disturbance none")
+    sp.add_argument("--scenarios", nargs="+", metavar="NAME",
+                    help=f"scenario names or groups ({', '.join(GROUPS)}, all); default: all")
+    sp.add_argument("--controllers", nargs="+", metavar="NAME",
+                    help=f"controllers among {', '.join(CONTROLLERS)}; default: all")
+    sp.add_argument("--plant", nargs="+", metavar="PLANT",
+                    help=f"plants (euler, arc, pioneer, pioneer-p3dx); default: {' '.join(DEFAULT_PLANTS)}")
+    sp.add_argument("--disturbance", default="both", metavar="none|eq26|both",
+                    help="without, with the Eq. 26 disturbance, or both (default: both)")
+    sp.add_argument("--quick", action="store_true",
+                    help="small run for CI: 2 short random references, tuning budget 4")
+    sp.add_argument("--tuning-budget", type=int, metavar="N",
+                    help=f"candidates per tuned baseline (default {TUNING_BUDGET}; 0 keeps the defaults)")
+    sp.add_argument("--seed", type=int, metavar="SEED", help="root seed of the evaluation's random references")
+    sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    sp.add_argument("--out", default="results/compare", metavar="DIR",
+                    help="output folder, replaced whole (default: results/compare)")
+    sp.set_defaults(func=handle)
+    return sp
+
+
+def settings_from_args(args: argparse.Namespace) -> Any:
+    """Validated :class:`~boundtrack.experiments.compare.CompareSettings`; ValueError names the option."""
+    from boundtrack.baselines import CONTROLLERS
+    from boundtrack.experiments.compare import (
+        DEFAULT_PLANTS, DISTURBANCES, EVAL_SEED, CompareSettings, resolve_scenario_names, scenario_catalogue,
+    )
+
+    dist = {"none": ("none",), "eq26": ("eq26",), "both": DISTURBANCES}.get(args.disturbance)
+    if dist is None:
+        raise ValueError(f"--disturbance: expected none, eq26 or both, got {args.disturbance!r}")
+    if args.tuning_budget is not None and args.tuning_budget < 0:
+        raise ValueError(f"--tuning-budget: must be >= 0, got {args.tuning_budget}")
+    scenarios = _split(args.scenarios)
+    seed = EVAL_SEED if args.seed is None else args.seed
+    if scenarios:
+        try:
+            resolve_scenario_names(scenarios, scenario_catalogue(quick=args.quick, seed=seed))
+        except ValueError as exc:
+            raise ValueError(f"--{exc}") from None
+    fields = {"controllers": _split(args.controllers) or CONTROLLERS, "plants": _split(args.plant) or DEFAULT_PLANTS}
+    try:
+        return CompareSettings(scenarios=scenarios, disturbances=dist, quick=args.quick,
+                               tuning_budget=args.tuning_budget, seed=seed, figures=not args.no_figures,
+                               **fields)
+    except ValueError as exc:
+        msg = str(exc)
+        for field, option in (("controllers", "--controllers"), ("plants", "--plant")):
+            if msg.startswith(field + ":"):
+                raise ValueError(option + msg[len(field):]) from None
+        raise
+
+
+def handle(args: argparse.Namespace) -> int:
+    """Run the comparison; print where the outputs are and the verdict of each target. Exit code 0."""
+    from boundtrack.experiments.compare import run_compare
+
+    settings = settings_from_args(args)
+    out = run_compare(args.out, settings, progress=progress)
+    v = out.verdict
+    print(f"{out.out_dir}: {len(out.rows)} runs -> comparison.csv, comparison.md, tuning.json"
+          + ("" if args.no_figures else ", figures/"))
+    if "violations" in v:
+        print(f"  boundtrack out-of-bound commands: {v['violations']['boundtrack_total']} "
+              f"[{'ok' if v['violations']['met'] else 'NO'}]")
+    if "iae" in v:
+        i = v["iae"]
+        print(f"  boundtrack IAE best in {i['boundtrack_best']}/{i['groups']}, within 10 % in "
+              f"{i['boundtrack_within_10pct']}/{i['groups']} [{'ok' if i['met'] else 'NO'}]")
+    if "compute" in v:
+        c = v["compute"]
+        print(f"  compute per sample: boundtrack {c['boundtrack_median_us']:.3g} us, mpc {c['mpc_median_us']:.3g} us, "
+              f"ratio {c['ratio']:.1f}x [{'ok' if c['met'] else 'NO'}]")
+    return 0

@@ -1,0 +1,129 @@
+"""Figures of the controller comparison (``boundtrack compare``): paths, IAE bars, compute bars.
+
+The ``draw_*`` functions draw on a given :class:`~matplotlib.axes.Axes` and return their artists; the
+``*_figure`` functions build a stand-alone :class:`~matplotlib.figure.Figure` (no pyplot state, no backend
+needed) for the experiment layer to save. Nothing here writes files or shows windows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from matplotlib.artist import Artist
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+#: One colour per controller name, stable across figures (others cycle through the default palette).
+COLORS: dict[str, str] = {
+    "boundtrack": "#d62728",
+    "fixed-clipped": "#9467bd",
+    "kanayama-clip": "#1f77b4",
+    "kanayama-scale": "#17becf",
+    "mpc": "#2ca02c",
+    "pure-pursuit": "#ff7f0e",
+    "fixed": "#7f7f7f",
+}
+
+
+def _color(name: str, i: int) -> str:
+    return COLORS.get(name, f"C{i % 10}")
+
+
+def draw_paths(
+    ax: Axes, reference_xy: np.ndarray, paths: Mapping[str, np.ndarray], *,
+    start: tuple[float, float, float] | None = None, title: str | None = None,
+) -> list[Artist]:
+    """Reference ``(N, 2)`` (m, dashed black) and each controller's path ``(M, 2)`` (m) on one axes.
+
+    ``start`` (x m, y m, theta rad) marks the robot's start with an arrow. Equal aspect. Returns the artists.
+    """
+    artists: list[Artist] = []
+    ref = np.asarray(reference_xy, dtype=float)
+    artists += ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, label="reference")
+    for i, (name, xy) in enumerate(paths.items()):
+        xy = np.asarray(xy, dtype=float)
+        lw = 1.8 if name == "boundtrack" else 1.0
+        artists += ax.plot(xy[:, 0], xy[:, 1], color=_color(name, i), lw=lw, label=name,
+                           zorder=3 if name == "boundtrack" else 2)
+    if start is not None:
+        x, y, th = start
+        artists.append(ax.annotate("", xy=(x + 0.4 * np.cos(th), y + 0.4 * np.sin(th)), xytext=(x, y),
+                                   arrowprops={"arrowstyle": "->", "color": "k"}))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(True, lw=0.3)
+    return artists
+
+
+def draw_grouped_bars(
+    ax: Axes, groups: Sequence[str], series: Mapping[str, Sequence[float]], *, ylabel: str,
+    log: bool = False, title: str | None = None,
+) -> list[Artist]:
+    """One cluster of bars per group, one bar per series (controller); NaN values are left empty."""
+    artists: list[Artist] = []
+    k = max(1, len(series))
+    width = 0.8 / k
+    x = np.arange(len(groups))
+    for i, (name, vals) in enumerate(series.items()):
+        v = np.asarray(vals, dtype=float)
+        artists.append(ax.bar(x + (i - (k - 1) / 2) * width, v, width, label=name, color=_color(name, i)))
+    ax.set_xticks(x, list(groups), rotation=60, ha="right", fontsize=7)
+    ax.set_ylabel(ylabel)
+    if log:
+        ax.set_yscale("log")
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(True, axis="y", lw=0.3)
+    return artists
+
+
+def draw_compute_bars(
+    ax: Axes, names: Sequence[str], median_us: Sequence[float], p99_us: Sequence[float], *,
+    title: str | None = None,
+) -> list[Artist]:
+    """Compute per sample (microseconds, log scale): bar = median, whisker up to the 99th percentile."""
+    med = np.asarray(median_us, dtype=float)
+    p99 = np.asarray(p99_us, dtype=float)
+    x = np.arange(len(names))
+    bars = ax.bar(x, med, color=[_color(n, i) for i, n in enumerate(names)])
+    err = ax.errorbar(x, med, yerr=[np.zeros_like(med), np.maximum(p99 - med, 0.0)], fmt="none", ecolor="k",
+                      capsize=3)
+    for xi, m in zip(x, med):
+        ax.text(xi, m, f"{m:.3g}", ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(x, list(names), rotation=30, ha="right", fontsize=8)
+    ax.set_yscale("log")
+    ax.set_ylabel("compute per sample (us): median, whisker p99")
+    if title:
+        ax.set_title(title)
+    ax.grid(True, axis="y", lw=0.3)
+    return [bars, err]
+
+
+def paths_figure(reference_xy: np.ndarray, paths: Mapping[str, np.ndarray], *,
+                 start: tuple[float, float, float] | None = None, title: str | None = None) -> Figure:
+    """A stand-alone figure of :func:`draw_paths`."""
+    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
+    draw_paths(fig.add_subplot(), reference_xy, paths, start=start, title=title)
+    return fig
+
+
+def bars_figure(groups: Sequence[str], series: Mapping[str, Sequence[float]], *, ylabel: str,
+                log: bool = False, title: str | None = None) -> Figure:
+    """A stand-alone figure of :func:`draw_grouped_bars`, wide enough for many groups."""
+    fig = Figure(figsize=(max(6.4, 0.45 * len(groups) * max(1, len(series)) / 3 + 3), 4.8), layout="constrained")
+    draw_grouped_bars(fig.add_subplot(), groups, series, ylabel=ylabel, log=log, title=title)
+    return fig
+
+
+def compute_figure(names: Sequence[str], median_us: Sequence[float], p99_us: Sequence[float], *,
+                   title: str | None = None) -> Figure:
+    """A stand-alone figure of :func:`draw_compute_bars`."""
+    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
+    draw_compute_bars(fig.add_subplot(), names, median_us, p99_us, title=title)
+    return fig

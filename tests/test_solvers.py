@@ -1,0 +1,264 @@
+"""The gain solvers of SPEC §3: bounds always held, statuses consistent, exact never beaten.
+
+The brute-force references are the independent vectorised helpers of conftest.py (SPEC §2 formulas).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from boundtrack.core.law import LOOKAHEADS, GainProblem
+from boundtrack.solvers import solve_gains
+from conftest import grid_best, random_problem, v_tol, w_tol
+
+FEASIBLE = ("interior", "v_bound", "w_bound")
+
+# ---------------------------------------------------------------------------------------------------------
+# Strategies: finite states and references, extreme ones included.
+
+coord = st.one_of(st.floats(-5.0, 5.0), st.floats(-1e3, 1e3), st.sampled_from([0.0, 1e3, -1e3]))
+# Robot offset from pd(n): exactly on it, tiny, ordinary, 1 km away.
+offset_len = st.one_of(st.sampled_from([0.0, 1e-13, 1e-9]), st.floats(0.0, 2.0), st.floats(1e2, 1e3))
+angle = st.floats(-10.0, 10.0)  # unwrapped headings are legal inputs
+# Turn of the reference between its two steps: straight, 90 degree corners, reversed, anything.
+turn = st.one_of(st.sampled_from([0.0, math.pi / 2, -math.pi / 2, math.pi]), st.floats(-math.pi, math.pi))
+t0s = st.sampled_from([1e-4, 1e-2, 0.05, 0.1, 1.0])
+limit = st.one_of(st.sampled_from([1e-3, 0.45, 0.5, 1e3]), st.floats(1e-3, 1e3))
+
+
+@st.composite
+def problems(draw, modes=LOOKAHEADS):
+    t0 = draw(t0s)
+    v_max, w_max = draw(limit), draw(limit)
+    x0, y0 = draw(coord), draw(coord)
+    th_d = draw(angle)
+    # Step length as a fraction of T0 v_max: up to 1.3 so that some references are too fast.
+    step = draw(st.one_of(st.just(0.0), st.floats(0.0, 1.3))) * t0 * v_max
+    x1, y1 = x0 + step * math.cos(th_d), y0 + step * math.sin(th_d)
+    th2 = th_d + draw(turn)
+    step2 = step * draw(st.sampled_from([1.0, 0.0, 0.5, 2.0]))
+    x2, y2 = x1 + step2 * math.cos(th2), y1 + step2 * math.sin(th2)
+    el, ea = draw(offset_len), draw(angle)
+    x, y = x0 - el * math.cos(ea), y0 - el * math.sin(ea)
+    kv_min = draw(st.sampled_from([0.92, 0.0, 0.5, 1.0]))
+    kw_min = draw(st.sampled_from([0.94, 0.0, 0.5, 1.0]))
+    kv_max = draw(st.sampled_from([1.0, kv_min, min(1.0, kv_min + 0.05)]))
+    kw_max = draw(st.sampled_from([1.0, kw_min, min(1.0, kw_min + 0.03)]))
+    mode = draw(st.sampled_from(modes))
+    prev = draw(st.one_of(st.none(), angle))
+    return GainProblem(pose=(x, y, draw(angle)), ref=((x0, y0), (x1, y1), (x2, y2)), sample_time=t0,
+                       v_max=v_max, w_max=w_max, kv_min=kv_min, kw_min=kw_min, kv_max=kv_max, kw_max=kw_max,
+                       heading_lookahead=mode, th_ez_prev=prev)
+
+
+def min_speed_over_box(p: GainProblem) -> float:
+    """min over kv in the box of |d + (1 - kv) e| / T0 (projection of a point on a segment)."""
+    (x0, y0), (x1, y1), _ = p.ref
+    x, y, _ = p.pose
+    e = np.array([x0 - x, y0 - y])
+    d = np.array([x1 - x0, y1 - y0])
+    s_lo, s_hi = 1.0 - p.kv_max, 1.0 - p.kv_min
+    ee = float(e @ e)
+    s = s_hi if ee == 0.0 else min(max(-float(d @ e) / ee, s_lo), s_hi)
+    return float(np.hypot(*(d + s * e))) / p.sample_time
+
+
+def _ulps(k: float, n: int = 2) -> list[float]:
+    out = [k]
+    lo = hi = k
+    for _ in range(n):
+        lo, hi = math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)
+        out += [lo, hi]
+    return out
+
+
+def check_solution(p: GainProblem, sol) -> None:
+    """Everything SPEC §3 promises of one solution."""
+    # The sent command: never outside the bounds, whatever the status.
+    assert 0.0 <= sol.v <= p.v_max
+    assert -p.w_max <= sol.w <= p.w_max
+    assert p.kv_min - 1e-12 <= sol.kv <= p.kv_max + 1e-12
+    assert p.kw_min - 1e-12 <= sol.kw <= p.kw_max + 1e-12
+    # v_cmd, w_cmd are the law's output at the chosen gains, up to the rounding of the reported gains
+    # (kv = 1 - s loses the low bits of s): they must match the law at gains within 2 ulps of kv, kw.
+    vs, ws = [], []
+    for kv in _ulps(sol.kv):
+        for kw in _ulps(sol.kw):
+            v_law, w_law = p.commands(kv, kw)
+            vs.append(v_law)
+            ws.append(w_law)
+    assert min(vs) - v_tol(p) <= sol.v_cmd <= max(vs) + v_tol(p)
+    assert min(ws) - w_tol(p) <= sol.w_cmd <= max(ws) + w_tol(p)
+    if sol.status in FEASIBLE:
+        assert sol.v_cmd <= p.v_max + v_tol(p)
+        assert abs(sol.w_cmd) <= p.w_max + w_tol(p)
+        assert sol.v == pytest.approx(sol.v_cmd, rel=0, abs=v_tol(p))
+        assert sol.w == pytest.approx(sol.w_cmd, rel=0, abs=w_tol(p))
+    if sol.status == "interior":
+        assert math.isclose(sol.kv, p.kv_min, abs_tol=1e-15)
+        assert math.isclose(sol.kw, p.kw_min, abs_tol=1e-15)
+    elif sol.status == "v_bound":
+        assert math.isclose(sol.kw, p.kw_min, abs_tol=1e-15)
+        assert sol.kv > p.kv_min
+        assert abs(sol.v_cmd - p.v_max) <= v_tol(p)
+    elif sol.status == "w_bound":
+        # The W bound shaped the answer: kw_min was not feasible at the smallest V-feasible kv, so the
+        # pair cannot be the all-lower-bounds one. (|W| need not sit at w_max: the optimum can be at a
+        # discontinuity of the law, e.g. where |Delta| drops below 1e-12 and th_ez := th.)
+        assert not (sol.kv == p.kv_min and sol.kw == p.kw_min)
+        v0, w0 = p.commands(p.kv_min, p.kw_min)
+        assert v0 > p.v_max or abs(w0) > p.w_max
+    elif sol.status == "infeasible_v":
+        assert min_speed_over_box(p) > p.v_max * (1 - 1e-9)
+        assert sol.v == p.v_max
+    elif sol.status == "infeasible_w":
+        assert abs(sol.w) == p.w_max
+        assert abs(sol.w_cmd) >= p.w_max * (1 - 1e-9)
+    else:
+        pytest.fail(f"unknown status {sol.status!r}")
+
+
+@settings(max_examples=250)
+@given(problems())
+def test_exact_sent_command_inside_bounds_and_status_consistent(p):
+    sol = solve_gains(p)
+    check_solution(p, sol)
+    assert sol.method == "exact"
+
+
+@settings(max_examples=120)
+@given(problems(), st.booleans())
+def test_exact_never_infeasible_when_a_coarse_grid_finds_a_point(p, keep_curvature):
+    sol = solve_gains(p, keep_curvature=keep_curvature)
+    assert 0.0 <= sol.v <= p.v_max and abs(sol.w) <= p.w_max
+    if sol.status.startswith("infeasible"):
+        assert grid_best(p, nv=201, nw=41) is None, f"exact said {sol.status} but a grid point is feasible"
+    if keep_curvature and sol.status == "infeasible_w" and sol.w_cmd != 0.0:
+        # Scaling V by W's saturation factor keeps the curvature V/W of the law's output.
+        assert sol.v * sol.w_cmd == pytest.approx(min(sol.v_cmd, p.v_max) * sol.w, rel=1e-9, abs=1e-300)
+
+
+@settings(max_examples=25)
+@given(problems())
+def test_slsqp_sent_command_inside_bounds(p):
+    sol = solve_gains(p, "slsqp")
+    assert 0.0 <= sol.v <= p.v_max and -p.w_max <= sol.w <= p.w_max
+    assert sol.status in FEASIBLE + ("infeasible_w", "infeasible_v")
+
+
+@pytest.mark.parametrize("mode", LOOKAHEADS)
+def test_exact_beats_dense_grid(mode):
+    """Exact objective <= best feasible grid point + 1e-9, on 100 random instances per mode.
+
+    Tolerance: the grid's points are exact (feasibility evaluated independently, in float64); the solver
+    brackets window edges to ~1e-15 in kv and polishes smooth minima to ~1e-10 in kv, where the objective's
+    slope is <= ~4, so it can trail the true optimum by < 1e-9 (measured: it never trailed the grid at all).
+    The grid (2001 x 401) resolves kv to 4e-5, finer than the ~1e-3 windows of ``predict`` mode.
+    """
+    rng = np.random.default_rng(20240 + LOOKAHEADS.index(mode))
+    statuses: Counter[str] = Counter()
+    for i in range(100):
+        p = random_problem(rng, mode)
+        sol = solve_gains(p)
+        statuses[sol.status] += 1
+        best = grid_best(p)
+        if best is None:
+            continue
+        assert sol.status in FEASIBLE, f"instance {i}: grid feasible at {best} but exact says {sol.status}: {p}"
+        check_solution(p, sol)
+        assert sol.objective <= best[0] + 1e-9, f"instance {i}: exact {sol.objective} > grid {best}: {p}"
+    # The generator must exercise the 1-D search, or the test would pass vacuously.
+    if mode != "previous":
+        assert statuses["w_bound"] >= 40, statuses
+    else:
+        assert statuses["w_bound"] >= 12, statuses
+
+
+def test_exact_finds_the_kw_min_kink_of_predict_mode():
+    """Regression: the optimum sits where kw = kw_min stops being feasible (kv ~ 0.99958), far from the
+    best sampled point of the 1-D search; the solver once returned kv 0.9398, kw 1 (objective worse by 4.7e-4)."""
+    p = GainProblem(pose=(1.2701547616980569, -0.8763130968053061, 1.9909802726520913),
+                    ref=((1.555299990687162, -0.3915332986795695), (1.5545389465941257, -0.3849041231093477),
+                         (1.5539504906818769, -0.37825740388166024)), sample_time=0.1, v_max=0.5, w_max=0.45)
+    sol = solve_gains(p)
+    best = grid_best(p, nv=8001, nw=401)
+    assert sol.status == "w_bound"
+    assert sol.objective <= best[0] + 1e-9
+    assert sol.kw == pytest.approx(0.94, abs=1e-12)
+    assert sol.kv == pytest.approx(0.99958, abs=1e-4)
+
+
+def test_exact_never_worse_than_slsqp():
+    """On 150 random instances (100 predict, 50 previous/same): whenever SLSQP's point is feasible within 1e-7,
+    exact objective <= SLSQP's + 1e-9. SPEC §3 [measured]: SLSQP stops worse or misses in 2-10 % of cases."""
+    rng = np.random.default_rng(7)
+    modes = ["predict"] * 100 + ["previous"] * 25 + ["same"] * 25
+    compared = worse_slsqp = 0
+    n_wb = 0
+    for i, mode in enumerate(modes):
+        p = random_problem(rng, mode)
+        ex = solve_gains(p)
+        sq = solve_gains(p, "slsqp")
+        n_wb += ex.status == "w_bound"
+        v, w = p.commands(sq.kv, sq.kw)
+        in_box = p.kv_min - 1e-7 <= sq.kv <= p.kv_max + 1e-7 and p.kw_min - 1e-7 <= sq.kw <= p.kw_max + 1e-7
+        if not (in_box and v <= p.v_max + 1e-7 and abs(w) <= p.w_max + 1e-7):
+            continue
+        compared += 1
+        assert ex.status in FEASIBLE, f"instance {i}: SLSQP feasible at ({sq.kv}, {sq.kw}), exact {ex.status}: {p}"
+        assert ex.objective <= sq.objective + 1e-9, f"instance {i}: exact {ex.objective} > slsqp {sq.objective}: {p}"
+        worse_slsqp += sq.objective > ex.objective + 1e-9
+    assert compared >= 100
+    assert n_wb >= 50
+
+
+def test_exact_never_worse_than_trust_constr():
+    """A few instances (trust-constr costs ~50 ms a call); SPEC §3: it lands ~1e-5 above the optimum."""
+    rng = np.random.default_rng(11)
+    for i in range(5):
+        p = random_problem(rng, "predict")
+        ex = solve_gains(p)
+        tc = solve_gains(p, "trust-constr")
+        assert 0.0 <= tc.v <= p.v_max and abs(tc.w) <= p.w_max
+        v, w = p.commands(tc.kv, tc.kw)
+        in_box = p.kv_min - 1e-7 <= tc.kv <= p.kv_max + 1e-7 and p.kw_min - 1e-7 <= tc.kw <= p.kw_max + 1e-7
+        if in_box and v <= p.v_max + 1e-7 and abs(w) <= p.w_max + 1e-7:
+            assert ex.status in FEASIBLE
+            assert ex.objective <= tc.objective + 1e-9, f"instance {i}: {p}"
+
+
+def test_closed_form_path_is_the_global_optimum_when_kw_min_fits():
+    """Robot on a straight reference, behind it: both gains at their lower bounds (status interior)."""
+    p = GainProblem(pose=(-0.05, 0.0, 0.0), ref=((0.0, 0.0), (0.03, 0.0), (0.06, 0.0)), sample_time=0.1,
+                    v_max=0.5, w_max=0.45)
+    sol = solve_gains(p)
+    assert sol.status == "interior"
+    assert (sol.kv, sol.kw) == (pytest.approx(0.92, abs=1e-15), pytest.approx(0.94, abs=1e-15))
+    # Far behind: V binds; kv is the root of |d + (1-kv) e| = T0 v_max.
+    p = GainProblem(pose=(-2.0, 0.0, 0.0), ref=((0.0, 0.0), (0.03, 0.0), (0.06, 0.0)), sample_time=0.1,
+                    v_max=0.5, w_max=0.45)
+    sol = solve_gains(p)
+    assert sol.status == "v_bound"
+    assert sol.kv == pytest.approx(1.0 - (0.05 - 0.03) / 2.0, abs=1e-12)
+    assert sol.v == pytest.approx(0.5, abs=1e-12)
+
+
+def test_too_fast_reference_is_infeasible_v_and_saturated():
+    p = GainProblem(pose=(0.0, 0.0, 0.0), ref=((0.0, 0.0), (0.08, 0.0), (0.16, 0.0)), sample_time=0.1,
+                    v_max=0.5, w_max=0.45)
+    sol = solve_gains(p)
+    assert sol.status == "infeasible_v"
+    assert sol.v == 0.5 and sol.v_cmd == pytest.approx(0.8)
+
+
+def test_unknown_method_rejected():
+    p = GainProblem(pose=(0.0, 0.0, 0.0), ref=((0.0, 0.0), (0.03, 0.0), (0.06, 0.0)), sample_time=0.1,
+                    v_max=0.5, w_max=0.45)
+    with pytest.raises(ValueError, match="method"):
+        solve_gains(p, "fmincon")
