@@ -21,14 +21,15 @@ class LaserConfig:
     """Laser parameters (SPEC §6).
 
     fov : field of view, rad (pi: 180 deg).
-    beams : number of beams, 181 (1 deg) or 361 (0.5 deg).
+    beams : number of beams, 181 (1 deg) or 361 (0.5 deg, the default **[choice]**: at 1 deg a person 5 m away
+        returns only 3-4 beams, too few to tell from noise).
     max_range, min_range : m (8 m, 0.2 m).
     sigma : range noise standard deviation, m (0.01).
     dropout : probability that a beam returns nothing (reported as max range), in [0, 1).
     """
 
     fov: float = math.pi
-    beams: int = 181
+    beams: int = 361
     max_range: float = 8.0
     min_range: float = 0.2
     sigma: float = 0.01

@@ -7,8 +7,8 @@ the robot's start pose ``(x, y, theta)`` (default ``(-9, 2, 0)``, Section 4.5), 
 Built-ins (all **[choice]**, drawn to look like the paper's Figs. 16-17):
 
 - ``free``: no walls (Fig. 16); the arena is a 24 m x 16 m box around the start.
-- ``room``: a 14 m x 10 m room with four corners, a partition stub, a cabinet and a free-standing panel
-  (Fig. 17's "walls and line-shaped objects").
+- ``room``: a 14 m x 10 m room with four corners, a partition stub, a cabinet and a free-standing panel 2.5 m
+  long and 10 cm thick (Fig. 17's "walls and line-shaped objects").
 - ``corridor``: two 8 m x 8 m rooms joined by a 6 m corridor 2 m wide with a door at each end.
 """
 
@@ -39,8 +39,9 @@ class World:
     walls : array, shape (M, 2*2) — ``[x1, y1, x2, y2]`` per wall, m. M may be 0.
     robot_start : ``(x, y, theta)`` m, m, rad.
     agent_start : ``(x, y)`` m, or None to draw one per episode (see :func:`boundtrack.casestudy.agent`).
-    arena : ``(xmin, xmax, ymin, ymax)`` m: the agent stays inside it; defaults to the walls' bounding box
-        (or 12 m around the robot start when there are no walls).
+    arena : ``(xmin, xmax, ymin, ymax)`` m: the agent stays inside it; defaults to the bounding box of the
+        walls and the robot start (at least 2 m each way), or a 24 m x 16 m box ahead of the robot start when
+        there are no walls.
     """
 
     name: str
@@ -69,10 +70,15 @@ class World:
             if len(a) != 2:
                 raise ValueError(f"agent_start: expected [x, y], got {list(self.agent_start)}")
             object.__setattr__(self, "agent_start", a)
+        if distance_to_segments(np.array([rs[:2]]), walls)[0] < ROBOT_RADIUS:
+            raise ValueError(f"robot_start: {list(rs)} is closer than {ROBOT_RADIUS} m to a wall")
         if self.arena is None:
             if walls.shape[0]:
-                xs, ys = walls[:, [0, 2]], walls[:, [1, 3]]
-                box = (float(xs.min()), float(xs.max()), float(ys.min()), float(ys.max()))
+                xs = np.concatenate((walls[:, 0], walls[:, 2], [rs[0]]))
+                ys = np.concatenate((walls[:, 1], walls[:, 3], [rs[1]]))
+                pad_x, pad_y = max(0.0, 1.0 - np.ptp(xs) / 2), max(0.0, 1.0 - np.ptp(ys) / 2)
+                box = (float(xs.min() - pad_x), float(xs.max() + pad_x), float(ys.min() - pad_y),
+                       float(ys.max() + pad_y))
             else:
                 x0, y0 = rs[0], rs[1]
                 box = (x0 - 3.0, x0 + 21.0, y0 - 8.0, y0 + 8.0)
@@ -81,8 +87,6 @@ class World:
         if len(ar) != 4 or ar[0] >= ar[1] or ar[2] >= ar[3]:
             raise ValueError(f"arena: expected [xmin, xmax, ymin, ymax] with min < max, got {list(ar)}")
         object.__setattr__(self, "arena", ar)
-        if self.clearance(np.array(rs[:2]))[0] < ROBOT_RADIUS:
-            raise ValueError(f"robot_start: {list(rs)} is closer than {ROBOT_RADIUS} m to a wall")
 
     # --- geometric queries -------------------------------------------------------------------------------
 
@@ -143,9 +147,11 @@ def builtin(name: str) -> World:
         return World("free", np.zeros((0, 4)))
     if name == "room":
         walls = _box(-11.0, -3.0, 3.0, 7.0)
-        walls += [[-4.0, 7.0, -4.0, 4.8]]  # a partition stub from the top wall (two convex corners)
+        # Objects have a thickness: a zero-thickness wall seen edge-on and then from the side would look to
+        # scan differencing like something that moved in.
+        walls += _box(-4.05, 4.8, -3.95, 7.0)[:3]  # a partition stub from the top wall (two convex corners)
         walls += _box(-1.5, -3.0, 0.3, -2.0)  # a cabinet against the bottom wall
-        walls += [[1.0, 2.0, 1.0, 4.5]]  # a free-standing panel (a line-shaped object)
+        walls += _box(0.95, 2.0, 1.05, 4.5)  # a free-standing panel, 10 cm thick (a line-shaped object)
         return World("room", np.array(walls))
     if name == "corridor":
         walls = [[-12.0, -2.0, -4.0, -2.0], [-12.0, 6.0, -4.0, 6.0], [-12.0, -2.0, -12.0, 6.0],

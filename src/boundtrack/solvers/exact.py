@@ -7,10 +7,13 @@ With ``s = 1 - kv`` and ``q = 1 - kw`` the problem is: maximise-ish ``-( (1-s)^2
 
 The objective decreases in both s and q, so if ``q*`` at the largest V-feasible s equals its upper end, that
 pair is the global optimum (closed-form path: statuses ``interior`` and ``v_bound``). Otherwise the problem is
-one-dimensional in s over the V interval: non-smooth, possibly a union of narrow windows. The search samples s,
-refines adaptively until ``a`` and ``a + q b`` move less than c/2 between neighbours (so no window is crossed
-unseen), finds the window edges by safeguarded secant/bisection, probes near-tangent windows, and polishes the
-minimum of ``g(s) = (1-s)^2 + (1-q*(s))^2`` in each window by golden section.
+one-dimensional in s over the V interval: non-smooth, possibly a union of narrow windows. :func:`search`
+samples s in one vectorised call, refines adaptively until ``a + q b`` moves less than c/2 between neighbours
+for q at both ends of its interval (so no window is crossed unseen), and then visits, right to left, every
+cell that can hold the optimum: window edges and the ends of the pieces where kw = kw_min is feasible
+(Illinois root finding to 1e-14), windows hidden inside a cell (probed from sampled near-feasible maxima), and
+smooth local minima of ``g(s) = (1-s)^2 + (1-q*(s))^2`` (safeguarded parabolic steps). A cell is skipped when
+no point in it can beat the best found, by the rigorous bound ``g >= (1 - s_right)^2 + (1 - q_hi)^2``.
 """
 
 from __future__ import annotations
@@ -280,34 +283,44 @@ def search(p: _Problem, s_lo: float, s_hi: float) -> tuple[float, float] | None:
     mhi = mhi_a.tolist()
     g = g_a.tolist()
     cost, fw, fh = p.cost, p.margin, p.margin_hi
-    cands: list[float] = []
-    cands += [_root(fw, s[i + 1], margin[i + 1], s[i], margin[i]) for i in up]
-    cands += [_root(fw, s[i], margin[i], s[i + 1], margin[i + 1]) for i in down]
-    cands += [_root(fh, s[i], mhi[i], s[i + 1], mhi[i + 1]) for i in kink]
-    for left, right in _hidden_pieces(fw, s, margin, hid_w):
-        cands += [left, right]
-    cands += [right for _, right in _hidden_pieces(fh, s, mhi, hid_h)]
-    for x in cands:
-        gx = cost(x)
-        if gx < best_g:
-            best_s, best_g = x, gx
-    # Smooth local minima of g: polish from the sampled minimum and its neighbours (skip one whose
-    # parabola through the three samples cannot come within 1e-6 of the best point: g is ~quadratic there).
-    for j in smooth:
-        k = j + 1
-        if not s[k - 1] < s[k] < s[k + 1]:
+    # Every task lives in a cell [s[i], s[i+1]] (or [s[k-1], s[k+1]]), where no point can cost less than
+    # (1 - right end)^2 + (1 - q_hi)^2: tasks are done right to left and skipped once that bound cannot
+    # beat the best point found (rigorous pruning; the optimum is usually the rightmost kink).
+    tasks: list[tuple[float, int, int]] = []
+    tasks += [(s[i + 1], 0, i) for i in kink]
+    tasks += [(s[i + 1], 1, i) for i in down]
+    tasks += [(s[i + 1], 2, i) for i in up]
+    tasks += [(s[k + 1], 3, k) for k in hid_h]
+    tasks += [(s[k + 1], 4, k) for k in hid_w]
+    tasks += [(s[j + 2], 5, j + 1) for j in smooth]
+    tasks.sort(key=lambda t: -t[0])
+    floor_q = (1.0 - q_hi) ** 2
+    for right, kind, i in tasks:
+        if (1.0 - right) ** 2 + floor_q >= best_g:
             continue
-        xv = _vertex(s[k - 1], g[k - 1], s[k], g[k], s[k + 1], g[k + 1])
-        if xv is not None:
-            h = s[k + 1] - s[k - 1]
-            d1 = (g[k] - g[k - 1]) / (s[k] - s[k - 1])
-            curv = ((g[k + 1] - g[k]) / (s[k + 1] - s[k]) - d1) / h
-            pred = g[k] - curv * (xv - s[k]) ** 2
-            if pred > best_g + 1e-6:
+        if kind == 0:
+            xs = [_root(fh, s[i], mhi[i], s[i + 1], mhi[i + 1])]
+        elif kind == 1:
+            xs = [_root(fw, s[i], margin[i], s[i + 1], margin[i + 1])]
+        elif kind == 2:
+            xs = [_root(fw, s[i + 1], margin[i + 1], s[i], margin[i])]
+        elif kind == 3:
+            xs = [r for _, r in _hidden_pieces(fh, s, mhi, [i])]
+        elif kind == 4:
+            xs = [x for piece in _hidden_pieces(fw, s, margin, [i]) for x in piece]
+        else:
+            k = i
+            if not s[k - 1] < s[k] < s[k + 1]:
                 continue
-        xm, gm = _polish_min(cost, s[k - 1], g[k - 1], s[k], g[k], s[k + 1], g[k + 1])
-        if gm < best_g:
-            best_s, best_g = xm, gm
+            # A smooth local minimum: polish from the sampled minimum and its neighbours.
+            xm, gm = _polish_min(cost, s[k - 1], g[k - 1], s[k], g[k], s[k + 1], g[k + 1])
+            if gm < best_g:
+                best_s, best_g = xm, gm
+            continue
+        for x in xs:
+            gx = cost(x)
+            if gx < best_g:
+                best_s, best_g = x, gx
     if not math.isfinite(best_g):
         return None
     q = p.q_of(best_s)
