@@ -27,6 +27,7 @@ from boundtrack.core.law import angular_terms, angular_terms_array
 INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V = "interior", "v_bound", "w_bound", "infeasible_w", "infeasible_v"
 
 _GRID = 65  # first sampling of the 1-D search (one vectorised evaluation)
+_UNIT = np.linspace(0.0, 1.0, _GRID)
 _REFINE_ROUNDS = 12  # each halves the cells where a or a + q b still moves more than c/2
 _ROOT_TOL = 1e-14
 _GOLD = 0.3819660112501051
@@ -62,7 +63,9 @@ def best_q(a: float, b: float, c: float, q_lo: float, q_hi: float) -> float | No
         lo, hi = (c - a) / b, (-c - a) / b
     lo = max(lo, q_lo)
     hi = min(hi, q_hi)
-    return hi if lo <= hi else None
+    # The slack absorbs the rounding of the divisions at a boundary point found by root finding on
+    # |a + q b| <= c itself; the command sent is clamped into the bounds in any case.
+    return (hi if hi >= q_lo else q_lo) if lo <= hi + 1e-12 else None
 
 
 def least_w_q(a: float, b: float, q_lo: float, q_hi: float) -> float:
@@ -200,7 +203,7 @@ def _vertex(x0: float, f0: float, x1: float, f1: float, x2: float, f2: float) ->
 
 def _samples(p: _Problem, s_lo: float, s_hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample s on [s_lo, s_hi], refined where the W endpoints move more than c/2 between neighbours."""
-    s = np.linspace(s_lo, s_hi, _GRID)
+    s = s_lo + (s_hi - s_lo) * _UNIT
     a, b = p.sample(s)
     tol = 0.5 * p.c
     for _ in range(_REFINE_ROUNDS):
@@ -294,16 +297,36 @@ def search(p: _Problem, s_lo: float, s_hi: float) -> tuple[float, float] | None:
     tasks += [(s[k + 1], 4, k) for k in hid_w]
     tasks += [(s[j + 2], 5, j + 1) for j in smooth]
     tasks.sort(key=lambda t: -t[0])
+    kink_set, down_set = set(kink), set(down)
+    edge_cells = kink_set | down_set | set(up)
+    roots: dict[int, float] = {}
+
+    def edge_root(i: int) -> float:
+        """The exact boundary point in edge cell i (kink first, then window edge), computed once."""
+        if i not in roots:
+            if i in kink_set:
+                roots[i] = _root(fh, s[i], mhi[i], s[i + 1], mhi[i + 1])
+            elif i in down_set:
+                roots[i] = _root(fw, s[i], margin[i], s[i + 1], margin[i + 1])
+            else:
+                roots[i] = _root(fw, s[i + 1], margin[i + 1], s[i], margin[i])
+        return roots[i]
+
     floor_q = (1.0 - q_hi) ** 2
     for right, kind, i in tasks:
         if (1.0 - right) ** 2 + floor_q >= best_g:
             continue
         if kind == 0:
             xs = [_root(fh, s[i], mhi[i], s[i + 1], mhi[i + 1])]
+            roots.setdefault(i, xs[0])
         elif kind == 1:
             xs = [_root(fw, s[i], margin[i], s[i + 1], margin[i + 1])]
+            if i not in kink_set:
+                roots.setdefault(i, xs[0])
         elif kind == 2:
             xs = [_root(fw, s[i + 1], margin[i + 1], s[i], margin[i])]
+            if i not in kink_set:
+                roots.setdefault(i, xs[0])
         elif kind == 3:
             xs = [r for _, r in _hidden_pieces(fh, s, mhi, [i])]
         elif kind == 4:
@@ -311,6 +334,26 @@ def search(p: _Problem, s_lo: float, s_hi: float) -> tuple[float, float] | None:
         else:
             k = i
             if not s[k - 1] < s[k] < s[k + 1]:
+                continue
+            if k - 1 in edge_cells or k in edge_cells:
+                # The sampled minimum sits beside a kink or window edge, which its root task solves
+                # exactly; polish only the smooth side, bracketed by that root.
+                if k - 1 in edge_cells and k in edge_cells:
+                    continue
+                if k - 1 in edge_cells:
+                    xr = edge_root(k - 1)
+                    gr = cost(xr)
+                    if not (xr < s[k] and math.isfinite(gr) and gr >= g[k]):
+                        continue
+                    xm, gm = _polish_min(cost, xr, gr, s[k], g[k], s[k + 1], g[k + 1])
+                else:
+                    xr = edge_root(k)
+                    gr = cost(xr)
+                    if not (xr > s[k] and math.isfinite(gr) and gr >= g[k]):
+                        continue
+                    xm, gm = _polish_min(cost, s[k - 1], g[k - 1], s[k], g[k], xr, gr)
+                if gm < best_g:
+                    best_s, best_g = xm, gm
                 continue
             # A smooth local minimum: polish from the sampled minimum and its neighbours.
             xm, gm = _polish_min(cost, s[k - 1], g[k - 1], s[k], g[k], s[k + 1], g[k + 1])

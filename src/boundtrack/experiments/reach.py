@@ -1,0 +1,122 @@
+"""Run the case study and write its outputs (issue 3 item 8): one episode, or a seeded campaign.
+
+``run_reach`` writes ``DIR/<name>/timeseries.csv``, ``summary.json``, ``scene.png`` (Figs. 16a/17a),
+``controls.png`` (Figs. 16b/17b), ``figure.png`` (both) and, with ``animate``, ``run.gif``; ``run_campaign``
+writes ``DIR/episodes.csv``, ``DIR/summary.json`` and ``DIR/distance.png`` (Fig. 18). An episode folder is
+built in a staging folder and moved into place whole, so a failed run leaves no half-written folder; the
+campaign's files are each written atomically (its folder may hold other things).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import numpy as np
+
+from boundtrack.casestudy import campaign as cs_campaign
+from boundtrack.casestudy.episode import EpisodeConfig, EpisodeResult, FaultConfig, run_episode
+from boundtrack.casestudy.world import World
+from boundtrack.io.atomic import staged_dir, write_json
+from boundtrack.io.tables import write_columns, write_rows
+
+#: Columns of timeseries.csv, in order (see docs/casestudy.md).
+TIMESERIES_COLUMNS = (
+    "t", "x", "y", "theta", "x_est", "y_est", "theta_est", "agent_x", "agent_y", "agent_x_est", "agent_y_est",
+    "detected", "det_x", "det_y", "in_field", "detection_source", "v", "w", "v_cmd", "w_cmd", "kv", "kw",
+    "status", "distance", "clearance", "plan_kind", "plan_speed", "sd_x", "sd_y", "sd_theta",
+    "t_scan_ms", "t_slam_ms", "t_detection_ms", "t_planning_ms", "t_control_ms",
+)
+
+
+def make_config(*, use_slam: bool = True, faults: bool = False, time_limit: float = 60.0) -> EpisodeConfig:
+    """The episode configuration of the CLI: defaults, optionally without SLAM and with the fault set."""
+    return EpisodeConfig(use_slam=use_slam, time_limit=time_limit,
+                         faults=FaultConfig.standard() if faults else FaultConfig())
+
+
+def timeseries(res: EpisodeResult) -> dict[str, np.ndarray]:
+    """The columns of timeseries.csv (one row per sample, SPEC §7)."""
+    a = res.arrays
+    cov = a["pose_cov"]
+    tm = 1e3 * a["timings"]
+    cols = {
+        "t": a["t"], "x": a["pose"][:, 0], "y": a["pose"][:, 1], "theta": a["pose"][:, 2],
+        "x_est": a["pose_est"][:, 0], "y_est": a["pose_est"][:, 1], "theta_est": a["pose_est"][:, 2],
+        "agent_x": a["agent"][:, 0], "agent_y": a["agent"][:, 1],
+        "agent_x_est": a["agent_est"][:, 0], "agent_y_est": a["agent_est"][:, 1],
+        "detected": a["detected"], "det_x": a["det_xy"][:, 0], "det_y": a["det_xy"][:, 1],
+        "in_field": a["in_field"], "detection_source": a["source"],
+        "v": a["v"], "w": a["w"], "v_cmd": a["v_cmd"], "w_cmd": a["w_cmd"], "kv": a["kv"], "kw": a["kw"],
+        "status": a["status"], "distance": a["distance"], "clearance": a["clearance"],
+        "plan_kind": a["plan_kind"], "plan_speed": a["plan_speed"],
+        "sd_x": np.sqrt(cov[:, 0, 0]), "sd_y": np.sqrt(cov[:, 1, 1]), "sd_theta": np.sqrt(cov[:, 2, 2]),
+        "t_scan_ms": tm[:, 0], "t_slam_ms": tm[:, 1], "t_detection_ms": tm[:, 2], "t_planning_ms": tm[:, 3],
+        "t_control_ms": tm[:, 4],
+    }
+    assert tuple(cols) == TIMESERIES_COLUMNS
+    return cols
+
+
+def _write_episode(folder: Path, res: EpisodeResult, seed: int, animate: bool) -> None:
+    from boundtrack.plot import casestudy as plot  # plotting only where files are written
+
+    write_columns(folder / "timeseries.csv", timeseries(res))
+    summary = dict(res.summary, seed=int(seed), limits={"v_max": res.config.limits.v_max,
+                                                          "w_max": res.config.limits.w_max},
+                   sample_time=res.config.sample_time, reach_radius=res.config.reach_radius)
+    write_json(folder / "summary.json", summary)
+    fig = plot.episode_figure(res)
+    fig.savefig(folder / "figure.png", dpi=130)
+    plot.close(fig)
+    for fname, draw in (("scene.png", plot.plot_scene), ("controls.png", plot.plot_controls)):
+        fig, ax = plot.single_axes()
+        draw(ax, res)
+        fig.tight_layout()
+        fig.savefig(folder / fname, dpi=130)
+        plot.close(fig)
+    if animate:
+        anim = plot.animation(res)
+        anim.save(str(folder / "run.gif"), writer=plot.gif_writer(5))
+        plot.close(anim)
+
+
+def run_reach(world: World, out: str | Path, *, seed: int = 0, name: str | None = None, use_slam: bool = True,
+              animate: bool = False, faults: bool = False, time_limit: float = 60.0) -> tuple[Path, EpisodeResult]:
+    """Run one episode (generator ``default_rng(seed)``) and write ``out/<name>/``. Returns the folder."""
+    if name is not None and (not name or "/" in name or name in (".", "..")):
+        raise ValueError(f"name: expected a plain folder name, got {name!r}")
+    name = name or f"reach-{world.name}-seed{seed}"
+    res = run_episode(world, np.random.default_rng(int(seed)), make_config(use_slam=use_slam, faults=faults,
+                                                                            time_limit=time_limit))
+    final = Path(out) / name
+    with staged_dir(final) as tmp:
+        _write_episode(tmp, res, seed, animate)
+    return final, res
+
+
+def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0, use_slam: bool = True,
+                 faults: bool = False, time_limit: float = 60.0,
+                 wrap_iter: Callable[[Iterable[EpisodeResult]], Iterable[EpisodeResult]] | None = None
+                 ) -> tuple[Path, cs_campaign.CampaignResult]:
+    """Run ``episodes`` seeded episodes and write ``out/episodes.csv``, ``summary.json``, ``distance.png``."""
+    if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
+        raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
+    from boundtrack.plot import casestudy as plot
+
+    cfg = make_config(use_slam=use_slam, faults=faults, time_limit=time_limit)
+    result = cs_campaign.run_campaign(world, int(episodes), int(seed), cfg, wrap_iter=wrap_iter)
+    final = Path(out)
+    agg = dict(result.aggregate, world=world.name, seed=int(seed), slam=use_slam, faults=faults,
+               limits={"v_max": cfg.limits.v_max, "w_max": cfg.limits.w_max})
+    # The campaign folder may hold other results: each file is replaced atomically, the folder is kept.
+    write_rows(final / "episodes.csv", result.episodes)
+    write_json(final / "summary.json", agg)
+    fig = plot.distance_figure(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
+                                                    f"success {100 * agg['success_rate']:.0f} %")
+    with staged_dir(final / ".distance-png") as tmp:  # savefig is not atomic: render aside, then rename
+        fig.savefig(tmp / "distance.png", dpi=130)
+        (tmp / "distance.png").replace(final / "distance.png")
+    plot.close(fig)
+    return final, dataclasses.replace(result, aggregate=agg)
