@@ -206,11 +206,20 @@ def _samples(p: _Problem, s_lo: float, s_hi: float) -> tuple[np.ndarray, np.ndar
     s = s_lo + (s_hi - s_lo) * _UNIT
     a, b = p.sample(s)
     tol = 0.5 * p.c
-    for _ in range(_REFINE_ROUNDS):
-        e0 = a + p.q_lo * b
-        e1 = a + p.q_hi * b
-        jump = (np.abs(np.diff(e0)) > tol) | (np.abs(np.diff(e1)) > tol)
-        jump &= np.diff(s) > 1e-12
+    q_lo, q_hi = p.q_lo, p.q_hi
+    for rnd in range(_REFINE_ROUNDS):
+        da = np.diff(a)
+        db = np.diff(b)
+        move = np.abs(da + q_lo * db)
+        np.maximum(move, np.abs(da + q_hi * db), out=move)
+        jump = move > tol
+        if not jump.any():
+            break
+        # A jump of a or b by ~2pi is the wrap at +-pi, a true discontinuity that refinement cannot
+        # resolve: the root tasks bracket it instead.
+        jump &= (np.abs(da) < np.pi) & (np.abs(db) < np.pi)
+        if rnd:
+            jump &= np.diff(s) > 1e-12
         if not jump.any():
             break
         idx = np.flatnonzero(jump)
@@ -371,15 +380,19 @@ def search(p: _Problem, s_lo: float, s_hi: float) -> tuple[float, float] | None:
 
 
 def _costs_ab(s: np.ndarray, a: np.ndarray, b: np.ndarray, c: float, q_lo: float, q_hi: float) -> np.ndarray:
-    """Vectorised ``g(s)`` from sampled ``a(s), b(s)``; inf where no q satisfies the W bound."""
+    """Vectorised ``g(s)`` from sampled ``a(s), b(s)``; inf where no q satisfies the W bound (as best_q)."""
+    ab = np.abs(b)
+    asg = a * np.sign(b)
     with np.errstate(divide="ignore", invalid="ignore"):
-        sg = np.sign(b)
-        ab = np.abs(b)
-        up = np.where(ab > 0, (c - a * sg) / ab, np.where(np.abs(a) <= c, np.inf, -np.inf))
-        dn = np.where(ab > 0, (-c - a * sg) / ab, np.where(np.abs(a) <= c, -np.inf, np.inf))
-    qs = np.minimum(up, q_hi)
-    ok = np.maximum(dn, q_lo) <= qs
-    return np.where(ok, (1.0 - s) ** 2 + (1.0 - qs) ** 2, np.inf)
+        qs = np.minimum((c - asg) / ab, q_hi)
+        ok = np.maximum((-c - asg) / ab, q_lo) <= qs + 1e-12
+    if not ab.all():  # b == 0: W = a / T0 whatever q
+        zero = ab == 0.0
+        qs[zero] = q_hi
+        ok[zero] = np.abs(a[zero]) <= c
+    g = (1.0 - s) ** 2 + (1.0 - np.maximum(qs, q_lo)) ** 2
+    g[~ok] = np.inf
+    return g
 
 
 def solve(
