@@ -95,12 +95,20 @@ def breakpoints(scan: Scan, cfg: FeatureConfig) -> list[np.ndarray]:
     return [g for g in np.split(idx, cut + 1) if g.size]
 
 
-def fit_line(pts: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
-    """TLS fit of ``pts (K, 2)``: ``(z = (rho, alpha), R (2, 2))``.
+def fit_line(pts: np.ndarray, sigma: float, *, radial: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """TLS fit of ``pts (K, 2)``: ``(z = (rho, alpha), R (2, 2))``, first-order covariance of the fit.
 
-    With isotropic point noise sigma, t_i the coordinates along the line about the centroid and
-    ``t_c`` the centroid's own coordinate along it: var(alpha) = s2/S_tt, var(rho) = s2/K + t_c^2 s2/S_tt,
-    cov = t_c s2/S_tt (Arras & Siegwart's result for equal weights).
+    Each point has an error ``e_i`` across the line of variance ``s_i^2``: ``s_i = sigma`` (isotropic point
+    noise), or with ``radial=True`` the laser's case, range noise along the beam from the origin (the
+    sensor), ``s_i = sigma |n . u_i|`` with ``u_i`` the beam direction. With ``t_i`` the coordinates along
+    the line about the centroid, ``S_tt = sum t_i^2``, and ``t_c`` the centroid's own coordinate along it,
+    the fit's offset at the centroid is ``dc = mean(e_i)`` and its rotation ``da = -sum(t_i e_i) / S_tt``;
+    ``rho = m . n`` moves by ``dc + t_c da``, so
+
+        var(a) = sum(t_i^2 s_i^2) / S_tt^2,  cov(c, a) = -sum(t_i s_i^2) / (K S_tt),  var(c) = sum(s_i^2) / K^2,
+        var(rho) = var(c) + 2 t_c cov(c, a) + t_c^2 var(a),  cov(rho, a) = cov(c, a) + t_c var(a).
+
+    (Isotropic: var(a) = s2/S_tt, var(rho) = s2/K + t_c^2 s2/S_tt, cov = +t_c s2/S_tt, Arras & Siegwart.)
     """
     m = pts.mean(axis=0)
     d = pts - m
@@ -109,13 +117,23 @@ def fit_line(pts: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     rho = m[0] * math.cos(alpha) + m[1] * math.sin(alpha)
     if rho < 0.0:
         rho, alpha = -rho, wrap(alpha + math.pi)
+    nrm = np.array([math.cos(alpha), math.sin(alpha)])
     dirv = np.array([-math.sin(alpha), math.cos(alpha)])
     t = d @ dirv
     stt = max(float(t @ t), 1e-9)
     tc = float(m @ dirv)
-    s2 = sigma * sigma
     k = pts.shape[0]
-    R = np.array([[s2 / k + tc * tc * s2 / stt, -tc * s2 / stt], [-tc * s2 / stt, s2 / stt]])
+    if radial:
+        cos_inc = (pts @ nrm) / np.maximum(np.hypot(pts[:, 0], pts[:, 1]), 1e-12)
+        s2 = (sigma * sigma) * cos_inc * cos_inc
+    else:
+        s2 = np.full(k, sigma * sigma)
+    var_a = float(t * t @ s2) / (stt * stt)
+    cov_ca = -float(t @ s2) / (k * stt)
+    var_c = float(s2.sum()) / (k * k)
+    cov_ra = cov_ca + tc * var_a
+    var_r = var_c + 2.0 * tc * cov_ca + tc * tc * var_a
+    R = np.array([[var_r, cov_ra], [cov_ra, var_a]])
     return np.array([rho, alpha]), R
 
 
@@ -169,7 +187,7 @@ def extract(scan: Scan, cfg: FeatureConfig = FeatureConfig()) -> tuple[list[Line
             if seg.shape[0] < cfg.min_points or math.hypot(*(seg[-1] - seg[0])) < cfg.min_length:
                 group_lines.append(None)
                 continue
-            z, R = fit_line(seg, cfg.sigma)
+            z, R = fit_line(seg, cfg.sigma, radial=True)
             R = R + np.diag([cfg.rho_floor ** 2, cfg.alpha_floor ** 2])
             nrm = np.array([math.cos(z[1]), math.sin(z[1])])
             ends = np.array([seg[0] - (seg[0] @ nrm - z[0]) * nrm, seg[-1] - (seg[-1] @ nrm - z[0]) * nrm])
