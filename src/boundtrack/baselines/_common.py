@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from boundtrack.control.base import Command, Pose, Status
+from boundtrack.control.base import Command, Pose, Status, check_pose, check_reference  # noqa: F401  (re-exported)
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 
@@ -15,25 +15,6 @@ from boundtrack.core.reference import Reference
 LIMIT_MODES: tuple[str, ...] = ("clip", "scale")
 
 NAN = float("nan")
-
-
-def check_pose(pose: Pose) -> tuple[float, float, float]:
-    """``pose`` as three finite floats, or ``ValueError``."""
-    try:
-        x, y, th = (float(p) for p in pose)
-    except (TypeError, ValueError):
-        raise ValueError(f"pose: expected (x, y, theta), got {pose!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
-        raise ValueError(f"pose: must be finite, got {pose!r}")
-    return x, y, th
-
-
-def check_reference(reference: Reference, sample_time: float) -> None:
-    """Refuse a reference sampled at another T0 than the controller's (the laws are discrete-time)."""
-    if abs(reference.sample_time - sample_time) > 1e-12 * sample_time:
-        raise ValueError(
-            f"reference.sample_time: {reference.sample_time} s differs from the controller's {sample_time} s"
-        )
 
 
 def check_limit_mode(mode: str) -> str:

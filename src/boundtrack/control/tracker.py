@@ -2,31 +2,35 @@
 
 from __future__ import annotations
 
-import math
-
-from boundtrack.control.base import Command, Pose, Status
+from boundtrack.control.base import Command, Pose, Status, check_pose, check_reference
 from boundtrack.core.law import LOOKAHEADS, GainProblem, angular_terms
 from boundtrack.core.params import GainBounds, Limits, check_positive
 from boundtrack.core.reference import Reference
 from boundtrack.solvers import METHODS, exact, solve_gains
 
 
-def _check_pose(pose: Pose) -> tuple[float, float, float]:
-    x, y, th = pose
-    x, y, th = float(x), float(y), float(th)
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
-        raise ValueError(f"pose: must be finite, got {pose!r}")
-    return x, y, th
+class _LawController:
+    """What both forms of the law share: the previous th_ez (for ``previous``) and the checked ``step``."""
+
+    sample_time: float
+    _th_prev: float | None = None
+
+    def reset(self) -> None:
+        self._th_prev = None
+
+    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+        """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        check_reference(reference, self.sample_time)
+        x, y, th = check_pose(pose)
+        (x0, y0), (x1, y1), (x2, y2) = reference.window(n)
+        return self.step_raw(x, y, th, x0, y0, x1, y1, x2, y2)
+
+    def step_raw(self, x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float,
+                 x2: float, y2: float) -> Command:
+        raise NotImplementedError
 
 
-def _check_reference(reference: Reference, sample_time: float) -> None:
-    if abs(reference.sample_time - sample_time) > 1e-12 * sample_time:
-        raise ValueError(
-            f"reference.sample_time: {reference.sample_time} s differs from the controller's {sample_time} s"
-        )
-
-
-class ConstrainedController:
+class ConstrainedController(_LawController):
     """Eq. 11 with ``(kv, kw)`` re-chosen at every sample by the NLP of Section 3.2 (SPEC §3).
 
     Parameters
@@ -57,17 +61,7 @@ class ConstrainedController:
         self.method = method
         self.keep_curvature = keep_curvature
         self.name = name
-        self._th_prev: float | None = None
-
-    def reset(self) -> None:
         self._th_prev = None
-
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
-        """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
-        _check_reference(reference, self.sample_time)
-        x, y, th = _check_pose(pose)
-        (x0, y0), (x1, y1), (x2, y2) = reference.window(n)
-        return self.step_raw(x, y, th, x0, y0, x1, y1, x2, y2)
 
     def step_raw(self, x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float,
                  x2: float, y2: float) -> Command:
@@ -90,7 +84,7 @@ class ConstrainedController:
         return Command(v, w, v_cmd, w_cmd, kv, kw, status)
 
 
-class FixedGainController:
+class FixedGainController(_LawController):
     """The original controller of refs [1], [6] (Section 4.4): Eq. 11 with fixed ``kv``, ``kw``.
 
     The paper does not give its gains; ``kv = kw = 0.94`` reproduces Table I best (SPEC §2). With
@@ -110,16 +104,7 @@ class FixedGainController:
         self.limits = limits
         self.heading_lookahead = heading_lookahead
         self.name = name
-        self._th_prev: float | None = None
-
-    def reset(self) -> None:
         self._th_prev = None
-
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
-        _check_reference(reference, self.sample_time)
-        x, y, th = _check_pose(pose)
-        (x0, y0), (x1, y1), (x2, y2) = reference.window(n)
-        return self.step_raw(x, y, th, x0, y0, x1, y1, x2, y2)
 
     def step_raw(self, x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float,
                  x2: float, y2: float) -> Command:

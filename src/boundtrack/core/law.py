@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 
 from boundtrack.core.angles import TWO_PI
-from boundtrack.core.params import check_finite, check_positive
+from boundtrack.core.params import GainBounds, check_finite, check_positive
 
 HeadingLookahead = Literal["predict", "previous", "same"]
 LOOKAHEADS: tuple[str, ...] = ("predict", "previous", "same")
@@ -145,15 +145,9 @@ class GainProblem:
         object.__setattr__(self, "ref", ref)
         for name in ("sample_time", "v_max", "w_max"):
             object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        gains = GainBounds(self.kv_min, self.kw_min, self.kv_max, self.kw_max)  # validates and orders
         for name in ("kv_min", "kw_min", "kv_max", "kw_max"):
-            v = check_finite(name, getattr(self, name))
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{name}: must lie in [0, 1], got {v}")
-            object.__setattr__(self, name, v)
-        if self.kv_min > self.kv_max:
-            raise ValueError(f"kv_min: {self.kv_min} is above kv_max {self.kv_max} (inverted gain bounds)")
-        if self.kw_min > self.kw_max:
-            raise ValueError(f"kw_min: {self.kw_min} is above kw_max {self.kw_max} (inverted gain bounds)")
+            object.__setattr__(self, name, getattr(gains, name))
         if self.heading_lookahead not in LOOKAHEADS:
             raise ValueError(f"heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {self.heading_lookahead!r}")
         if self.th_ez_prev is not None:
