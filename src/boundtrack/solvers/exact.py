@@ -14,17 +14,27 @@ cell that can hold the optimum: window edges and the ends of the pieces where kw
 (Illinois root finding to 1e-14), windows hidden inside a cell (probed from sampled near-feasible maxima), and
 smooth local minima of ``g(s) = (1-s)^2 + (1-q*(s))^2`` (safeguarded parabolic steps). A cell is skipped when
 no point in it can beat the best found, by the rigorous bound ``g >= (1 - s_right)^2 + (1 - q_hi)^2``.
+
+Compiled kernel: when numba is installed, :func:`solve` runs the same algorithm compiled
+(:mod:`boundtrack.solvers._kernel`, cached on disk, compiled or loaded at the first call); otherwise, or with
+the environment variable ``BOUNDTRACK_NO_JIT=1``, or after ``use_kernel(False)``, it runs the pure-Python
+implementation below. ``KERNEL`` tells which one runs: ``"numba"`` or ``"python"``.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import time
+import warnings
 
 import numpy as np
 
 from boundtrack.core.law import angular_terms, angular_terms_array
 
 INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V = "interior", "v_bound", "w_bound", "infeasible_w", "infeasible_v"
+#: Status names by the kernel's status codes.
+STATUSES: tuple[str, ...] = (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V)
 
 _GRID = 65  # first sampling of the 1-D search (one vectorised evaluation)
 _UNIT = np.linspace(0.0, 1.0, _GRID)
@@ -395,6 +405,66 @@ def _costs_ab(s: np.ndarray, a: np.ndarray, b: np.ndarray, c: float, q_lo: float
     return g
 
 
+# ---------------------------------------------------------------------------------------------------------
+# Kernel selection. ``_fast`` is the compiled solve, None (pure Python), or _PENDING (not resolved yet: numba
+# is imported, and the kernel compiled or loaded from its cache, at the first call, not at import).
+
+_PENDING = object()
+_fast: object = _PENDING
+_compiled: object = _PENDING  # the compiled kernel once built (or None if unavailable), kept across use_kernel
+_MODES = {"predict": 0, "previous": 1, "same": 2}
+_LOAD: dict[str, object] = {}  # how the kernel was obtained: seconds, disk-cache hit or miss (kernel_info)
+
+
+def _build_kernel():
+    """The compiled kernel, or None if numba is absent, disabled by ``BOUNDTRACK_NO_JIT=1``, or fails."""
+    global _compiled
+    if _compiled is _PENDING:
+        _compiled = None
+        if os.environ.get("BOUNDTRACK_NO_JIT", "").strip() not in ("", "0"):
+            return None
+        tic = time.perf_counter()
+        try:
+            # numba may warn on import, compilation or caching (the test suite turns warnings into errors).
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                from boundtrack.solvers import _kernel
+
+                fn = _kernel.compile_kernel()
+                fn(0.0, 0.0, 0.0, 0.0, 0.0, 0.03, 0.0, 0.06, 0.0, 0.1, 0.5, 0.45, 0.92, 0.94, 1.0, 1.0, 0, 0.0,
+                   False)
+        except Exception:  # ImportError (no numba) or any failure to compile: the pure-Python path
+            return None
+        _compiled = fn
+        stats = getattr(fn, "stats", None)
+        _LOAD["seconds"] = time.perf_counter() - tic
+        _LOAD["cache"] = ("hit" if stats.cache_hits else "miss") if stats is not None and stats.cache_path else "off"
+    return _compiled
+
+
+def use_kernel(enabled: bool = True) -> str:
+    """Choose the compiled kernel (if available) or force the pure-Python solver; returns ``KERNEL``."""
+    global _fast
+    _fast = _build_kernel() if enabled else None
+    return "python" if _fast is None else "numba"
+
+
+def kernel_info() -> dict[str, object]:
+    """``{"kernel": KERNEL, "seconds": time to import numba and compile or load the kernel, "cache": "hit" |
+    "miss" | "off"}`` (the last two only once the kernel was built in this process)."""
+    if _fast is _PENDING:
+        use_kernel(True)
+    return {"kernel": "python" if _fast is None else "numba", **_LOAD}
+
+
+def __getattr__(name: str) -> str:
+    if name == "KERNEL":  # resolved on access: compiling (or loading) the kernel is deferred to first use
+        if _fast is _PENDING:
+            use_kernel(True)
+        return "python" if _fast is None else "numba"
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def solve(
     x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
     sample_time: float, v_max: float, w_max: float,
@@ -405,7 +475,34 @@ def solve(
 
     ``v, w`` are always inside ``[-v_max, v_max] x [-w_max, w_max]``; ``v_cmd, w_cmd`` are the law's output
     for the chosen gains before saturation. Inputs are trusted (plain finite floats, validated by callers).
+    Runs the compiled kernel when available (see ``KERNEL``), else :func:`solve_python`; same answers.
     """
+    fn = _fast
+    if fn is _PENDING:
+        use_kernel(True)
+        fn = _fast
+    if fn is None:
+        return solve_python(x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, kw_min,
+                            kv_max, kw_max, mode, th_prev, keep_curvature)
+    if th_prev is None:
+        m = 2 if mode == "previous" else _MODES.get(mode, 2)  # n = 0: th_ez_prev := th_ez, the P law (SPEC §2)
+        tp = 0.0
+    else:
+        m = _MODES.get(mode, 2)  # (like angular_terms, anything else is "same")
+        tp = th_prev
+    kv, kw, v, w, v_cmd, w_cmd, code, tez = fn(  # type: ignore[operator]
+        x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, kw_min, kv_max, kw_max, m, tp,
+        bool(keep_curvature))
+    return kv, kw, v, w, v_cmd, w_cmd, STATUSES[code], tez
+
+
+def solve_python(
+    x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
+    sample_time: float, v_max: float, w_max: float,
+    kv_min: float, kw_min: float, kv_max: float, kw_max: float,
+    mode: str, th_prev: float | None, keep_curvature: bool = False,
+) -> tuple[float, float, float, float, float, float, str, float]:
+    """:func:`solve` in pure Python and numpy (the reference implementation of the compiled kernel)."""
     s_lo, s_hi = 1.0 - kv_max, 1.0 - kv_min
     q_lo, q_hi = 1.0 - kw_max, 1.0 - kw_min
     ex, ey = x0 - x, y0 - y
