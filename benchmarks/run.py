@@ -28,11 +28,12 @@ def _header() -> str:
         scipy_v = scipy.__version__
     except ImportError:  # pragma: no cover
         scipy_v = "n/a"
+    nproc = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return "\n".join([
         "# boundtrack benchmarks",
         "",
         f"- date: {_dt.datetime.now().astimezone().isoformat(timespec='seconds')}",
-        f"- machine: {platform.machine()}, {os.cpu_count()} CPUs (nproc {len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()}), {platform.platform()}",
+        f"- machine: {platform.machine()}, {os.cpu_count()} CPUs (nproc {nproc}), {platform.platform()}",
         f"- python {platform.python_version()}, numpy {numpy.__version__}, scipy {scipy_v}",
         "- command: `python benchmarks/run.py`",
         "",

@@ -10,8 +10,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from boundtrack.baselines import (
-    CONTROLLERS, KanayamaController, KanayamaGains, MPCController, MPCParams, PurePursuitController,
-    PurePursuitParams, make_controller,
+    CONTROLLERS,
+    KanayamaController,
+    KanayamaGains,
+    MPCController,
+    MPCParams,
+    PurePursuitController,
+    PurePursuitParams,
+    make_controller,
 )
 from boundtrack.baselines._common import enforce, robot_frame_error
 from boundtrack.control.base import Controller, Status

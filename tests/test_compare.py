@@ -11,8 +11,14 @@ import pytest
 from boundtrack.cli.main import main
 from boundtrack.core.params import Limits
 from boundtrack.experiments.compare import (
-    ROW_COLUMNS, CompareSettings, evaluate_targets, random_smooth_reference, run_compare, scenario_catalogue,
-    select_scenarios, tuning_scenarios,
+    ROW_COLUMNS,
+    CompareSettings,
+    evaluate_targets,
+    random_smooth_reference,
+    run_compare,
+    scenario_catalogue,
+    select_scenarios,
+    tuning_scenarios,
 )
 
 

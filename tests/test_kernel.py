@@ -161,7 +161,8 @@ def test_kernel_agrees_in_closed_loop():
 
 def test_no_jit_env_var_keeps_numba_out():
     """``BOUNDTRACK_NO_JIT=1``: nothing compiled, numba not even imported, the pure-Python solver runs."""
-    code = ("import sys; from boundtrack.solvers import exact, solve_gains; from boundtrack.core.law import GainProblem; "
+    code = ("import sys; from boundtrack.solvers import exact, solve_gains; "
+            "from boundtrack.core.law import GainProblem; "
             "p = GainProblem(pose=(0.0, 0.0, 0.0), ref=((0.0, 0.0), (0.03, 0.0), (0.06, 0.0)), sample_time=0.1, "
             "v_max=0.5, w_max=0.45); solve_gains(p); print(exact.KERNEL, 'numba' in sys.modules)")
     env = {**os.environ, "BOUNDTRACK_NO_JIT": "1"}

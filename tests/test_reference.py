@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from boundtrack.core.reference import figure_eight, from_samples, from_segments, from_velocities, square
+from boundtrack.core.reference import figure_eight, from_samples, from_segments, from_velocities
 
 
 def test_line_circle_eq12_and_feedforward(ref_41):

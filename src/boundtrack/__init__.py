@@ -14,7 +14,6 @@ Public API::
 """
 
 from boundtrack._version import __version__
-
 from boundtrack.control import Command, ConstrainedController, Controller, FixedGainController, Status
 from boundtrack.core.law import GainProblem
 from boundtrack.core.params import GainBounds, Limits

@@ -6,7 +6,12 @@ import math
 from dataclasses import dataclass
 
 from boundtrack.baselines._common import (
-    check_limit_mode, check_pose, check_reference, enforce, reference_state, robot_frame_error,
+    check_limit_mode,
+    check_pose,
+    check_reference,
+    enforce,
+    reference_state,
+    robot_frame_error,
 )
 from boundtrack.control.base import Command, Pose
 from boundtrack.core.params import Limits, check_positive

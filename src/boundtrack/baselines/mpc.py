@@ -219,23 +219,23 @@ class MPCController:
         ax[self._slot_v] = -t0 * vr[1:]
         # e_1 - B u_0 = A(0) e_0
         w0, v0 = float(wr[0]), float(vr[0])
-        l, u = self._l, self._u
-        l[0] = u[0] = ex + t0 * w0 * ey
-        l[1] = u[1] = -t0 * w0 * ex + ey + t0 * v0 * eth
-        l[2] = u[2] = eth
+        lo, u = self._l, self._u
+        lo[0] = u[0] = ex + t0 * w0 * ey
+        lo[1] = u[1] = -t0 * w0 * ex + ey + t0 * v0 * eth
+        lo[2] = u[2] = eth
         vff = vr.copy()
         vff[0] = v0 * math.cos(eth)
         # v = vff - u1 in [-v_max, v_max]  <=>  u1 in [vff - v_max, vff + v_max]; likewise u2 with w_r.
-        l[ne::2] = vff - lim.v_max
+        lo[ne::2] = vff - lim.v_max
         u[ne::2] = vff + lim.v_max
-        l[ne + 1::2] = wr - lim.w_max
+        lo[ne + 1::2] = wr - lim.w_max
         u[ne + 1::2] = wr + lim.w_max
 
         if self._solver is None:
             self._setup()
-            self._solver.update(Ax=ax, l=l, u=u)
+            self._solver.update(Ax=ax, l=lo, u=u)
         else:
-            self._solver.update(Ax=ax, l=l, u=u)
+            self._solver.update(Ax=ax, l=lo, u=u)
             if self._z_prev is not None:
                 self._solver.warm_start(x=self._z_prev)
         res = self._solver.solve(**self._solve_kwargs)

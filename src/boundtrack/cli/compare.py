@@ -52,7 +52,12 @@ def settings_from_args(args: argparse.Namespace) -> Any:
     """Validated :class:`~boundtrack.experiments.compare.CompareSettings`; ValueError names the option."""
     from boundtrack.baselines import CONTROLLERS
     from boundtrack.experiments.compare import (
-        DEFAULT_PLANTS, DISTURBANCES, EVAL_SEED, CompareSettings, resolve_scenario_names, scenario_catalogue,
+        DEFAULT_PLANTS,
+        DISTURBANCES,
+        EVAL_SEED,
+        CompareSettings,
+        resolve_scenario_names,
+        scenario_catalogue,
     )
 
     dist = {"none": ("none",), "eq26": ("eq26",), "both": DISTURBANCES}.get(args.disturbance)

@@ -91,8 +91,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scn = _scenario_from_args(args)
     run, summary = execute(scn)
     folder = write_run(args.out, run, summary, scn, figures=not args.no_figures)
-    print(f"{folder}: {summary['samples']} samples, cost {summary['cost']:.3f}, max |V| {summary['max_abs_v']:.3f} m/s, "
-          f"max |W| {summary['max_abs_w']:.3f} rad/s, error after convergence {summary['error_after_convergence_max']:.4f} m, "
+    print(f"{folder}: {summary['samples']} samples, cost {summary['cost']:.3f}, "
+          f"max |V| {summary['max_abs_v']:.3f} m/s, "
+          f"max |W| {summary['max_abs_w']:.3f} rad/s, "
+          f"error after convergence {summary['error_after_convergence_max']:.4f} m, "
           f"statuses {summary['status_counts']}")
     return 0
 
@@ -128,13 +130,16 @@ def build_parser() -> argparse.ArgumentParser:
                     "Options override the scenario's settings.",
         epilog="Examples: boundtrack run paper-4.4-nlp | boundtrack run my.toml --plant pioneer | "
                "boundtrack run --reference path.csv --start 0,0,0 --v-max 0.7")
-    sp.add_argument("scenario", nargs="?", metavar="SCENARIO|FILE.toml", help="a name from 'boundtrack scenarios' or a TOML file")
-    sp.add_argument("--reference", metavar="FILE.csv", help="a reference path: CSV with columns t,x,y[,theta] (s, m, m, rad)")
+    sp.add_argument("scenario", nargs="?", metavar="SCENARIO|FILE.toml",
+                    help="a name from 'boundtrack scenarios' or a TOML file")
+    sp.add_argument("--reference", metavar="FILE.csv",
+                    help="a reference path: CSV with columns t,x,y[,theta] (s, m, m, rad)")
     sp.add_argument("--name", help="run name (folder under --out); default: the scenario's or the CSV's stem")
     sp.add_argument("--start", metavar="X,Y,THETA", help="robot start pose (m, m, rad); default: the scenario's, "
                     "or the CSV's first point and heading")
     sp.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results)")
-    sp.add_argument("--controller", choices=("constrained", "fixed"), help="NLP gains (default) or the original fixed gains")
+    sp.add_argument("--controller", choices=("constrained", "fixed"),
+                    help="NLP gains (default) or the original fixed gains")
     sp.add_argument("--method", choices=("exact", "slsqp", "trust-constr"), help="gain solver (default: exact)")
     sp.add_argument("--heading-lookahead", choices=("predict", "previous", "same"),
                     help="how th_ez(n+1) is formed (SPEC §2; default: predict)")
@@ -150,7 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--kv", type=float, help="fixed-gain controller: kv (default 0.94)")
     sp.add_argument("--kw", type=float, help="fixed-gain controller: kw (default 0.94)")
     sp.add_argument("--keep-curvature", action="store_true", help="on infeasible samples scale V with the saturated W")
-    sp.add_argument("--disturbance", choices=("none", "eq26", "gaussian", "slip"), help="disturbance on the applied velocities")
+    sp.add_argument("--disturbance", choices=("none", "eq26", "gaussian", "slip"),
+                    help="disturbance on the applied velocities")
     sp.add_argument("--seed", type=int, help="seed of the run's random generator (gaussian disturbance)")
     sp.add_argument("--allow-infeasible-reference", action="store_true",
                     help="run a reference faster than v_max anyway (samples get status infeasible_v)")

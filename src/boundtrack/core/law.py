@@ -149,7 +149,8 @@ class GainProblem:
         for name in ("kv_min", "kw_min", "kv_max", "kw_max"):
             object.__setattr__(self, name, getattr(gains, name))
         if self.heading_lookahead not in LOOKAHEADS:
-            raise ValueError(f"heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {self.heading_lookahead!r}")
+            raise ValueError(
+                f"heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {self.heading_lookahead!r}")
         if self.th_ez_prev is not None:
             object.__setattr__(self, "th_ez_prev", check_finite("th_ez_prev", self.th_ez_prev))
 

@@ -163,7 +163,8 @@ def square(
     heading = sign * (np.pi / 2) * (k % 4)
     corners = np.array([[0.0, 0.0], [side, 0.0], [side, sign * side], [0.0, sign * side]])
     base = corners[k % 4]
-    xy = np.column_stack((start[0] + base[:, 0] + frac * np.cos(heading), start[1] + base[:, 1] + frac * np.sin(heading)))
+    xy = np.column_stack((start[0] + base[:, 0] + frac * np.cos(heading),
+                          start[1] + base[:, 1] + frac * np.sin(heading)))
     return _make(xy, heading, t0)
 
 

@@ -118,15 +118,16 @@ def _claims(runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], plant
     sf = s[("paper-4.4-fixed", "arc")]
     cl.append(Claim("Fixed gains saturate: commands beyond the bounds at the start", "Fig. 13a; SPEC §5",
                     "V ~1.7 m/s, |W| ~0.83 rad/s",
-                    f"V = {sf['max_abs_v']:.3f} m/s, |W| = {sf['max_abs_w']:.3f} rad/s, {sf['violations']} samples out",
+                    f"V = {sf['max_abs_v']:.3f} m/s, |W| = {sf['max_abs_w']:.3f} rad/s, "
+                    f"{sf['violations']} samples out",
                     sf["max_abs_v"] > 0.5 and sf["max_abs_w"] > 0.45))
-    for plant, (lo, hi) in (("arc", (0.0, 0.06)), ("pioneer", (0.0, 0.06))):
+    for plant in ("arc", "pioneer"):
         if plant not in plants:
             continue
         e = [s[(n, plant)]["error_after_convergence_max"] for n in ("paper-4.1-line-circle", "paper-4.4-nlp")]
         cl.append(Claim(f"Tracking error after convergence < 0.06 m ({plant} plant; t >= 20 s)",
                         "Sec. 4.1, Fig. 4; SPEC §5 (arc ~0.01, pioneer 0.003-0.010)", "< 0.06 m",
-                        f"4.1: {e[0]:.4f} m, 4.4: {e[1]:.4f} m", max(e) < hi))
+                        f"4.1: {e[0]:.4f} m, 4.4: {e[1]:.4f} m", max(e) < 0.06))
     e42 = s[("paper-4.2-disturbance", "arc")]["error_after_convergence_mean"]
     e43 = s[("paper-4.3-disturbance-T0-0.05", "arc")]["error_after_convergence_mean"]
     cl.append(Claim("Eq. 26 disturbance: steady error ~0.1 Vd T0 / (1 - kv)", "Sec. 4.2, Fig. 9; SPEC §5",
@@ -139,7 +140,8 @@ def _claims(runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], plant
     nin = sq["status_counts"].get("infeasible_w", 0)
     cl.append(Claim("Square: errors at corners (a 90 deg turn needs 3.5 s at 0.45 rad/s), back near zero between",
                     "Sec. 4.1, Figs. 6-7; SPEC §5", "tends to the path between corners",
-                    f"{nin} infeasible_w samples at corners; max error after 20 s {sq['error_after_convergence_max']:.3f} m; "
+                    f"{nin} infeasible_w samples at corners; "
+                    f"max error after 20 s {sq['error_after_convergence_max']:.3f} m; "
                     f"error before each corner <= {side:.4f} m", nin > 0 and side < 0.06))
     return cl
 
@@ -176,10 +178,11 @@ def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[s
               "| run | plant | samples | cost C | max abs V | max abs W | violations | error after conv. max [m] "
               "| convergence [s] | ratio to bound | statuses |",
               "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for (name, plant), (run, s) in runs.items():
+    for (_, plant), (run, s) in runs.items():
         lines.append(
-            f"| [{run.name}]({run.name}/summary.json) | {plant} | {s['samples']} | {s['cost']:.3f} | {s['max_abs_v']:.3f} "
-            f"| {s['max_abs_w']:.3f} | {s['violations']} | {s['error_after_convergence_max']:.4f} "
+            f"| [{run.name}]({run.name}/summary.json) | {plant} | {s['samples']} | {s['cost']:.3f} "
+            f"| {s['max_abs_v']:.3f} | {s['max_abs_w']:.3f} | {s['violations']} "
+            f"| {s['error_after_convergence_max']:.4f} "
             f"| {_fmt(s['convergence_time'], 1)} | {_fmt(s['convergence_ratio'], 2)} | "
             + ", ".join(f"{k} {v}" for k, v in s["status_counts"].items()) + " |")
     if figures:

@@ -147,7 +147,8 @@ def _expect(cond: bool, msg: str) -> None:
 
 
 def _num_list(value: Any, n: int, name: str) -> tuple[float, ...]:
-    _expect(isinstance(value, (list, tuple)) and len(value) == n, f"{name}: expected a list of {n} numbers, got {value!r}")
+    _expect(isinstance(value, (list, tuple)) and len(value) == n,
+            f"{name}: expected a list of {n} numbers, got {value!r}")
     return tuple(check_finite(f"{name}[{i}]", _number(v, f"{name}[{i}]")) for i, v in enumerate(value))
 
 
@@ -192,7 +193,8 @@ def _validated(s: Scenario) -> Scenario:
         _expect(c["method"] in METHODS, f"controller.method: expected one of {', '.join(METHODS)}, got {c['method']!r}")
     if "heading_lookahead" in c:
         _expect(c["heading_lookahead"] in LOOKAHEADS,
-                f"controller.heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {c['heading_lookahead']!r}")
+                f"controller.heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, "
+                f"got {c['heading_lookahead']!r}")
     for key in ("kv_min", "kw_min", "kv_max", "kw_max", "kv", "kw"):
         if key in c:
             c[key] = _number(c[key], f"controller.{key}")
@@ -214,8 +216,8 @@ def _validated(s: Scenario) -> Scenario:
             d[key] = check_finite(f"disturbance.{key}", _number(d[key], f"disturbance.{key}"))
     m = dict(s.metrics)
     if "convergence_threshold" in m:
-        m["convergence_threshold"] = check_positive("metrics.convergence_threshold",
-                                                    _number(m["convergence_threshold"], "metrics.convergence_threshold"))
+        key = "metrics.convergence_threshold"
+        m["convergence_threshold"] = check_positive(key, _number(m["convergence_threshold"], key))
     if "steady_after" in m:
         m["steady_after"] = _number(m["steady_after"], "metrics.steady_after")
     return dataclasses.replace(s, start=start, reference=r, controller=c, plant=p, disturbance=d, metrics=m,

@@ -29,11 +29,11 @@ def write_columns(path: str | Path, columns: Mapping[str, Sequence[object] | np.
     cols = [columns[n].tolist() if isinstance(columns[n], np.ndarray) else list(columns[n]) for n in names]
     lengths = {len(c) for c in cols}
     if len(lengths) > 1:
-        raise ValueError(f"columns have different lengths: {dict(zip(names, map(len, cols)))}")
+        raise ValueError(f"columns have different lengths: {dict(zip(names, map(len, cols), strict=True))}")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
-    for row in zip(*cols):
+    for row in zip(*cols, strict=True):
         w.writerow([format_value(v) for v in row])
     write_text(path, buf.getvalue())
 

@@ -94,7 +94,7 @@ def draw_compute_bars(
     bars = ax.bar(x, med, color=[_color(n, i) for i, n in enumerate(names)])
     err = ax.errorbar(x, med, yerr=[np.zeros_like(med), np.maximum(p99 - med, 0.0)], fmt="none", ecolor="k",
                       capsize=3)
-    for xi, m in zip(x, med):
+    for xi, m in zip(x, med, strict=True):
         ax.text(xi, m, f"{m:.3g}", ha="center", va="bottom", fontsize=7)
     ax.set_xticks(x, list(names), rotation=30, ha="right", fontsize=8)
     ax.set_yscale("log")

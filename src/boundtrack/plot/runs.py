@@ -61,7 +61,7 @@ def draw_errors(axes: Sequence[Axes], run: RunResult, *, color: str = "tab:blue"
     series = (run["x_ref"] - run["x"], run["y_ref"] - run["y"], th_err)
     names = ("x error [m]", "y error [m]", "θ error [rad]")
     art: list = []
-    for ax, e, nm in zip(axes, series, names):
+    for ax, e, nm in zip(axes, series, names, strict=True):
         art += ax.plot(t, e, color=color, linewidth=1.2, label=label)
         ax.axhline(0.0, color="black", linewidth=0.5)
         ax.set_ylabel(nm)
@@ -131,7 +131,7 @@ def figure_gains(run: RunResult, title: str = "") -> Figure:
 def figure_paths_compared(runs: Sequence[RunResult], labels: Sequence[str], title: str) -> Figure:
     """Several runs on one reference (Fig. 12)."""
     fig, ax = plt.subplots(figsize=(6.4, 5.4), layout="constrained")
-    for i, (run, lab) in enumerate(zip(runs, labels)):
+    for i, (run, lab) in enumerate(zip(runs, labels, strict=True)):
         draw_path(ax, run, color=COLORS[i % len(COLORS)], label=lab, glyphs=0, reference=(i == 0))
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title)
@@ -143,7 +143,7 @@ def figure_commands_compared(runs: Sequence[RunResult], labels: Sequence[str], v
     """Control actions of several runs in columns, bounds dashed (Fig. 13 a, b)."""
     fig, axes = plt.subplots(2, len(runs), figsize=(4.2 * len(runs), 4.8), sharex=True, squeeze=False,
                              layout="constrained")
-    for i, (run, lab) in enumerate(zip(runs, labels)):
+    for i, (run, lab) in enumerate(zip(runs, labels, strict=True)):
         draw_commands(axes[0, i], axes[1, i], run, v_max, w_max, color=COLORS[i % len(COLORS)])
         axes[0, i].set_title(f"({chr(97 + i)}) {lab}")
     fig.suptitle(title)
@@ -153,7 +153,7 @@ def figure_commands_compared(runs: Sequence[RunResult], labels: Sequence[str], v
 def figure_errors_compared(runs: Sequence[RunResult], labels: Sequence[str], title: str) -> Figure:
     """Position error |e| of several runs against time (the T0 effect of Sections 4.2-4.3)."""
     fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
-    for i, (run, lab) in enumerate(zip(runs, labels)):
+    for i, (run, lab) in enumerate(zip(runs, labels, strict=True)):
         ax.plot(run["t"], run["error"], color=COLORS[i % len(COLORS)], label=lab)
     ax.set_yscale("log")
     ax.set_xlabel("t [s]")

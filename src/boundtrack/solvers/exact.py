@@ -32,7 +32,8 @@ import numpy as np
 
 from boundtrack.core.law import angular_terms, angular_terms_array
 
-INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V = "interior", "v_bound", "w_bound", "infeasible_w", "infeasible_v"
+INTERIOR, V_BOUND, W_BOUND = "interior", "v_bound", "w_bound"
+INFEASIBLE_W, INFEASIBLE_V = "infeasible_w", "infeasible_v"
 #: Status names by the kernel's status codes.
 STATUSES: tuple[str, ...] = (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V)
 
@@ -43,7 +44,9 @@ _ROOT_TOL = 1e-14
 _GOLD = 0.3819660112501051
 
 
-def v_interval(ex: float, ey: float, dx: float, dy: float, rmax: float, s_lo: float, s_hi: float) -> tuple[float, float] | None:
+def v_interval(
+    ex: float, ey: float, dx: float, dy: float, rmax: float, s_lo: float, s_hi: float
+) -> tuple[float, float] | None:
     """The s in [s_lo, s_hi] with ``|d + s e| <= rmax`` (closed form), or None if there is none."""
     a2 = ex * ex + ey * ey
     b1 = dx * ex + dy * ey
