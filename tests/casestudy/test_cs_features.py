@@ -30,6 +30,57 @@ def test_tls_fit_recovers_a_known_line_with_its_covariance():
     assert abs(np.mean(e[:, 0])) < 3 * math.sqrt(R[0, 0] / 400) + 1e-4
 
 
+@pytest.mark.parametrize("radial", [False, True])
+def test_tls_covariance_off_centre_line_matches_the_spread_including_the_cross_term(radial):
+    # The foot of the normal is far from the points (t from 1 to 3 m), so rho and alpha are strongly
+    # correlated: the full 2x2 spread must match, its sign included. radial=True: laser-like noise along the
+    # beam from the origin, whose component across the line shrinks with the incidence.
+    rng = np.random.default_rng(1)
+    a, rho = 0.3, 2.0
+    n, d = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
+    t = np.linspace(1.0, 3.0, 40)
+    clean = rho * n + t[:, None] * d
+    u = clean / np.hypot(clean[:, 0], clean[:, 1])[:, None]
+    errs, Rs = [], []
+    for _ in range(1500):
+        noise = rng.normal(0, 0.01, (40, 1))
+        pts = clean + noise * (u if radial else n)
+        z, R = fit_line(pts, 0.01, radial=radial)
+        errs.append([z[0] - rho, z[1] - a])
+        Rs.append(R)
+    e = np.array(errs)
+    R = np.mean(Rs, axis=0)
+    assert R[0, 1] > 0  # rho grows when the normal turns toward the points (t_c > 0)
+    np.testing.assert_allclose(np.cov(e.T), R, rtol=0.12)
+    nis = np.einsum("ni,ni->n", e, np.linalg.solve(np.array(Rs), e[..., None])[..., 0])
+    assert np.mean(nis) == pytest.approx(2.0, rel=0.1)  # chi-square, 2 dof
+
+
+def test_next_surface_points_at_a_segment_end_are_trimmed():
+    # A wall x = 3 (y in [-1, 1]) ending in a 10 cm end face, seen obliquely: the 5 cm split tolerance keeps
+    # the face's first points in the wall's segment, which tilts the fit far outside its covariance;
+    # trimming them brings the normalised error down by an order of magnitude.
+    walls = np.array([[3.0, -1.0, 3.0, 1.0], [3.0, 1.0, 2.9, 1.0], [2.9, 1.0, 2.9, 3.0]])
+    pose = (1.0, 3.0, -0.6)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    rho = 3.0 - pose[0]  # the line x = 3 in the robot frame: normal (cos th, -sin th)
+    alpha = math.atan2(-s, c)
+
+    def mean_nis(cfg: FeatureConfig) -> float:
+        rng = np.random.default_rng(5)
+        out = []
+        for _ in range(40):
+            lines, _ = extract(take_scan(pose, walls, None, LaserConfig(), rng), cfg)
+            ln = min(lines, key=lambda x: abs(x.z[0] - rho) + abs(math.remainder(x.z[1] - alpha, 2 * math.pi)))
+            e = np.array([ln.z[0] - rho, math.remainder(ln.z[1] - alpha, 2 * math.pi)])
+            out.append(float(e @ np.linalg.solve(ln.R, e)))
+        return float(np.mean(out))
+
+    trimmed = mean_nis(FeatureConfig(rho_floor=0.0, alpha_floor=0.0))
+    untrimmed = mean_nis(FeatureConfig(rho_floor=0.0, alpha_floor=0.0, trim_max=0, residual_scaling=False))
+    assert untrimmed > 50.0 and trimmed < untrimmed / 8
+
+
 def test_room_corner_scan_gives_two_walls_and_a_concave_corner():
     # Robot at the origin facing (1, 1): a room corner at (3, 3) with walls x = 3 and y = 3.
     walls = np.array([[3.0, -2.0, 3.0, 3.0], [3.0, 3.0, -2.0, 3.0]])

@@ -69,9 +69,35 @@ def test_blocked_robot_rotates_and_no_agent_holds():
                       np.column_stack((np.linspace(-3, 0.5, 100), np.full(100, -0.5)))))
     p = plan(pose, (3.0, 0.0), (0.0, 0.0), wall, LIM, 0.2, 0.0, np.random.default_rng(0))
     assert p.kind == "rotate" and p.feasible == 0
+    # It already faces the person behind the wall: it turns (a quarter) instead of standing still.
+    assert p.theta[-1] - p.theta[0] == pytest.approx(3 * 0.9 * LIM.w_max * 0.2)
     assert plan(pose, None, (0.0, 0.0), wall, LIM, 0.2, 0.0, np.random.default_rng(0)).kind == "hold"
 
 
 def test_speed_fraction_above_090_is_rejected():
     with pytest.raises(ValueError, match="speed_fraction"):
         PlannerConfig(speed_fraction=0.95)
+
+
+def test_guard_cuts_a_command_into_a_wall_but_allows_turning_and_backing_off():
+    from boundtrack.casestudy.planner import guard_speed
+
+    wall = np.column_stack((np.full(200, 0.5), np.linspace(-3, 3, 200)))  # 0.5 m ahead; disc + 3 cm: 0.38
+    pose = (0.0, 0.0, 0.0)
+    assert guard_speed(pose, 0.9, 0.0, wall, 0.2) == 0.45  # 0.18 m would leave 0.32 m; 0.09 m leaves 0.41
+    assert guard_speed(pose, 0.3, 0.0, wall, 0.2) == 0.3  # 6 cm: still clear
+    assert guard_speed(pose, -0.5, 1.0, wall, 0.2) == -0.5  # away from the wall
+    close = (0.15, 0.0, 0.0)  # 0.35 m from the wall, inside the margin
+    assert guard_speed(close, 0.5, 0.0, wall, 0.2) == 0.0 and guard_speed(close, -0.5, 0.0, wall, 0.2) == -0.5
+
+
+def test_planner_backs_off_when_already_inside_the_margin():
+    # 0.40 m from a wall ahead (inside radius + margin = 0.45), the person beyond it: no arc is free, and
+    # the robot turns away from the wall, not into it; once turned, an arc that gains clearance is taken.
+    wall = np.column_stack((np.full(200, 0.4), np.linspace(-3, 3, 200)))
+    p = plan((0.0, 0.0, 0.0), (3.0, 0.0), (0.0, 0.0), wall, LIM, 0.2, 0.3, np.random.default_rng(0))
+    assert p.kind == "rotate" and abs(p.theta[-1]) > abs(p.theta[0])
+    q = plan((0.0, 0.0, 2.5), (3.0, 0.0), (0.0, 0.0), wall, LIM, 0.2, 0.3, np.random.default_rng(0))
+    assert q.kind == "arc"
+    d = np.min(np.hypot(q.xy[:, None, 0] - wall[None, :, 0], q.xy[:, None, 1] - wall[None, :, 1]), axis=1)
+    assert np.all(d >= 0.4 - 0.011)

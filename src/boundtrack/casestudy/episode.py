@@ -9,10 +9,13 @@ Each sample n (time ``t = n T0``):
    (localizing first gives detection the corrected pose **[choice]**);
 4. **plan** — the Monte-Carlo arc planner from the estimated pose to the agent's estimate;
 5. **track** — :class:`boundtrack.control.ConstrainedController` (``Limits(1.0, 2.5)``) follows the new plan
-   from the estimated pose, so ``|v| <= 1``, ``|w| <= 2.5`` at every sample;
+   from the estimated pose, so ``|v| <= 1``, ``|w| <= 2.5`` at every sample; a last safety check
+   (:func:`boundtrack.casestudy.planner.guard_speed`) cuts the speed of a command whose own motion would
+   bring the footprint within 3 cm of a laser return or mapped corner (turning in place is always allowed);
 6. the true robot moves (exact arc under zero-order hold, :class:`boundtrack.sim.plants.ArcPlant`; a move
-   that would bring the footprint into a wall is blocked and counted as a contact), the encoders report the
-   commanded motion with noise (and slip, as a fault), the filter predicts, the agent walks.
+   that would bring the footprint into a wall is blocked — only its turn happens — and counted as a
+   contact), the encoders report the sent motion with noise (and slip, as a fault), the filter predicts,
+   the agent walks.
 
 The episode ends when the *true* robot-agent distance is within ``reach_radius`` (1 m; the experimenter's
 criterion of Fig. 18) or at ``time_limit``. Row n of every array is sample n (SPEC §7).
@@ -34,7 +37,7 @@ from boundtrack.casestudy.agent import AgentConfig, start_agent, step_agent
 from boundtrack.casestudy.detection import DetectorConfig, DetectorState, detect
 from boundtrack.casestudy.features import FeatureConfig, extract
 from boundtrack.casestudy.laser import LaserConfig, Person, robot_to_world, take_scan
-from boundtrack.casestudy.planner import Plan, PlannerConfig, plan, rotate_plan
+from boundtrack.casestudy.planner import Plan, PlannerConfig, guard_speed, plan, rotate_plan
 from boundtrack.casestudy.slam import (
     LINE,
     SlamConfig,
@@ -95,6 +98,7 @@ class EpisodeConfig:
     person_legs: bool = True
     memory_scans: int = 10
     search_after: float = 2.0
+    start_sd: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
 
     def __post_init__(self) -> None:
         check_positive("sample_time", self.sample_time)
@@ -103,6 +107,8 @@ class EpisodeConfig:
         check_finite("dropout", self.faults.dropout)
         if not 0.0 <= self.faults.dropout < 1.0:
             raise ValueError(f"dropout: must lie in [0, 1), got {self.faults.dropout}")
+        if len(self.start_sd) != 3 or not all(math.isfinite(v) and v > 0 for v in self.start_sd):
+            raise ValueError(f"start_sd: expected three positive numbers (m, m, rad), got {self.start_sd}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,7 +149,8 @@ def run_episode(world: World, rng: np.random.Generator, config: EpisodeConfig = 
     """Run one episode in ``world`` with the random streams spawned from ``rng``. Pure: no I/O."""
     cfg = config
     t0 = cfg.sample_time
-    r_agent, r_laser, r_odo, r_plan, r_fault = rng.spawn(5)
+    # A sixth stream for the start error leaves the first five (and so the agent's walk) as they were.
+    r_agent, r_laser, r_odo, r_plan, r_fault, r_start = rng.spawn(6)
     laser = LaserConfig(fov=cfg.laser.fov, beams=cfg.laser.beams, max_range=cfg.laser.max_range,
                         min_range=cfg.laser.min_range, sigma=cfg.laser.sigma,
                         dropout=1.0 - (1.0 - cfg.laser.dropout) * (1.0 - cfg.faults.dropout))
@@ -151,7 +158,11 @@ def run_episode(world: World, rng: np.random.Generator, config: EpisodeConfig = 
     plant = ArcPlant(t0)
     state = plant.initial(world.robot_start)
     agent = start_agent(world, cfg.agent, r_agent)
-    slam: SlamState = initial_state(world.robot_start)
+    # The robot is placed at the start pose to within start_sd: the filter starts from a draw of that error
+    # with that covariance (a consistent prior, as the Monte-Carlo NEES test requires).
+    err0 = r_start.standard_normal(3) * np.asarray(cfg.start_sd)
+    start_est = tuple(float(p + e) for p, e in zip(world.robot_start, err0, strict=True))
+    slam: SlamState = initial_state((start_est[0], start_est[1], wrap(start_est[2])), cfg.start_sd)
     det_state = DetectorState()
     slip_left = 0.0
     v_plan_prev = 0.0
@@ -162,7 +173,7 @@ def run_episode(world: World, rng: np.random.Generator, config: EpisodeConfig = 
     cols: dict[str, list[Any]] = {k: [] for k in (
         "t", "pose", "pose_est", "pose_cov", "agent", "agent_est", "det_xy", "detected", "in_field", "hidden",
         "v", "w", "v_cmd", "w_cmd", "kv", "kw", "status", "distance", "clearance", "plan_kind", "plan_speed",
-        "timings", "ranges", "valid", "source", "contact")}
+        "timings", "ranges", "valid", "source", "contact", "guard")}
     plans: list[np.ndarray] = []
     reached = False
     last_track_time = -math.inf
@@ -207,6 +218,7 @@ def run_episode(world: World, rng: np.random.Generator, config: EpisodeConfig = 
         c4 = time.perf_counter()
         tm[3] = c4 - c3
         cmd = controller.step(est, pl.reference(t0), 0)
+        v_send = guard_speed(est, cmd.v, cmd.w, obstacles, t0, cfg.planner)
         c5 = time.perf_counter()
         tm[4] = c5 - c4
         # --- log row n -------------------------------------------------------------------------------------
@@ -233,24 +245,24 @@ def run_episode(world: World, rng: np.random.Generator, config: EpisodeConfig = 
             reached = True
             # The system stops: no command is sent at the last sample.
             for k, val in (("v", 0.0), ("w", 0.0), ("v_cmd", 0.0), ("w_cmd", 0.0), ("kv", math.nan),
-                           ("kw", math.nan), ("status", "stopped"), ("contact", False)):
+                           ("kw", math.nan), ("status", "stopped"), ("contact", False), ("guard", False)):
                 cols[k].append(val)
             break
-        for k, val in (("v", cmd.v), ("w", cmd.w), ("v_cmd", cmd.v_cmd), ("w_cmd", cmd.w_cmd), ("kv", cmd.kv),
-                       ("kw", cmd.kw), ("status", cmd.status)):
+        for k, val in (("v", v_send), ("w", cmd.w), ("v_cmd", cmd.v_cmd), ("w_cmd", cmd.w_cmd), ("kv", cmd.kv),
+                       ("kw", cmd.kw), ("status", cmd.status), ("guard", v_send != cmd.v)):
             cols[k].append(val)
         # --- the world moves --------------------------------------------------------------------------------
         if slip_left <= 0.0 and cfg.faults.slip_rate > 0.0 and r_fault.random() < cfg.faults.slip_rate:
             slip_left = cfg.faults.slip_duration
         factor = cfg.faults.slip_factor if slip_left > 0.0 else 1.0
         slip_left -= t0
-        new = plant.step(state, factor * cmd.v, factor * cmd.w)
+        new = plant.step(state, factor * v_send, factor * cmd.w)
         contact = world.crosses(np.array(pose[:2]), np.array(new[:2])) or not _in_world_bounds(world, np.array(new[:2]))
         cols["contact"].append(bool(contact))
-        if not contact:
-            state = new
+        # A move into a wall is blocked; the disc footprint can still turn about its centre.
+        state = new if not contact else (state[0], state[1], new[2])
         # Encoders: the commanded motion (what the wheels turned), with noise of the filter's own model.
-        ds, dth = cmd.v * t0, cmd.w * t0
+        ds, dth = v_send * t0, cmd.w * t0
         sd = np.sqrt(np.diag(odometry_cov(ds, dth, cfg.slam.odometry)))
         noise = r_odo.standard_normal(2) * sd
         slam = predict(slam, ds + noise[0], dth + noise[1], cfg.slam)
@@ -332,6 +344,7 @@ def summarize(res: EpisodeResult, reached: bool) -> dict[str, Any]:
         "final_distance": float(a["distance"][-1]),
         "min_clearance": float(np.min(a["clearance"])),
         "contacts": int(np.count_nonzero(a["contact"])),
+        "guarded": int(np.count_nonzero(a["guard"])),
         "max_abs_v": float(np.max(np.abs(a["v"]))),
         "max_abs_w": float(np.max(np.abs(a["w"]))),
         "position_rmse": float(math.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2))),

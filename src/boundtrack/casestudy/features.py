@@ -32,9 +32,17 @@ class FeatureConfig:
     corner_gap : m, both lines must end within this distance of their intersection.
     sigma : m, the range noise used in the covariances (the laser's).
     corner_inflation : factor on a corner's covariance, because its two lines are also observed **[choice]**.
-    rho_floor, alpha_floor : m, rad; standard deviations added to every line's covariance **[choice]**: with
-        hundreds of points the TLS covariance shrinks below a millimetre, far less than the error left by a
-        corner point or two kept in a fit, and an overconfident R makes the filter inconsistent.
+    rho_floor, alpha_floor : m, rad; standard deviations added to every line's covariance **[choice]**
+        (0.25 mm, 0.005 deg): the part of a line's error that repeats from scan to scan at one pose (which
+        beams a segment keeps at its ends), which the filter must not average away over repeated scans.
+        The per-scan covariance itself is first-order exact for the laser (radial noise, see
+        :func:`fit_line`): on scans of the room from 350 poses, the normalised line errors have mean 2.0 and
+        6 % above the 95 % point, as chi-square with 2 dof should.
+    trim_sigmas, trim_max : end points farther than this many of their own noise standard deviations from
+        the fitted line are dropped (at most ``trim_max`` per end) and the line refitted (the first points
+        of the next surface, left in a segment by the 5 cm split tolerance).
+    residual_scaling : scale a line's covariance by its normalised residual variance when above 1 (a fit
+        whose points scatter more than the laser noise explains is less certain than its formula says).
     """
 
     breakpoint_lambda: float = math.radians(10.0)
@@ -46,8 +54,11 @@ class FeatureConfig:
     corner_gap: float = 0.2
     sigma: float = 0.01
     corner_inflation: float = 4.0
-    rho_floor: float = 0.008
-    alpha_floor: float = math.radians(0.4)
+    rho_floor: float = 0.00025
+    alpha_floor: float = math.radians(0.005)
+    trim_sigmas: float = 3.0
+    trim_max: int = 3
+    residual_scaling: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,6 +173,39 @@ def _residual(pts: np.ndarray) -> float:
     return float(np.max(np.abs(pts @ np.array([math.cos(z[1]), math.sin(z[1])]) - z[0])))
 
 
+def _trimmed_fit(seg: np.ndarray, cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fit ``seg`` and drop end points that lie off the fitted line by more than ``trim_sigmas`` of their own
+    noise across it, refitting after each drop (at most ``trim_max`` per end). Split-and-merge with a 5 cm
+    tolerance leaves the first points of the next surface (a 10 cm end face, the far side of a corner) in a
+    segment; a handful of them tilt a short fit by several times its covariance."""
+    lo, hi = 0, seg.shape[0]
+    z, R = fit_line(seg, cfg.sigma, radial=True)
+    for _ in range(2 * cfg.trim_max):
+        if hi - lo <= 3:  # too few left: the caller rejects the line
+            break
+        nrm = np.array([math.cos(z[1]), math.sin(z[1])])
+        ends = seg[[lo, hi - 1]]
+        res = np.abs(ends @ nrm - z[0])
+        sd = cfg.sigma * np.maximum(np.abs(ends @ nrm) / np.hypot(ends[:, 0], ends[:, 1]), 0.1)
+        bad = res > cfg.trim_sigmas * sd
+        if not bad.any() or (lo >= cfg.trim_max and not bad[1]) or (seg.shape[0] - hi >= cfg.trim_max and not bad[0]):
+            break
+        if bad[0] and (not bad[1] or res[0] / sd[0] >= res[1] / sd[1]) and lo < cfg.trim_max:
+            lo += 1
+        elif bad[1] and seg.shape[0] - hi < cfg.trim_max:
+            hi -= 1
+        else:
+            break
+        z, R = fit_line(seg[lo:hi], cfg.sigma, radial=True)
+    seg = seg[lo:hi]
+    if cfg.residual_scaling and seg.shape[0] > 2:
+        nrm = np.array([math.cos(z[1]), math.sin(z[1])])
+        sd = cfg.sigma * np.maximum(np.abs(seg @ nrm) / np.hypot(seg[:, 0], seg[:, 1]), 0.1)
+        chi = float(np.sum(np.square((seg @ nrm - z[0]) / sd))) / (seg.shape[0] - 2)
+        R = R * max(1.0, chi)
+    return seg, z, R
+
+
 def extract(scan: Scan, cfg: FeatureConfig = FeatureConfig()) -> tuple[list[LineObs], list[CornerObs]]:
     """Lines and corners of one scan (robot frame). See the module docstring for the pipeline."""
     lines: list[LineObs] = []
@@ -187,7 +231,10 @@ def extract(scan: Scan, cfg: FeatureConfig = FeatureConfig()) -> tuple[list[Line
             if seg.shape[0] < cfg.min_points or math.hypot(*(seg[-1] - seg[0])) < cfg.min_length:
                 group_lines.append(None)
                 continue
-            z, R = fit_line(seg, cfg.sigma, radial=True)
+            seg, z, R = _trimmed_fit(seg, cfg)
+            if seg.shape[0] < cfg.min_points or math.hypot(*(seg[-1] - seg[0])) < cfg.min_length:
+                group_lines.append(None)
+                continue
             R = R + np.diag([cfg.rho_floor ** 2, cfg.alpha_floor ** 2])
             nrm = np.array([math.cos(z[1]), math.sin(z[1])])
             ends = np.array([seg[0] - (seg[0] @ nrm - z[0]) * nrm, seg[-1] - (seg[-1] @ nrm - z[0]) * nrm])

@@ -13,13 +13,20 @@ At each sample, in the frame of the estimated robot pose:
    random and keeping the fastest is the same minimum-time choice; the acceleration ramp (``accel``) is
    what makes the robot "drive faster as it approaches", as the paper observes.
 4. Arcs passing within ``robot_radius + margin`` of an obstacle point (laser returns and mapped corners,
-   the agent's own returns excluded) are rejected.
+   the agent's own returns excluded) are rejected; if the robot is already that close, arcs that close in
+   further or do not gain clearance as they go are rejected.
 5. Cost = arc time ``L / v`` + time still to go from the goal to the agent's position predicted at arrival
    (``|goal - agent| / (0.9 Vmax)``) + ``w_clear * max(0, clear_soft - clearance)`` + ``w_smooth`` times the
    change of curvature from the previous plan. The cheapest wins.
 
 If no arc is free, the plan is an in-place rotation toward the agent (a reference of tiny steps in turning
-directions), and if there is no agent estimate yet, the robot holds still.
+directions) — away from the nearest obstacle if the robot is already inside the margin, and a quarter
+turn further if it already faces the agent, so that it does not face into a wall for ever — and if there
+is no agent estimate yet, the robot holds still.
+
+:func:`guard_speed` is the last safety check on the tracker's command: the tracker follows the arc only
+approximately, so the command's own motion over the sample is checked against the same obstacles and its
+speed cut (down to a turn in place) where it would bring the footprint within ``guard_margin`` of one.
 """
 
 from __future__ import annotations
@@ -59,6 +66,9 @@ class PlannerConfig:
     clear_soft: float = 0.8
     max_prediction: float = 2.0
     horizon_samples: int = 40
+    escape_slope: float = 0.5
+    facing_tol: float = 0.3
+    guard_margin: float = 0.03
 
     def __post_init__(self) -> None:
         if int(self.candidates) < 1:
@@ -187,7 +197,9 @@ def plan(pose: tuple[float, float, float], agent: tuple[float, float] | None, ag
         keep = np.hypot(obs[:, 0] - ax, obs[:, 1] - ay) > cfg.agent_exclusion
         obs = obs[keep]
     clear = np.full(gx.shape, np.inf)
+    clear_ok = np.ones(gx.shape, dtype=bool)
     idx = np.flatnonzero(ok)
+    need = cfg.robot_radius + cfg.margin
     if obs.shape[0] and idx.size:
         tree = cKDTree(obs)
         m = math.ceil(cfg.check_length / cfg.check_step)
@@ -197,11 +209,32 @@ def plan(pose: tuple[float, float, float], agent: tuple[float, float] | None, ag
         x, y, _ = arc_points(kappa[idx][:, None], ss)
         wx, wy = _to_world(pose, x, y)
         dq, _ = tree.query(np.column_stack((wx.ravel(), wy.ravel())), distance_upper_bound=cfg.clear_soft + 0.5)
-        clear[idx] = np.min(dq.reshape(idx.size, m), axis=1)
-    safe = ok & (clear >= cfg.robot_radius + cfg.margin)
+        dq = dq.reshape(idx.size, m)
+        clear[idx] = np.min(dq, axis=1)
+        c0 = float(tree.query(np.array(pose[:2]))[0])
+        if c0 < need:
+            # Already inside the margin (a person stepped close, the estimate moved): every arc starts too
+            # close, so demand only that an arc does not close in and gains clearance as it goes
+            # (``escape_slope`` m per m of arc) — the robot backs off the wall instead of turning in place
+            # against it for ever.
+            ramp = np.minimum(need, c0 - 0.01 + cfg.escape_slope * ss)
+            clear_ok[idx] = np.all(dq >= ramp, axis=1)
+        else:
+            clear_ok[idx] = clear[idx] >= need
+    safe = ok & clear_ok
     feasible = int(np.count_nonzero(safe))
     if feasible == 0:
-        return rotate_plan(pose, math.atan2(ay - pose[1], ax - pose[0]), limits, sample_time)
+        if obs.shape[0]:
+            c0, k0 = cKDTree(obs).query(np.array(pose[:2]))
+            if c0 < need:  # inside the margin: face away from the nearest obstacle, not into it
+                return rotate_plan(pose, math.atan2(pose[1] - obs[k0, 1], pose[0] - obs[k0, 0]), limits,
+                                   sample_time)
+        target = math.atan2(ay - pose[1], ax - pose[0])
+        if abs(wrap(target - pose[2])) < cfg.facing_tol:
+            # Already facing the agent and still no free arc (a wall between, the way round elsewhere):
+            # turning toward it again would stand still for ever; turn a quarter to open other arcs.
+            target = pose[2] + 0.5 * math.pi
+        return rotate_plan(pose, target, limits, sample_time)
     t_arc = length / speed
     # Where the agent will be when the robot arrives, and the time still needed to get there from the goal.
     ta = np.minimum(t_arc, cfg.max_prediction)
@@ -220,3 +253,26 @@ def plan(pose: tuple[float, float, float], agent: tuple[float, float] | None, ag
     wx, wy = _to_world(pose, x, y)
     return Plan("arc", k, v, L, (float(gwx[b]), float(gwy[b])), float(cost[b]), float(clear[b]),
                 np.column_stack((wx, wy)), pose[2] + th, feasible)
+
+
+def guard_speed(pose: tuple[float, float, float], v: float, w: float, obstacles: np.ndarray, sample_time: float,
+                cfg: PlannerConfig = PlannerConfig()) -> float:
+    """The largest of ``v, v/2, v/4, 0`` (m/s) whose motion over one sample with turn rate ``w`` keeps the
+    robot's disc (``robot_radius + guard_margin``) off every obstacle point, or, if the robot is already
+    closer than that, does not bring it any closer. ``0`` (a turn in place) is always allowed: the footprint
+    is a disc about the centre."""
+    if v == 0.0 or obstacles.shape[0] == 0:
+        return v
+    tree = cKDTree(obstacles)
+    need = cfg.robot_radius + cfg.guard_margin
+    c0 = float(tree.query(np.array(pose[:2]))[0])
+    floor = min(need, c0 - 1e-3)
+    s_unit = np.linspace(0.2, 1.0, 5)
+    for f in (1.0, 0.5, 0.25):
+        s = f * v * sample_time * s_unit
+        x, y, _ = arc_points(w / (f * v), s)
+        wx, wy = _to_world(pose, x, y)
+        d, _ = tree.query(np.column_stack((wx, wy)))
+        if np.all(d >= floor):
+            return f * v
+    return 0.0

@@ -149,7 +149,8 @@ def builtin(name: str) -> World:
         walls = _box(-11.0, -3.0, 3.0, 7.0)
         # Objects have a thickness: a zero-thickness wall seen edge-on and then from the side would look to
         # scan differencing like something that moved in.
-        walls += _box(-4.05, 4.8, -3.95, 7.0)[:3]  # a partition stub from the top wall (two convex corners)
+        stub = _box(-4.05, 4.8, -3.95, 7.0)  # a partition stub from the top wall (two convex corners):
+        walls += [stub[0], stub[1], stub[3]]  # its end and two faces (its top is the room's wall)
         walls += _box(-1.5, -3.0, 0.3, -2.0)  # a cabinet against the bottom wall
         walls += _box(0.95, 2.0, 1.05, 4.5)  # a free-standing panel, 10 cm thick (a line-shaped object)
         return World("room", np.array(walls))
