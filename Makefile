@@ -22,6 +22,7 @@ reproduce: $(VENV)/.installed
 	$(BIN)/boundtrack reproduce --out $(OUT)
 
 test: $(VENV)/.installed-test
+	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/lint-imports
 	MPLBACKEND=Agg $(BIN)/python -m pytest
 

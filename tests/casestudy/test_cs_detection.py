@@ -17,7 +17,7 @@ def _run(world, robot_path, person_path, seed=0):
     rng = np.random.default_rng(seed)
     st = DetectorState()
     out = []
-    for k, (pose, p) in enumerate(zip(robot_path, person_path)):
+    for k, (pose, p) in enumerate(zip(robot_path, person_path, strict=True)):
         person = None if p is None else Person(p[:2], p[2])
         scan = take_scan(pose, world.walls, person, LASER, rng)
         st, det = detect(st, scan, pose, 0.2 * k, LASER, DetectorConfig())

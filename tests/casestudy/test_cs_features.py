@@ -90,7 +90,7 @@ def test_room_corner_scan_gives_two_walls_and_a_concave_corner():
     got = sorted((float(ln.z[0]), float(math.remainder(ln.z[1] + math.pi / 4, 2 * math.pi))) for ln in lines)
     # Both walls are 3 m from the robot; their normals, turned back to the world frame, are 0 and pi/2.
     got.sort(key=lambda ra: ra[1])
-    for (r, a), a_ref in zip(got, (0.0, math.pi / 2)):
+    for (r, a), a_ref in zip(got, (0.0, math.pi / 2), strict=True):
         assert r == pytest.approx(3.0, abs=0.02)
         assert abs(math.remainder(a - a_ref, 2 * math.pi)) < 0.02
     assert len(corners) == 1

@@ -52,7 +52,8 @@ def test_plan_in_room_is_tangent_feasible_and_clear_of_walls(seed):
     assert abs(p.kappa) * p.speed <= LIM.w_max + 1e-9
     assert p.theta[0] == pytest.approx(pose[2])
     steps = np.diff(p.xy, axis=0)
-    assert abs(math.remainder(math.atan2(steps[0, 1], steps[0, 0]) - pose[2], 2 * math.pi)) < 0.5 * abs(p.kappa) * p.speed * 0.2 + 1e-9
+    heading_err = abs(math.remainder(math.atan2(steps[0, 1], steps[0, 0]) - pose[2], 2 * math.pi))
+    assert heading_err < 0.5 * abs(p.kappa) * p.speed * 0.2 + 1e-9
     # Collision-free: the whole arc to the goal keeps the robot radius + margin from every wall.
     k = p.kappa
     L = min(p.length, cfg.check_length)

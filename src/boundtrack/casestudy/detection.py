@@ -5,7 +5,8 @@
 2. **Differencing**: a current beam is *dynamic* where its range is shorter, by more than
    ``max(min_diff, 3 sigma)``, than what a past scan saw at that bearing — the smaller of the two compensated
    past points on either side of the bearing, so depth edges are not mistaken for motion, and farther than
-   ``point_gap`` from every past return (grazing surfaces). Bearings no past beam covered are unknown. **[choice]** the current scan is compared with the scans
+   ``point_gap`` from every past return (grazing surfaces). Bearings no past beam covered are unknown.
+   **[choice]** the current scan is compared with the scans
    ``lags`` samples back (1, 3 and 5: 0.2-1 s), a beam being dynamic if it is for any of them: at 0.2-0.6 m/s a
    person moves only 4-12 cm in one 0.2 s sample, less than the threshold.
 3. **Clustering** of dynamic points (gap < ``cluster_gap``), kept when person-sized (3-40 points, 0.1-0.8 m)

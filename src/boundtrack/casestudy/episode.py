@@ -365,7 +365,7 @@ def summarize(res: EpisodeResult, reached: bool) -> dict[str, Any]:
         "map_features": len(res.map_kinds),
         "map_lines": int(sum(k == LINE for k in res.map_kinds)),
         "map_corners": int(sum(k != LINE for k in res.map_kinds)),
-        "status_counts": {str(s): int(c) for s, c in zip(statuses, counts)},
+        "status_counts": {str(s): int(c) for s, c in zip(statuses, counts, strict=True)},
         "step_ms_median": float(1e3 * np.median(total)),
         "step_ms_p99": float(1e3 * np.percentile(total, 99)),
         "stage_ms_mean": {s: float(1e3 * tm[:, i].mean()) for i, s in enumerate(STAGES)},
