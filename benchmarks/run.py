@@ -12,8 +12,9 @@ import io
 import os
 import platform
 import sys
-import tempfile
 from pathlib import Path
+
+from boundtrack.io.atomic import write_text
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -65,25 +66,11 @@ def run_all() -> str:
     return "\n".join(sections)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
 def main() -> int:
     sys.path.insert(0, str(ROOT / "src"))
     text = run_all()
     print(text)
-    write_atomic(ROOT / "BENCHMARKS.md", text)
+    write_text(ROOT / "BENCHMARKS.md", text)
     return 0
 
 
