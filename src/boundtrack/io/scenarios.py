@@ -157,6 +157,15 @@ def _number(v: Any, name: str) -> float:
     return float(v)
 
 
+def _kind(section: dict[str, Any], name: str, default: str, choices: tuple[str, ...]) -> dict[str, Any]:
+    """A copy of ``section`` with its ``kind`` checked against ``choices`` (default filled in)."""
+    out = dict(section)
+    kind = out.get("kind", default)
+    _expect(kind in choices, f"{name}.kind: expected one of {', '.join(choices)}, got {kind!r}")
+    out["kind"] = kind
+    return out
+
+
 def _validated(s: Scenario) -> Scenario:
     """Check every section's keys and values; return the scenario with normalised values."""
     name = s.name
@@ -169,10 +178,8 @@ def _validated(s: Scenario) -> Scenario:
         _expect(isinstance(sec, dict), f"{section}: expected a table")
         for key in sec:
             _expect(key in allowed, f"{section}.{key}: unknown key (known: {', '.join(sorted(allowed))})")
-    r = dict(s.reference)
-    kind = r.get("kind", "segments")
-    _expect(kind in REFERENCE_KINDS, f"reference.kind: expected one of {', '.join(REFERENCE_KINDS)}, got {kind!r}")
-    r["kind"] = kind
+    r = _kind(s.reference, "reference", "segments", REFERENCE_KINDS)
+    kind = r["kind"]
     for key in ("start", "center"):
         if key in r:
             r[key] = _num_list(r[key], 2, f"reference.{key}")
@@ -185,10 +192,7 @@ def _validated(s: Scenario) -> Scenario:
         r["segments"] = [_num_list(seg, 3, f"reference.segments[{i}]") for i, seg in enumerate(segs)]
     if kind == "csv":
         _expect(isinstance(r.get("path"), str), "reference.path: expected the path of a CSV file (t,x,y[,theta])")
-    c = dict(s.controller)
-    ck = c.get("kind", "constrained")
-    _expect(ck in CONTROLLER_KINDS, f"controller.kind: expected one of {', '.join(CONTROLLER_KINDS)}, got {ck!r}")
-    c["kind"] = ck
+    c = _kind(s.controller, "controller", "constrained", CONTROLLER_KINDS)
     if "method" in c:
         _expect(c["method"] in METHODS, f"controller.method: expected one of {', '.join(METHODS)}, got {c['method']!r}")
     if "heading_lookahead" in c:
@@ -200,17 +204,11 @@ def _validated(s: Scenario) -> Scenario:
             c[key] = _number(c[key], f"controller.{key}")
     GainBounds(kv_min=c.get("kv_min", 0.92), kw_min=c.get("kw_min", 0.94), kv_max=c.get("kv_max", 1.0),
                kw_max=c.get("kw_max", 1.0))
-    p = dict(s.plant)
-    pk = p.get("kind", "arc")
-    _expect(pk in PLANTS, f"plant.kind: expected one of {', '.join(PLANTS)}, got {pk!r}")
-    p["kind"] = pk
+    p = _kind(s.plant, "plant", "arc", PLANTS)
     for key in ("actuator_v_max", "actuator_w_max"):
         if key in p:
             p[key] = check_positive(f"plant.{key}", _number(p[key], f"plant.{key}"))
-    d = dict(s.disturbance)
-    dk = d.get("kind", "none")
-    _expect(dk in DISTURBANCE_KINDS, f"disturbance.kind: expected one of {', '.join(DISTURBANCE_KINDS)}, got {dk!r}")
-    d["kind"] = dk
+    d = _kind(s.disturbance, "disturbance", "none", DISTURBANCE_KINDS)
     for key in ("factor", "sigma_v", "sigma_w", "bias_v", "bias_w", "slip_v", "slip_w"):
         if key in d:
             d[key] = check_finite(f"disturbance.{key}", _number(d[key], f"disturbance.{key}"))
