@@ -10,19 +10,18 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from boundtrack.baselines import (
-    CONTROLLERS,
     KanayamaController,
     KanayamaGains,
     MPCController,
     MPCParams,
     PurePursuitController,
     PurePursuitParams,
-    make_controller,
 )
 from boundtrack.baselines._common import enforce, robot_frame_error
 from boundtrack.control.base import Controller, Status
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import from_segments, square
+from boundtrack.experiments.compare import CONTROLLERS, make_controller
 from boundtrack.sim import make_plant, simulate
 
 T0 = 0.1

@@ -53,8 +53,8 @@ def test_run_user_csv_reference_and_options(tmp_path: Path, capsys) -> None:
                          "--out", str(tmp_path / "o")], capsys)
     assert rc == 0, err
     summary = json.loads((tmp_path / "o" / "mine" / "summary.json").read_text())
-    assert summary["settings"]["plant"]["kind"] == "pioneer"
-    assert summary["settings"]["controller"]["heading_lookahead"] == "previous"
+    assert summary["spec"]["plant"]["kind"] == "pioneer"
+    assert summary["spec"]["controller"]["heading_lookahead"] == "previous"
     assert summary["max_abs_v"] <= 0.4 and summary["max_abs_w"] <= 0.6
     assert summary["samples"] == 201  # 20 s resampled at T0 = 0.1 s
 
@@ -65,7 +65,7 @@ def test_user_toml_with_same_schema(tmp_path: Path, capsys) -> None:
                     'start = [0.0, 0.0]\nsegments = [[0.3, 0.2, 20.0]]\n[plant]\nkind = "euler"\n')
     rc, _, err = _run(["run", str(toml), "--out", str(tmp_path), "--no-figures"], capsys)
     assert rc == 0, err
-    assert json.loads((tmp_path / "circle" / "summary.json").read_text())["settings"]["plant"]["kind"] == "euler"
+    assert json.loads((tmp_path / "circle" / "summary.json").read_text())["spec"]["plant"]["kind"] == "euler"
 
 
 def test_infeasible_reference_refused_then_allowed(tmp_path: Path, capsys) -> None:
@@ -124,7 +124,7 @@ def test_unknown_scenario_lists_known_ones(capsys) -> None:
 @pytest.mark.parametrize(("text", "message"), [
     ("name = \n", "malformed TOML"),
     ('colour = "red"\n[reference]\nkind = "square"\n', "colour: unknown key"),
-    ('[reference]\nkind = "square"\nwibble = 1\n', "reference.wibble: unknown key"),
+    ('[reference]\nkind = "square"\nwibble = 1\n', "reference.wibble: not an option of reference kind 'square'"),
     ('[reference]\nkind = "square"\n[controller]\nmethod = "newton"\n', "controller.method: expected one of"),
     ('[reference]\nkind = "spiral"\n', "reference.kind: expected one of"),
     ('sample_time = -0.1\n[reference]\nkind = "square"\n', "sample_time: must be > 0"),

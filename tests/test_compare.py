@@ -10,11 +10,11 @@ import pytest
 
 from boundtrack.cli.main import main
 from boundtrack.core.params import Limits
+from boundtrack.core.reference import random_smooth
 from boundtrack.experiments.compare import (
     ROW_COLUMNS,
     CompareSettings,
     evaluate_targets,
-    random_smooth_reference,
     run_compare,
     scenario_catalogue,
     select_scenarios,
@@ -46,8 +46,8 @@ def test_twins_are_run_once():
 
 def test_random_references_are_smooth_seeded_and_within_the_limits():
     lim = Limits(0.5, 0.45)
-    a = random_smooth_reference(np.random.default_rng(np.random.SeedSequence(3)), lim, 0.1, 60.0)
-    b = random_smooth_reference(np.random.default_rng(np.random.SeedSequence(3)), lim, 0.1, 60.0)
+    a = random_smooth(np.random.default_rng(np.random.SeedSequence(3)), lim, 0.1, 60.0)
+    b = random_smooth(np.random.default_rng(np.random.SeedSequence(3)), lim, 0.1, 60.0)
     np.testing.assert_array_equal(a.xy, b.xy)  # same seed, same reference
     assert np.max(np.abs(a.v)) <= 0.8 * lim.v_max + 1e-12 and np.min(a.v) > 0
     assert np.max(np.abs(a.w)) <= 0.7 * lim.w_max + 1e-12

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from boundtrack.cli.main import main
-from boundtrack.io.scenarios import PAPER_SCENARIOS
+from boundtrack.spec import PAPER_SCENARIOS
 
 
 def test_reproduce_writes_report_and_every_claim_holds(tmp_path: Path, capsys) -> None:

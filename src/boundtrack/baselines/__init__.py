@@ -5,15 +5,15 @@
   constraints (OSQP, optional extra ``boundtrack[mpc]``).
 * :class:`PurePursuitController` - pure pursuit (Coulter 1992) on the timed reference, limits applied.
 
-:func:`make_controller` builds any of them, or boundtrack's own controllers, by name (:data:`CONTROLLERS`).
+Configured by name and options through the run specification (:mod:`boundtrack.spec`: controller kinds
+``kanayama``, ``mpc``, ``pure-pursuit``).
 """
 
 from boundtrack.baselines.kanayama import KanayamaController, KanayamaGains
 from boundtrack.baselines.mpc import MPCController, MPCParams
 from boundtrack.baselines.pure_pursuit import PurePursuitController, PurePursuitParams
-from boundtrack.baselines.registry import CONTROLLERS, PARAMETERS, make_controller
 
 __all__ = [
     "KanayamaController", "KanayamaGains", "MPCController", "MPCParams", "PurePursuitController",
-    "PurePursuitParams", "CONTROLLERS", "PARAMETERS", "make_controller",
+    "PurePursuitParams",
 ]

@@ -18,8 +18,8 @@ def _split(values: list[str] | None) -> tuple[str, ...] | None:
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``compare`` subcommand to ``subparsers`` (from ``ArgumentParser.add_subparsers``)."""
-    from boundtrack.baselines import CONTROLLERS
-    from boundtrack.experiments.compare import DEFAULT_PLANTS, GROUPS, TUNING_BUDGET
+    from boundtrack.experiments.compare import CONTROLLERS, DEFAULT_PLANTS, GROUPS, TUNING_BUDGET
+    from boundtrack.spec import kinds
 
     sp = subparsers.add_parser(
         "compare", help="compare boundtrack with Kanayama, MPC, pure pursuit and the clipped original",
@@ -29,11 +29,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         epilog="Examples: boundtrack compare --quick | boundtrack compare --scenarios paper far "
                "--controllers boundtrack mpc --plant arc --disturbance none")
     sp.add_argument("--scenarios", nargs="+", metavar="NAME",
-                    help=f"scenario names or groups ({', '.join(GROUPS)}, all); default: all")
+                    help=f"scenario names or groups ({', '.join(GROUPS)}, all), scenario .toml files or "
+                         "reference .csv files (t,x,y[,theta]; the robot starts on the first point); default: all")
     sp.add_argument("--controllers", nargs="+", metavar="NAME",
                     help=f"controllers among {', '.join(CONTROLLERS)}; default: all")
     sp.add_argument("--plant", nargs="+", metavar="PLANT",
-                    help=f"plants (euler, arc, pioneer, pioneer-p3dx); default: {' '.join(DEFAULT_PLANTS)}")
+                    help=f"plants ({', '.join(kinds('plant'))}); default: {' '.join(DEFAULT_PLANTS)}")
     sp.add_argument("--disturbance", default="both", metavar="none|eq26|both",
                     help="without, with the Eq. 26 disturbance, or both (default: both)")
     sp.add_argument("--quick", action="store_true",
@@ -50,8 +51,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 def settings_from_args(args: argparse.Namespace) -> Any:
     """Validated :class:`~boundtrack.experiments.compare.CompareSettings`; ValueError names the option."""
-    from boundtrack.baselines import CONTROLLERS
     from boundtrack.experiments.compare import (
+        CONTROLLERS,
         DEFAULT_PLANTS,
         DISTURBANCES,
         EVAL_SEED,

@@ -29,68 +29,110 @@ def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from boundtrack.io.scenarios import load_scenario, scenario_names
+    from boundtrack.spec import load_spec, scenario_names
 
     for name in scenario_names():
-        print(f"{name:32s} {load_scenario(name).description}")
+        print(f"{name:32s} {load_spec(name).description}")
     return 0
 
 
-def _scenario_from_args(args: argparse.Namespace):
-    from boundtrack.io.scenarios import load_scenario, scenario_from_dict
+def _cmd_spec(args: argparse.Namespace) -> int:
+    import json
+
+    from boundtrack.spec import json_schema, load_spec, spec_to_json
+
+    if args.schema:
+        print(json.dumps(json_schema(), indent=2))
+        return 0
+    if args.scenario is None:
+        raise ValueError("spec: give SCENARIO|FILE (or --schema)")
+    print(json.dumps(spec_to_json(load_spec(args.scenario)), indent=2))
+    return 0
+
+
+#: Options of ``run`` that set one field of the run specification: option -> (spec path, how to convert).
+RUN_OPTIONS: dict[str, tuple[tuple[str, ...], str]] = {
+    "--name": (("name",), "str"),
+    "--sample-time": (("sample_time",), "float"),
+    "--start": (("start",), "pose"),
+    "--seed": (("seed",), "int"),
+    "--v-max": (("limits", "v_max"), "float"),
+    "--w-max": (("limits", "w_max"), "float"),
+    "--controller": (("controller",), "kind"),
+    "--method": (("controller", "method"), "str"),
+    "--heading-lookahead": (("controller", "heading_lookahead"), "str"),
+    "--kv-min": (("controller", "kv_min"), "float"),
+    "--kw-min": (("controller", "kw_min"), "float"),
+    "--kv-max": (("controller", "kv_max"), "float"),
+    "--kw-max": (("controller", "kw_max"), "float"),
+    "--kv": (("controller", "kv"), "float"),
+    "--kw": (("controller", "kw"), "float"),
+    "--keep-curvature": (("controller", "keep_curvature"), "flag"),
+    "--plant": (("plant", "kind"), "str"),
+    "--disturbance": (("disturbance",), "kind"),
+    "--allow-infeasible-reference": (("allow_infeasible_reference",), "flag"),
+}
+
+
+def _toml_value(text: str) -> object:
+    """A ``--set`` value: TOML syntax (numbers, true/false, [lists], "strings"), else the text itself."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _spec_from_args(args: argparse.Namespace):
+    """The run specification: the scenario (or a CSV reference), then every option given, validated once."""
+    from boundtrack.spec import load_spec, spec_from_dict, with_changes
 
     if args.reference is not None:
         if args.scenario is not None:
             raise ValueError("run: give either SCENARIO|FILE.toml or --reference FILE.csv, not both")
-        path = Path(args.reference)
-        scn = scenario_from_dict({"name": args.name or path.stem, "reference": {"kind": "csv", "path": str(path)}},
-                                 source="--reference")
-        if args.start is None:
-            # Default start: on the reference's first point with its heading.
-            ref = scn.replace(sample_time=args.sample_time or scn.sample_time,
-                              allow_infeasible_reference=True).build_reference()
-            scn = scn.replace(start=(float(ref.xy[0, 0]), float(ref.xy[0, 1]), float(ref.theta[0])))
+        path = Path(args.reference).expanduser()
+        spec = spec_from_dict({"name": path.stem or "run", "start": "reference",
+                               "reference": {"kind": "csv", "path": str(path.resolve())}}, source="--reference")
     elif args.scenario is not None:
-        scn = load_scenario(args.scenario)
-        if args.name:
-            scn = scn.replace(name=args.name)
+        spec = load_spec(args.scenario)
     else:
-        raise ValueError("run: give a scenario name, a scenario .toml file, or --reference FILE.csv "
-                         "(see 'boundtrack scenarios')")
-    if args.start is not None:
-        scn = scn.replace(start=_floats(args.start, 3, "--start"))
-    if args.sample_time is not None:
-        scn = scn.replace(sample_time=args.sample_time)
-    if args.v_max is not None or args.w_max is not None:
-        from boundtrack.core.params import Limits
-
-        scn = scn.replace(limits=Limits(args.v_max if args.v_max is not None else scn.limits.v_max,
-                                        args.w_max if args.w_max is not None else scn.limits.w_max))
-    if args.controller is not None:
-        scn = scn.replace(controller={"kind": args.controller})
-    scn = scn.with_section("controller", method=args.method, heading_lookahead=args.heading_lookahead,
-                           kv_min=args.kv_min, kw_min=args.kw_min, kv_max=args.kv_max, kw_max=args.kw_max,
-                           kv=args.kv, kw=args.kw, keep_curvature=True if args.keep_curvature else None)
-    if args.plant is not None:
-        scn = scn.with_section("plant", kind=args.plant)
+        raise ValueError("run: give a scenario name, a scenario .toml file, a run's summary.json, or "
+                         "--reference FILE.csv (see 'boundtrack scenarios')")
+    changes: dict[tuple[str, ...], object] = {}
+    options: dict[tuple[str, ...], str] = {}
+    for opt, (path_, conv) in RUN_OPTIONS.items():
+        value = getattr(args, opt[2:].replace("-", "_"))
+        if value is None or value is False:
+            continue
+        if conv == "pose":
+            value = list(_floats(value, 3, opt))
+        elif conv == "kind":
+            value = {"kind": value}
+        elif conv == "flag":
+            value = True
+        changes[path_] = value
+        options[path_] = opt
     if args.actuator_limits is not None:
         av, aw = _floats(args.actuator_limits, 2, "--actuator-limits")
-        scn = scn.with_section("plant", actuator_v_max=av, actuator_w_max=aw)
-    if args.disturbance is not None:
-        scn = scn.replace(disturbance={"kind": args.disturbance})
-    if args.seed is not None:
-        scn = scn.replace(seed=args.seed)
-    if args.allow_infeasible_reference:
-        scn = scn.replace(allow_infeasible_reference=True)
-    return scn
+        changes[("plant", "actuator_v_max")], changes[("plant", "actuator_w_max")] = av, aw
+        options[("plant", "actuator_v_max")] = options[("plant", "actuator_w_max")] = "--actuator-limits"
+    for item in args.set or ():
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set: expected FIELD=VALUE (e.g. controller.kv_min=0.9), got {item!r}")
+        path_ = tuple(p.strip() for p in key.split("."))
+        changes[path_] = _toml_value(text.strip())
+        options[path_] = f"--set {key.strip()}"
+    return with_changes(spec, changes, options=options) if changes else spec
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from boundtrack.experiments.run import execute, write_run
 
-    scn = _scenario_from_args(args)
-    run, summary = execute(scn)
-    folder = write_run(args.out, run, summary, scn, figures=not args.no_figures)
+    spec = _spec_from_args(args)
+    run, summary = execute(spec)
+    folder = write_run(args.out, run, summary, figures=not args.no_figures)
     print(f"{folder}: {summary['samples']} samples, cost {summary['cost']:.3f}, "
           f"max |V| {summary['max_abs_v']:.3f} m/s, "
           f"max |W| {summary['max_abs_w']:.3f} rad/s, "
@@ -111,6 +153,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from boundtrack.control.tracker import PAPER_FIXED_GAIN
+    from boundtrack.core.law import LOOKAHEADS
+    from boundtrack.core.params import DEFAULT_GAINS as g
+    from boundtrack.solvers import METHODS
+    from boundtrack.spec import kinds
+
     ap = argparse.ArgumentParser(
         prog="boundtrack",
         description="Trajectory tracking for unicycle robots with hard velocity limits (Serrano et al., Robotica): "
@@ -124,42 +172,58 @@ def build_parser() -> argparse.ArgumentParser:
                         description="List the shipped scenarios (name and description).")
     sp.set_defaults(func=_cmd_scenarios)
 
+    sp = sub.add_parser("spec", help="print a scenario's full run specification, or the JSON schema of one",
+                        description="Print the fully resolved run specification of SCENARIO|FILE as JSON (every "
+                                    "option, defaults included), or with --schema the JSON Schema of a run "
+                                    "specification (docs/spec.schema.json).")
+    sp.add_argument("scenario", nargs="?", metavar="SCENARIO|FILE", help="a shipped name, a .toml or a .json")
+    sp.add_argument("--schema", action="store_true", help="print the JSON Schema instead")
+    sp.set_defaults(func=_cmd_spec)
+
     sp = sub.add_parser(
-        "run", help="run one scenario (shipped name, TOML file, or a reference CSV)",
-        description="Run one scenario and write OUT/<name>/timeseries.csv, summary.json and figures. "
-                    "Options override the scenario's settings.",
+        "run", help="run one scenario (shipped name, TOML file, a run's summary.json, or a reference CSV)",
+        description="Run one scenario and write OUT/<name>/timeseries.csv, summary.json (metrics and the full "
+                    "resolved run specification) and figures. Options override the scenario's settings; an "
+                    "option that does not apply to the chosen kind (e.g. --kv with the constrained controller) "
+                    "is an error.",
         epilog="Examples: boundtrack run paper-4.4-nlp | boundtrack run my.toml --plant pioneer | "
-               "boundtrack run --reference path.csv --start 0,0,0 --v-max 0.7")
+               "boundtrack run --reference path.csv --start 0,0,0 --v-max 0.7 | "
+               "boundtrack run results/paper-4.4-nlp/summary.json (rerun) | "
+               "boundtrack run paper-4.1-square --set controller.kv_min=0.9")
     sp.add_argument("scenario", nargs="?", metavar="SCENARIO|FILE.toml",
-                    help="a name from 'boundtrack scenarios' or a TOML file")
+                    help="a name from 'boundtrack scenarios', a TOML file, or a run's summary.json")
     sp.add_argument("--reference", metavar="FILE.csv",
                     help="a reference path: CSV with columns t,x,y[,theta] (s, m, m, rad)")
     sp.add_argument("--name", help="run name (folder under --out); default: the scenario's or the CSV's stem")
     sp.add_argument("--start", metavar="X,Y,THETA", help="robot start pose (m, m, rad); default: the scenario's, "
                     "or the CSV's first point and heading")
     sp.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results)")
-    sp.add_argument("--controller", choices=("constrained", "fixed"),
-                    help="NLP gains (default) or the original fixed gains")
-    sp.add_argument("--method", choices=("exact", "slsqp", "trust-constr"), help="gain solver (default: exact)")
-    sp.add_argument("--heading-lookahead", choices=("predict", "previous", "same"),
+    sp.add_argument("--controller", choices=kinds("controller"),
+                    help="controller kind (default: constrained, the paper's NLP gains; fixed: the original "
+                         "fixed gains; kanayama, mpc, pure-pursuit: baselines)")
+    sp.add_argument("--method", choices=METHODS, help="gain solver of the constrained controller (default: exact)")
+    sp.add_argument("--heading-lookahead", choices=LOOKAHEADS,
                     help="how th_ez(n+1) is formed (SPEC §2; default: predict)")
-    sp.add_argument("--plant", choices=("euler", "arc", "pioneer", "pioneer-p3dx"), help="plant (default: arc)")
+    sp.add_argument("--plant", choices=kinds("plant"), help="plant (default: arc)")
     sp.add_argument("--actuator-limits", metavar="V,W", help="clip what the plant applies at |V| <= V, |W| <= W")
     sp.add_argument("--sample-time", type=float, metavar="T0", help="sample time T0 in s")
     sp.add_argument("--v-max", type=float, help="bound on |V|, m/s")
     sp.add_argument("--w-max", type=float, help="bound on |W|, rad/s")
-    sp.add_argument("--kv-min", type=float, help="lower bound of kv (default 0.92)")
-    sp.add_argument("--kw-min", type=float, help="lower bound of kw (default 0.94)")
-    sp.add_argument("--kv-max", type=float, help="upper bound of kv (default 1)")
-    sp.add_argument("--kw-max", type=float, help="upper bound of kw (default 1)")
-    sp.add_argument("--kv", type=float, help="fixed-gain controller: kv (default 0.94)")
-    sp.add_argument("--kw", type=float, help="fixed-gain controller: kw (default 0.94)")
+    sp.add_argument("--kv-min", type=float, help=f"lower bound of kv (default {g.kv_min:g})")
+    sp.add_argument("--kw-min", type=float, help=f"lower bound of kw (default {g.kw_min:g})")
+    sp.add_argument("--kv-max", type=float, help=f"upper bound of kv (default {g.kv_max:g})")
+    sp.add_argument("--kw-max", type=float, help=f"upper bound of kw (default {g.kw_max:g})")
+    sp.add_argument("--kv", type=float, help=f"fixed-gain controller: kv (default {PAPER_FIXED_GAIN:g})")
+    sp.add_argument("--kw", type=float, help=f"fixed-gain controller: kw (default {PAPER_FIXED_GAIN:g})")
     sp.add_argument("--keep-curvature", action="store_true", help="on infeasible samples scale V with the saturated W")
-    sp.add_argument("--disturbance", choices=("none", "eq26", "gaussian", "slip"),
-                    help="disturbance on the applied velocities")
+    sp.add_argument("--disturbance", choices=kinds("disturbance"),
+                    help="disturbance on the applied velocities (default: none)")
     sp.add_argument("--seed", type=int, help="seed of the run's random generator (gaussian disturbance)")
     sp.add_argument("--allow-infeasible-reference", action="store_true",
                     help="run a reference faster than v_max anyway (samples get status infeasible_v)")
+    sp.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                    help="set any field of the run specification by its dotted name, value in TOML syntax "
+                         "(repeatable; e.g. --set controller.kv_min=0.9 --set metrics.steady_after=20)")
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sp.set_defaults(func=_cmd_run)
 

@@ -8,6 +8,9 @@ from boundtrack.core.params import GainBounds, Limits, check_positive
 from boundtrack.core.reference import Reference
 from boundtrack.solvers import METHODS, exact, solve_gains
 
+#: Fixed gains of the original controller that reproduce Table I best (SPEC §2; the paper gives none).
+PAPER_FIXED_GAIN = 0.94
+
 
 class _LawController:
     """What both forms of the law share: the previous th_ez (for ``previous``) and the checked ``step``."""
@@ -93,7 +96,8 @@ class FixedGainController(_LawController):
     """
 
     def __init__(
-        self, sample_time: float, *, kv: float = 0.94, kw: float = 0.94, limits: Limits | None = None,
+        self, sample_time: float, *, kv: float = PAPER_FIXED_GAIN, kw: float = PAPER_FIXED_GAIN,
+        limits: Limits | None = None,
         heading_lookahead: str = "predict", name: str = "fixed-gain",
     ) -> None:
         if heading_lookahead not in LOOKAHEADS:

@@ -62,3 +62,7 @@ class GainBounds:
             raise ValueError(f"kv_min: {self.kv_min} is above kv_max {self.kv_max} (inverted gain bounds)")
         if self.kw_min > self.kw_max:
             raise ValueError(f"kw_min: {self.kw_min} is above kw_max {self.kw_max} (inverted gain bounds)")
+
+
+#: The paper's gain intervals (Eqs. 23-24): the one place their values are written.
+DEFAULT_GAINS = GainBounds()

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from boundtrack.core.angles import wrap_array
-from boundtrack.core.params import check_finite, check_positive
+from boundtrack.core.params import Limits, check_finite, check_positive
 
 Point = tuple[float, float]
 
@@ -181,6 +181,34 @@ def figure_eight(
     xy = np.column_stack((center[0] + a * np.sin(u), center[1] + 0.5 * a * np.sin(2 * u)))
     theta = np.arctan2(a * np.cos(2 * u), a * np.cos(u))
     return _make(xy, theta, t0)
+
+
+def random_smooth(
+    rng: np.random.Generator, limits: Limits, sample_time: float, duration: float, *,
+    start: tuple[float, float] = (0.0, 0.0), theta0: float = 0.0,
+) -> Reference:
+    """A random smooth reference by Eq. 12 whose velocities stay well inside ``limits``.
+
+    ``v(t)`` moves between 0.1 m/s and ``U(0.3, 0.8) v_max`` and ``w(t)`` between ``-+U(0.3, 0.7) w_max``,
+    each a normalised sum of three sinusoids with periods 10-100 s and random phases, so the reference is
+    smooth and always leaves the tracker some margin under the bounds. ``duration`` in s; ``rng`` is the
+    caller's generator (drawn from in a fixed order, so a seed fixes the reference).
+    """
+    n = int(round(duration / sample_time))
+    t = sample_time * np.arange(n)
+
+    def smooth() -> np.ndarray:
+        freq = rng.uniform(0.01, 0.1, 3)
+        phase = rng.uniform(0.0, 2 * np.pi, 3)
+        amp = rng.uniform(0.3, 1.0, 3)
+        s = np.sum(amp[:, None] * np.sin(2 * np.pi * freq[:, None] * t[None, :] + phase[:, None]), axis=0)
+        return s / np.max(np.abs(s))
+
+    v_hi = rng.uniform(0.3, 0.8) * limits.v_max
+    v_lo = min(0.1, 0.5 * v_hi)
+    v = v_lo + (v_hi - v_lo) * 0.5 * (1.0 + smooth())
+    w = rng.uniform(0.3, 0.7) * limits.w_max * smooth()
+    return from_velocities(start, v, w, sample_time, theta0=theta0)
 
 
 def from_samples(

@@ -16,9 +16,9 @@ import numpy as np
 from boundtrack._version import __version__
 from boundtrack.experiments.run import execute, write_run
 from boundtrack.io.atomic import write_json, write_text
-from boundtrack.io.scenarios import PAPER_SCENARIOS, load_scenario
 from boundtrack.sim.loop import RunResult
 from boundtrack.sim.metrics import first_time_at_bound
+from boundtrack.spec import PAPER_SCENARIOS, load_spec, with_changes
 
 T = TypeVar("T")
 Progress = Callable[[Iterable[T], str], Iterable[T]]
@@ -54,11 +54,11 @@ def reproduce(out: str | Path, *, progress: Progress = _plain, figures: bool = T
     jobs = [(name, plant) for plant in plants for name in PAPER_SCENARIOS]
     runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]] = {}
     for name, plant in progress(jobs, "reproduce"):
-        scn = load_scenario(name)
-        if plant != scn.plant["kind"]:
-            scn = scn.with_section("plant", kind=plant).replace(name=f"{name}-{plant}")
-        run, summary = execute(scn)
-        write_run(out, run, summary, scn, figures=figures)
+        spec = load_spec(name)
+        if plant != spec.plant.kind:
+            spec = with_changes(spec, {("plant", "kind"): plant, ("name",): f"{name}-{plant}"})
+        run, summary = execute(spec)
+        write_run(out, run, summary, figures=figures)
         runs[(name, plant)] = (run, summary)
     claims = _claims(runs, plants)
     if figures:

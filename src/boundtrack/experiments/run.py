@@ -1,4 +1,5 @@
-"""One scenario run, and its folder: ``timeseries.csv``, ``summary.json`` and figures (README, "Output files")."""
+"""One run from its specification, and its folder: ``timeseries.csv``, ``summary.json`` and figures
+(docs/outputs.md)."""
 
 from __future__ import annotations
 
@@ -7,37 +8,29 @@ from typing import Any
 
 from boundtrack._version import __version__
 from boundtrack.io.atomic import staged_dir, write_json
-from boundtrack.io.scenarios import Scenario
 from boundtrack.io.tables import write_columns
 from boundtrack.sim.loop import COLUMNS, RunResult, simulate
 from boundtrack.sim.metrics import summarize
+from boundtrack.spec import RunSpec, spec_to_json
 
 
-def execute(scn: Scenario) -> tuple[RunResult, dict[str, Any]]:
-    """Simulate ``scn``; return the run and its summary (SPEC §4 metrics plus the settings used)."""
-    reference = scn.build_reference()
-    run = simulate(scn.build_controller(), scn.build_plant(), reference, scn.start,
-                   disturbance=scn.build_disturbance(), actuator=scn.build_actuator(), name=scn.name)
-    m = scn.metrics
-    summary = summarize(run, v_max=scn.limits.v_max, w_max=scn.limits.w_max,
-                        threshold=m.get("convergence_threshold", 0.05), steady_after=m.get("steady_after"))
-    summary = {
-        "name": scn.name,
-        "description": scn.description,
-        "boundtrack_version": __version__,
-        "settings": {
-            "sample_time": scn.sample_time, "start": list(scn.start),
-            "limits": {"v_max": scn.limits.v_max, "w_max": scn.limits.w_max},
-            "reference": {k: (list(v) if isinstance(v, tuple) else v) for k, v in scn.reference.items()},
-            "controller": scn.controller, "plant": scn.plant, "disturbance": scn.disturbance, "seed": scn.seed,
-        },
-        **summary,
-    }
+def execute(spec: RunSpec) -> tuple[RunResult, dict[str, Any]]:
+    """Simulate ``spec``; return the run and its summary (SPEC §4 metrics, and the full resolved spec).
+
+    Deterministic: the only randomness is the run's generator, ``default_rng(spec.seed)``.
+    """
+    reference = spec.build_reference()
+    run = simulate(spec.build_controller(), spec.build_plant(), reference, spec.resolved_start(reference),
+                   disturbance=spec.disturbance.build(spec.rng()), actuator=spec.plant.actuator(), name=spec.name,
+                   limits=spec.limits.build(), spec=spec)
+    m = spec.metrics
+    metrics = summarize(run, threshold=m.convergence_threshold, steady_after=m.steady_after)
+    summary = {"name": spec.name, "description": spec.description, "boundtrack_version": __version__,
+               "spec": spec_to_json(spec), **metrics}
     return run, summary
 
 
-def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], scn: Scenario, *,
-              figures: bool = True) -> Path:
+def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], *, figures: bool = True) -> Path:
     """Write ``out_dir/<run name>/`` whole or not at all; return its path."""
     final = Path(out_dir) / run.name
     with staged_dir(final) as tmp:
@@ -46,8 +39,10 @@ def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], scn:
         if figures:
             from boundtrack.plot import runs as plots
 
+            lim = run.limits
             plots.save(plots.figure_path(run, f"{run.name}: path"), str(tmp / "path.png"))
             plots.save(plots.figure_errors(run), str(tmp / "errors.png"))
-            plots.save(plots.figure_commands(run, scn.limits.v_max, scn.limits.w_max), str(tmp / "commands.png"))
+            if lim is not None:
+                plots.save(plots.figure_commands(run, lim.v_max, lim.w_max), str(tmp / "commands.png"))
             plots.save(plots.figure_gains(run), str(tmp / "gains.png"))
     return final

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from boundtrack.control.base import Controller
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance
 from boundtrack.sim.plants import ActuatorLimits, Plant
@@ -24,7 +26,9 @@ class RunResult:
     """One run, time-major: row n holds the state at sample n, the reference at n and the commands of n.
 
     Arrays have shape (N,); ``status`` is an array of strings. ``error`` is ``|pd(n) - p(n)|`` (m);
-    ``solve_time_us`` the controller's wall time per sample (microseconds).
+    ``solve_time_us`` the controller's wall time per sample (microseconds). ``limits``: the bounds the run is
+    judged against (None: unconstrained); ``spec``: the run specification it came from, if any
+    (a :class:`boundtrack.spec.RunSpec`; this layer does not look inside it).
     """
 
     name: str
@@ -32,6 +36,8 @@ class RunResult:
     columns: dict[str, np.ndarray]
     reference: Reference
     meta: dict[str, object] = field(default_factory=dict)
+    limits: Limits | None = None
+    spec: Any = None
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.columns[key]
@@ -43,11 +49,12 @@ class RunResult:
 def simulate(
     controller: Controller, plant: Plant, reference: Reference, start: tuple[float, float, float], *,
     disturbance: Disturbance | None = None, actuator: ActuatorLimits | None = None, name: str = "run",
-    steps: int | None = None,
+    steps: int | None = None, limits: Limits | None = None, spec: Any = None,
 ) -> RunResult:
     """Run ``controller`` on ``plant`` along ``reference`` from pose ``start``, for ``steps`` samples.
 
-    ``steps`` defaults to the reference's length. The controller's and plant's sample time must match the
+    ``steps`` defaults to the reference's length. ``limits`` (default: the controller's own, if it has
+    any) and ``spec`` are recorded in the result. The controller's and plant's sample time must match the
     reference's. Deterministic: the only randomness is that of a disturbance's own generator.
     """
     t0 = reference.sample_time
@@ -106,4 +113,7 @@ def simulate(
     }
     meta = {"controller": getattr(controller, "name", type(controller).__name__), "plant": plant.name,
             "disturbance": None if disturbance is None else disturbance.name, "final_state": list(state)}
-    return RunResult(name=name, sample_time=t0, columns=cols, reference=reference, meta=meta)
+    if limits is None:
+        limits = getattr(controller, "limits", None)
+    return RunResult(name=name, sample_time=t0, columns=cols, reference=reference, meta=meta, limits=limits,
+                     spec=spec)

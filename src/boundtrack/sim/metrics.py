@@ -37,13 +37,20 @@ def reach_bound(t: np.ndarray, ref_xy: np.ndarray, start_xy: tuple[float, float]
 
 
 def summarize(
-    run: RunResult, *, v_max: float, w_max: float, threshold: float = 0.05, steady_after: float | None = None
+    run: RunResult, *, v_max: float | None = None, w_max: float | None = None, threshold: float = 0.05,
+    steady_after: float | None = None,
 ) -> dict[str, object]:
     """The summary of SPEC §4 as a JSON-ready dict.
 
+    ``v_max``, ``w_max`` (m/s, rad/s) default to the run's own ``limits``; with neither, ValueError.
     ``threshold`` (m) defines convergence; ``steady_after`` (s) starts the window of the error after
     convergence (default: the convergence time itself, or half the run when it never converges).
     """
+    if v_max is None or w_max is None:
+        if run.limits is None:
+            raise ValueError("limits: the run carries none; give v_max and w_max")
+        v_max = run.limits.v_max if v_max is None else v_max
+        w_max = run.limits.w_max if w_max is None else w_max
     t = run["t"]
     err = run["error"]
     t0 = run.sample_time

@@ -1,0 +1,209 @@
+"""The comparison campaign: tune, run every controller on every scenario x plant x disturbance, write it all.
+
+Outputs in ``DIR`` (written in a staging folder that replaces ``DIR`` whole when complete):
+
+* ``comparison.csv`` - one row per scenario x controller x plant x disturbance (:data:`ROW_COLUMNS`);
+* ``comparison.md`` - the tables and a plain-words verdict on each target;
+* ``tuning.json`` - the search, its seed, budget, tuning set, every candidate's objective, the chosen values;
+* ``figures/`` - ``paths-<scenario>.png`` (all controllers on one plot), ``iae-<plant>-<disturbance>.png``,
+  ``compute.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+from collections import defaultdict
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from boundtrack.experiments.compare.catalogue import (
+    CONTROLLERS,
+    EVAL_SEED,
+    TUNING_SEED,
+    Scenario,
+    scenario_catalogue,
+    select_scenarios,
+    tuning_scenarios,
+)
+from boundtrack.experiments.compare.report import evaluate_targets, render_markdown
+from boundtrack.experiments.compare.runs import DISTURBANCES, ROW_COLUMNS, run_one
+from boundtrack.experiments.compare.tuning import (
+    QUICK_TUNING_BUDGET,
+    SEARCH_SPACES,
+    TUNING_BUDGET,
+    TUNING_PLANTS,
+    TUNING_PROCEDURE,
+    VIOLATION_PENALTY,
+    tune,
+)
+from boundtrack.io.atomic import staged_dir, write_json, write_text
+from boundtrack.io.tables import write_rows
+from boundtrack.spec import kinds
+
+T = TypeVar("T")
+Progress = Callable[[Iterable[T], str], Iterable[T]]
+
+DEFAULT_PLANTS: tuple[str, ...] = ("arc", "pioneer")
+
+
+@dataclass(frozen=True)
+class CompareSettings:
+    """What to run. Empty/None ``scenarios`` means all; names or groups (:data:`GROUPS`, ``all``) accepted.
+
+    ``tuning_budget`` candidates per tuned baseline (None: :data:`TUNING_BUDGET`, or
+    :data:`QUICK_TUNING_BUDGET` with ``quick``; 0 or 1: keep the defaults without searching). ``tuned`` gives
+    parameters directly (skips the search for those controllers). ``figures`` writes the PNG figures.
+    """
+
+    scenarios: tuple[str, ...] | None = None
+    controllers: tuple[str, ...] = CONTROLLERS
+    plants: tuple[str, ...] = DEFAULT_PLANTS
+    disturbances: tuple[str, ...] = DISTURBANCES
+    quick: bool = False
+    tuning_budget: int | None = None
+    seed: int = EVAL_SEED
+    tuning_seed: int = TUNING_SEED
+    tuned: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    figures: bool = True
+
+    def __post_init__(self) -> None:
+        for name, values, allowed in (("controllers", self.controllers, CONTROLLERS),
+                                      ("plants", self.plants, kinds("plant")),
+                                      ("disturbances", self.disturbances, DISTURBANCES)):
+            if not values:
+                raise ValueError(f"{name}: at least one is needed")
+            bad = [v for v in values if v not in allowed]
+            if bad:
+                raise ValueError(f"{name}: unknown {', '.join(map(repr, bad))}; choose from {', '.join(allowed)}")
+            if len(set(values)) != len(values):
+                raise ValueError(f"{name}: duplicates in {list(values)}")
+        if self.tuning_budget is not None and (int(self.tuning_budget) != self.tuning_budget
+                                               or self.tuning_budget < 0):
+            raise ValueError(f"tuning_budget: must be an integer >= 0, got {self.tuning_budget!r}")
+        bad = sorted(set(self.tuned) - set(self.controllers))
+        if bad:
+            raise ValueError(f"tuned: parameters given for controllers not selected: {', '.join(bad)}")
+
+
+@dataclass(frozen=True, eq=False)
+class CompareOutcome:
+    """What :func:`run_compare` wrote: the rows of comparison.csv, tuning.json's content, the verdict."""
+
+    out_dir: Path
+    rows: list[dict[str, Any]]
+    tuning: dict[str, Any]
+    verdict: dict[str, Any]
+
+
+def _machine() -> dict[str, Any]:
+    import os
+
+    import scipy
+
+    info: dict[str, Any] = {"platform": platform.platform(), "processor": platform.processor() or "unknown",
+                            "cpu_count": os.cpu_count(), "python": platform.python_version(),
+                            "numpy": np.__version__, "scipy": scipy.__version__}
+    try:
+        import osqp
+
+        info["osqp"] = getattr(osqp, "__version__", "unknown")
+    except ImportError:
+        info["osqp"] = None
+    return info
+
+
+def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings(), *,
+                progress: Progress | None = None) -> CompareOutcome:
+    """Tune, run every combination, write the outputs into ``out_dir`` (replaced whole). See the module doc.
+
+    ``progress(iterable, label)`` may wrap the loops (a progress bar); it must yield the same items.
+    """
+    wrap: Progress = progress or (lambda it, label: it)
+    catalogue = scenario_catalogue(quick=settings.quick, seed=settings.seed)
+    scenarios, skipped = select_scenarios(settings.scenarios, catalogue)
+    budget = settings.tuning_budget
+    if budget is None:
+        budget = QUICK_TUNING_BUDGET if settings.quick else TUNING_BUDGET
+    tuning_set = tuning_scenarios(quick=settings.quick, seed=settings.tuning_seed)
+
+    tuning: dict[str, Any] = {
+        "procedure": TUNING_PROCEDURE, "tuning_seed": settings.tuning_seed, "evaluation_seed": settings.seed,
+        "budget": budget, "plants": list(TUNING_PLANTS), "violation_penalty": VIOLATION_PENALTY,
+        "tuning_scenarios": [{"name": s.name, "description": s.description} for s in tuning_set],
+        "search_spaces": {k: [{"name": p.name, "low": p.low, "high": p.high, "log": p.log} for p in v]
+                          for k, v in SEARCH_SPACES.items()},
+        "controllers": {},
+    }
+    params: dict[str, dict[str, Any]] = {}
+    for name in settings.controllers:
+        if name in settings.tuned:
+            params[name] = dict(settings.tuned[name])
+            tuning["controllers"][name] = {"tuned": False, "source": "given", "params": params[name]}
+        elif name in SEARCH_SPACES and budget > 1:
+            res = tune(name, tuning_set, budget=budget, seed=settings.tuning_seed, progress=wrap)
+            params[name] = dict(res["params"])
+            tuning["controllers"][name] = {"tuned": True, "source": "random search", **res}
+        else:
+            params[name] = {}
+            why = "paper's values (not tuned)" if name not in SEARCH_SPACES else "defaults (search disabled)"
+            tuning["controllers"][name] = {"tuned": False, "source": why, "params": {}}
+
+    tasks = [(sc, plant, dist, ctl) for sc in scenarios for plant in settings.plants
+             for dist in settings.disturbances for ctl in settings.controllers]
+    rows: list[dict[str, Any]] = []
+    paths: dict[str, dict[str, np.ndarray]] = defaultdict(dict)
+    times: dict[str, list[np.ndarray]] = defaultdict(list)
+    first_plant, first_dist = settings.plants[0], settings.disturbances[0]
+    for sc, plant, dist, ctl in wrap(tasks, "compare"):
+        res = run_one(sc, ctl, plant, dist, params[ctl])
+        rows.append(res.row)
+        times[ctl].append(res.compute_us)
+        if plant == first_plant and dist == first_dist:
+            paths[sc.name][ctl] = res.path
+
+    pooled = {c: np.concatenate(times[c]) for c in settings.controllers}
+    compute = {c: {"median_us": float(np.median(v)), "p99_us": float(np.percentile(v, 99))}
+               for c, v in pooled.items()}
+    verdict = evaluate_targets(rows, compute)
+    machine = _machine()
+    tuning["machine"] = machine
+    md = render_markdown(rows, verdict, tuning, settings, scenarios, skipped, compute, machine)
+
+    with staged_dir(out_dir) as tmp:
+        write_rows(tmp / "comparison.csv", [{k: r[k] for k in ROW_COLUMNS} for r in rows])
+        write_text(tmp / "comparison.md", md)
+        write_json(tmp / "tuning.json", tuning)
+        if settings.figures:
+            _write_figures(tmp / "figures", rows, scenarios, paths, compute, settings)
+    return CompareOutcome(Path(out_dir), rows, tuning, verdict)
+
+
+def _write_figures(folder: Path, rows: list[dict[str, Any]], scenarios: Sequence[Scenario],
+                   paths: Mapping[str, Mapping[str, np.ndarray]], compute: Mapping[str, Mapping[str, float]],
+                   settings: CompareSettings) -> None:
+    from boundtrack.plot.compare import bars_figure, compute_figure, paths_figure
+
+    folder.mkdir(parents=True, exist_ok=True)
+    p0, d0 = settings.plants[0], settings.disturbances[0]
+    for sc in scenarios:
+        fig = paths_figure(sc.reference.xy, paths[sc.name], start=sc.start,
+                           title=f"{sc.name} ({p0} plant, disturbance {d0})")
+        fig.savefig(folder / f"paths-{sc.name}.png", dpi=110)
+    names = [s.name for s in scenarios]
+    for plant in settings.plants:
+        for dist in settings.disturbances:
+            iae = {(r["scenario"], r["controller"]): r["iae"] for r in rows
+                   if r["plant"] == plant and r["disturbance"] == dist}
+            series = {c: [iae.get((s, c), math.nan) for s in names] for c in settings.controllers}
+            fig = bars_figure(names, series, ylabel="IAE (m s)", log=True,
+                              title=f"IAE, {plant} plant, disturbance {dist}")
+            fig.savefig(folder / f"iae-{plant}-{dist}.png", dpi=110)
+    ctl = list(settings.controllers)
+    fig = compute_figure(ctl, [compute[c]["median_us"] for c in ctl], [compute[c]["p99_us"] for c in ctl],
+                         title="compute per sample, all runs pooled")
+    fig.savefig(folder / "compute.png", dpi=110)

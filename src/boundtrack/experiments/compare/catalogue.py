@@ -1,0 +1,259 @@
+"""What the comparison runs: its scenarios (run specifications with a group) and its line-up of controllers.
+
+Scenarios (:func:`scenario_catalogue`): the paper's six (SPEC §5); ``figure-eight``; two starts 3 m from the
+reference with the heading reversed; ``random-01..`` seeded random smooth references that respect the limits
+(reference kind ``random``); and any scenario file or reference CSV a user names. ``paper-4.2-disturbance`` is
+``paper-4.1-line-circle`` with Eq. 26, and ``paper-4.4-fixed`` is ``paper-4.4-nlp`` run by the fixed-gain
+controller; since the disturbance and the controller are axes of the comparison here, each is skipped when its
+twin is selected too (noted in the report).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from boundtrack.control.base import Controller
+from boundtrack.core.params import Limits
+from boundtrack.core.reference import Reference
+from boundtrack.spec import (
+    PAPER_SCENARIOS,
+    ConstrainedSpec,
+    ControllerSpec,
+    FixedSpec,
+    KanayamaSpec,
+    MPCSpec,
+    PurePursuitSpec,
+    RunSpec,
+    load_spec,
+    spec_from_dict,
+    with_changes,
+)
+
+#: Root seed of the evaluation set's random references (numpy SeedSequence entropy).
+EVAL_SEED = 20_240_401
+#: Root seed of the tuning set and of the random search: different from EVAL_SEED, so the sets are disjoint.
+TUNING_SEED = 19_900_513
+#: Random references in the evaluation set (``--quick``: QUICK_RANDOM_COUNT) and in the tuning set.
+RANDOM_COUNT = 10
+QUICK_RANDOM_COUNT = 2
+TUNING_RANDOM_COUNT = 4
+
+GROUPS: tuple[str, ...] = ("paper", "extra", "far", "random", "user")
+
+#: The controllers of the comparison, by the name the report uses, in report order.
+LINEUP: dict[str, ControllerSpec] = {
+    "boundtrack": ConstrainedSpec(),
+    "fixed-clipped": FixedSpec(limit_mode="clip"),
+    "kanayama-clip": KanayamaSpec(limit_mode="clip"),
+    "kanayama-scale": KanayamaSpec(limit_mode="scale"),
+    "mpc": MPCSpec(),
+    "pure-pursuit": PurePursuitSpec(),
+    "fixed": FixedSpec(limit_mode="none"),
+}
+CONTROLLERS: tuple[str, ...] = tuple(LINEUP)
+
+DESCRIPTIONS: dict[str, str] = {
+    "boundtrack": "Eq. 11 with gains chosen each sample by the NLP of Sec. 3.2 (this paper)",
+    "fixed-clipped": "the paper's original fixed-gain law (refs [1], [6]), commands clipped per axis",
+    "kanayama-clip": "Kanayama et al. 1990, commands clipped per axis",
+    "kanayama-scale": "Kanayama et al. 1990, v and w scaled by one factor (curvature kept)",
+    "mpc": "linear tracking-error MPC after Klancar & Skrjanc 2007, limits as hard QP constraints (OSQP)",
+    "pure-pursuit": "pure pursuit (Coulter 1992) on the timed reference, v and w scaled to the limits",
+    "fixed": "the paper's original fixed-gain law, unclipped (sends what the law says, Sec. 4.4)",
+}
+
+
+def make_controller(name: str, limits: Limits, sample_time: float, **params: Any) -> Controller:
+    """The line-up's controller ``name`` with some of its options changed by ``params``, for ``limits`` and
+    T0 = ``sample_time`` s; an option the controller's kind does not have is a ``ValueError`` naming it."""
+    if name not in LINEUP:
+        raise ValueError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
+    base = LINEUP[name]
+    try:
+        spec = type(base).model_validate({**base.model_dump(), **params})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"])
+        if err["type"] == "extra_forbidden":
+            raise ValueError(f"{name}: unknown parameter {loc}; accepted: {', '.join(base.options())}") from None
+        raise ValueError(f"{name}.{loc}: {err['msg']}") from None
+    return spec.build(limits, sample_time, name)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One piece of work for every controller: a run specification (its reference, start, T0 and limits;
+    controller, plant and disturbance are the comparison's axes) and the group it is reported in.
+
+    ``same_as`` names a scenario with identical work (skipped when both are selected).
+    """
+
+    spec: RunSpec
+    group: str
+    same_as: str | None = None
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def description(self) -> str:
+        return self.spec.description
+
+    @cached_property
+    def reference(self) -> Reference:
+        return self.spec.build_reference()
+
+    @property
+    def start(self) -> tuple[float, float, float]:
+        return self.spec.resolved_start(self.reference)
+
+    @property
+    def limits(self) -> Limits:
+        return self.spec.limits.build()
+
+    def work_key(self) -> str:
+        """What makes two scenarios the same work: reference, start, T0, limits."""
+        s = self.spec
+        return repr((s.reference.model_dump(), s.start, s.sample_time, s.limits.model_dump()))
+
+
+def random_scenarios(prefix: str, group: str, seed: int, count: int, duration: float) -> list[Scenario]:
+    """``count`` random references (kind ``random``, child i of ``SeedSequence(seed)``); robot at (0, 0, 0)."""
+    out = []
+    for i in range(count):
+        spec = spec_from_dict({
+            "name": f"{prefix}-{i + 1:02d}",
+            "description": f"random smooth reference {i + 1} (SeedSequence({seed}) child {i}), {duration:g} s",
+            "reference": {"kind": "random", "seed": seed, "index": i, "duration": duration},
+            "start": [0.0, 0.0, 0.0]})
+        out.append(Scenario(spec, group))
+    return out
+
+
+def far(name: str, base: Scenario, offset: tuple[float, float], text: str, group: str = "far") -> Scenario:
+    """``base``'s reference with the robot 3 m from pd(0) (``offset`` in the reference's frame at n = 0),
+    heading reversed."""
+    ref = base.reference
+    th = float(ref.theta[0])
+    ox, oy = offset
+    x0, y0 = (float(v) for v in ref.xy[0])
+    start = [x0 + math.cos(th) * ox - math.sin(th) * oy, y0 + math.sin(th) * ox + math.cos(th) * oy, th + math.pi]
+    return Scenario(with_changes(base.spec, {("name",): name, ("description",): text, ("start",): start}), group)
+
+
+def packaged_scenarios() -> list[Scenario]:
+    """The paper's six and the figure-eight from the packaged scenario files (SPEC §5), twins marked."""
+    out: list[Scenario] = []
+    seen: dict[str, str] = {}
+    for name in (*PAPER_SCENARIOS, "figure-eight"):
+        sc = Scenario(load_spec(name), "paper" if name in PAPER_SCENARIOS else "extra")
+        key = sc.work_key()
+        out.append(Scenario(sc.spec, sc.group, same_as=seen.get(key)))
+        seen.setdefault(key, name)
+    return out
+
+
+def scenario_catalogue(*, quick: bool = False, seed: int = EVAL_SEED) -> dict[str, Scenario]:
+    """Every scenario of the evaluation set, by name, in report order (see the module doc).
+
+    ``quick`` only shortens the random set (:data:`QUICK_RANDOM_COUNT` references of 30 s instead of
+    :data:`RANDOM_COUNT` of 60 s).
+    """
+    scen = packaged_scenarios()
+    by_name = {s.name: s for s in scen}
+    scen += [
+        far("far-line-circle", by_name["paper-4.1-line-circle"], (0.0, -3.0),
+            "line-circle of Sec. 4.1, robot 3 m to its right, heading reversed"),
+        far("far-figure-eight", by_name["figure-eight"], (-3.0, 0.0),
+            "figure-eight, robot 3 m behind its start, heading reversed"),
+    ]
+    count, duration = (QUICK_RANDOM_COUNT, 30.0) if quick else (RANDOM_COUNT, 60.0)
+    scen += random_scenarios("random", "random", seed, count, duration)
+    return {s.name: s for s in scen}
+
+
+def tuning_scenarios(*, quick: bool = False, seed: int = TUNING_SEED) -> list[Scenario]:
+    """The tuning set, disjoint from the evaluation set: random references of another root seed, plus one of
+    them started 3 m away with the heading reversed (so tuned gains also have to cope with large errors)."""
+    count, duration = (2, 30.0) if quick else (TUNING_RANDOM_COUNT, 60.0)
+    scen = random_scenarios("tune-random", "tuning", seed, count, duration)
+    return [*scen, far("tune-far", scen[0], (0.0, 3.0), "tuning reference 1, robot 3 m to the left, reversed",
+                       group="tuning")]
+
+
+def user_scenario(item: str) -> Scenario:
+    """A user's scenario TOML (or run summary.json), or a reference CSV (robot on its first point)."""
+    path = Path(item).expanduser()
+    if path.suffix.lower() == ".csv":
+        if not path.is_file():
+            raise ValueError(f"{path}: {'is a directory' if path.is_dir() else 'no such file'}, expected a "
+                             "reference CSV (t,x,y[,theta])")
+        spec = spec_from_dict({"name": path.stem, "description": f"reference CSV {path}", "start": "reference",
+                               "reference": {"kind": "csv", "path": str(path.resolve())}}, source=str(path))
+    else:
+        spec = load_spec(path)
+    return Scenario(spec, "user")
+
+
+def _is_file_item(item: str) -> bool:
+    return item.lower().endswith((".toml", ".csv", ".json")) or "/" in item
+
+
+def resolve_scenario_names(names: Sequence[str] | None, catalogue: Mapping[str, Scenario]) -> set[str]:
+    """Names selected by ``names`` (scenario names, groups of :data:`GROUPS`, or ``all``; empty: all).
+
+    File items (``.toml``, ``.csv``, ``.json``) are ignored here (see :func:`select_scenarios`). Raises
+    ``ValueError`` naming the unknown entries.
+    """
+    if not names:
+        return set(catalogue)
+    wanted: set[str] = set()
+    unknown = []
+    for n in names:
+        if _is_file_item(n):
+            continue
+        if n == "all":
+            wanted |= set(catalogue)
+        elif n in GROUPS:
+            wanted |= {s.name for s in catalogue.values() if s.group == n}
+        elif n in catalogue:
+            wanted.add(n)
+        else:
+            unknown.append(n)
+    if unknown:
+        raise ValueError(f"scenarios: unknown {', '.join(map(repr, unknown))}; choose from "
+                         f"{', '.join((*GROUPS, 'all', *catalogue))}, or give a .toml scenario or a .csv reference")
+    return wanted
+
+
+def select_scenarios(names: Sequence[str] | None, catalogue: Mapping[str, Scenario]
+                     ) -> tuple[list[Scenario], list[tuple[str, str]]]:
+    """The selected scenarios in catalogue order with twins removed (see the module doc), then the user's
+    files in the order given; and the ``(skipped, twin)`` pairs."""
+    wanted = resolve_scenario_names(names, catalogue)
+    keep: list[Scenario] = []
+    skipped = []
+    for s in catalogue.values():
+        if s.name not in wanted:
+            continue
+        if s.same_as and s.same_as in wanted:
+            skipped.append((s.name, s.same_as))
+        else:
+            keep.append(s)
+    taken = {s.name for s in keep}
+    for item in names or ():
+        if _is_file_item(item):
+            sc = user_scenario(item)
+            if sc.name in taken:
+                raise ValueError(f"scenarios: {item}: a scenario named {sc.name!r} is already selected")
+            taken.add(sc.name)
+            keep.append(sc)
+    return keep, skipped

@@ -1,0 +1,76 @@
+"""One run of the comparison: a controller of the line-up on a scenario, plant and disturbance."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from boundtrack.control.base import Status
+from boundtrack.experiments.compare.catalogue import LINEUP, Scenario
+from boundtrack.sim import simulate
+from boundtrack.sim.metrics import summarize
+from boundtrack.spec import RunSpec, with_changes
+
+#: Convergence threshold of the error (m) for convergence_time / convergence_ratio (SPEC §4).
+THRESHOLD = 0.05
+DISTURBANCES: tuple[str, ...] = ("none", "eq26")
+#: Statuses meaning the sent command differs from the law's output because of the bounds.
+SATURATING: frozenset[str] = frozenset({Status.CLIPPED, Status.SCALED, Status.INFEASIBLE_W, Status.INFEASIBLE_V})
+
+#: Columns of comparison.csv, in order.
+ROW_COLUMNS: tuple[str, ...] = (
+    "scenario", "group", "controller", "plant", "disturbance", "samples", "iae", "error_after_convergence_max",
+    "convergence_time", "reach_bound", "convergence_ratio", "cost", "violations", "saturated", "max_abs_v",
+    "max_abs_w", "compute_median_us", "compute_p99_us",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class CompareRun:
+    """One row of comparison.csv (:data:`ROW_COLUMNS`), the robot's path (N, 2) m, the controller's compute
+    per sample (N,) us, and the run's full specification."""
+
+    row: dict[str, Any]
+    path: np.ndarray
+    compute_us: np.ndarray
+    spec: RunSpec
+
+
+def run_spec(scenario: Scenario, controller: str, plant: str, disturbance: str,
+             params: Mapping[str, Any] | None = None) -> RunSpec:
+    """The full specification of one comparison run: the scenario with the line-up's ``controller`` (its
+    options updated by ``params``), ``plant`` and ``disturbance`` kinds."""
+    ctl = {**LINEUP[controller].model_dump(), **dict(params or {})}
+    return with_changes(scenario.spec, {("controller",): ctl, ("plant",): {"kind": plant},
+                                        ("disturbance",): {"kind": disturbance}},
+                        source=f"{scenario.name}/{controller}")
+
+
+def run_one(scenario: Scenario, controller: str, plant: str, disturbance: str,
+            params: Mapping[str, Any] | None = None) -> CompareRun:
+    """Run one controller of :data:`LINEUP` on one scenario (the scenario's reference built once).
+
+    ``violations`` counts samples whose *sent* command is outside the bounds (relative tolerance 1e-9);
+    ``saturated`` the samples whose status is in :data:`SATURATING`. Every controller is timed through the
+    same :meth:`Controller.step` call.
+    """
+    spec = run_spec(scenario, controller, plant, disturbance, params)
+    ref = scenario.reference
+    run = simulate(spec.build_controller(controller), spec.build_plant(), ref, scenario.start,
+                   disturbance=spec.disturbance.build(spec.rng()), actuator=spec.plant.actuator(),
+                   name=f"{scenario.name}/{controller}/{plant}/{disturbance}", limits=spec.limits.build(), spec=spec)
+    s = summarize(run, threshold=THRESHOLD)
+    row = {
+        "scenario": scenario.name, "group": scenario.group, "controller": controller, "plant": plant,
+        "disturbance": disturbance, "samples": s["samples"], "iae": s["iae"],
+        "error_after_convergence_max": s["error_after_convergence_max"],
+        "convergence_time": s["convergence_time"], "reach_bound": s["reach_bound"],
+        "convergence_ratio": s["convergence_ratio"], "cost": s["cost"], "violations": s["violations"],
+        "saturated": int(np.isin(run["status"], sorted(SATURATING)).sum()),
+        "max_abs_v": s["max_abs_v"], "max_abs_w": s["max_abs_w"],
+        "compute_median_us": s["solve_time_us_median"], "compute_p99_us": s["solve_time_us_p99"],
+    }
+    return CompareRun(row, np.column_stack((run["x"], run["y"])), run["solve_time_us"], spec)

@@ -1,0 +1,110 @@
+"""Fair tuning: the same random search, tuning set and budget for every tuned controller.
+
+Each controller's search draws from its own generator, derived from the tuning seed and the controller's
+*name* (:func:`search_rng`), so adding or removing a controller never reseeds the others.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+
+from boundtrack.experiments.compare.catalogue import TUNING_SEED, Scenario
+from boundtrack.experiments.compare.runs import run_one
+
+T = TypeVar("T")
+Progress = Callable[[Iterable[T], str], Iterable[T]]
+
+#: Candidates per tuned controller (the default point included); ``--quick`` uses QUICK_TUNING_BUDGET.
+TUNING_BUDGET = 40
+QUICK_TUNING_BUDGET = 4
+#: Penalty (m of mean error per unit fraction of out-of-bound samples) in the tuning objective.
+VIOLATION_PENALTY = 1.0
+#: Plants the tuning runs on.
+TUNING_PLANTS: tuple[str, ...] = ("arc", "pioneer")
+
+
+@dataclass(frozen=True, slots=True)
+class SearchParam:
+    """One tuned parameter: drawn uniformly in ``[low, high]``, or log-uniformly if ``log``."""
+
+    name: str
+    low: float
+    high: float
+    log: bool = True
+
+    def draw(self, rng: np.random.Generator) -> float:
+        if self.log:
+            return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
+        return float(rng.uniform(self.low, self.high))
+
+
+#: The search box of each tuned controller. Candidate 0 is always the controller's default point.
+#: MPC: r_v stays at its default 0.1 (only the weights' ratios matter); horizon fixed at 10 samples (1 s).
+SEARCH_SPACES: dict[str, tuple[SearchParam, ...]] = {
+    "fixed-clipped": (SearchParam("kv", 0.5, 0.99, log=False), SearchParam("kw", 0.5, 0.99, log=False)),
+    "kanayama-clip": (SearchParam("kx", 0.1, 5.0), SearchParam("ky", 0.5, 50.0), SearchParam("kth", 0.3, 20.0)),
+    "kanayama-scale": (SearchParam("kx", 0.1, 5.0), SearchParam("ky", 0.5, 50.0), SearchParam("kth", 0.3, 20.0)),
+    "mpc": (SearchParam("q_x", 0.1, 100.0), SearchParam("q_y", 0.1, 100.0), SearchParam("q_th", 0.01, 10.0),
+            SearchParam("r_w", 0.001, 1.0)),
+    "pure-pursuit": (SearchParam("lookahead_time", 0.2, 3.0), SearchParam("speed_gain", 0.2, 2.0, log=False)),
+}
+
+TUNING_PROCEDURE = (
+    "Random search, per tuned controller: candidate 0 is the controller's default parameters, the others are "
+    "drawn from the search box (log-uniform for gains and weights, uniform for kv/kw and speed_gain; values "
+    "rounded to 4 significant digits) by numpy.random.default_rng(SeedSequence([tuning_seed, crc32(name)])), "
+    "name the controller's name in the line-up. Each candidate runs on every tuning scenario (random "
+    "references of a root seed different from the evaluation set's, plus one of them started 3 m away with "
+    "the heading reversed) on the arc and pioneer plants without disturbance. Objective = mean over those runs "
+    "of (IAE / duration), i.e. the mean position error in m, plus 1.0 x the fraction of samples whose sent "
+    "command is out of bounds. The candidate with the lowest objective is kept. Controllers without a search "
+    "space keep their defaults (boundtrack: the paper's gain bounds; the unclipped 'fixed': kv = kw = 0.94)."
+)
+
+
+def search_rng(controller: str, seed: int = TUNING_SEED) -> np.random.Generator:
+    """The search's generator for ``controller``: from the tuning seed and a checksum of the name."""
+    return np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(controller.encode())]))
+
+
+def _round4(x: float) -> float:
+    return float(f"{x:.4g}")
+
+
+def candidates(controller: str, budget: int, seed: int = TUNING_SEED) -> list[dict[str, float]]:
+    """Candidate 0 (``{}``: the defaults) and ``budget - 1`` draws from :data:`SEARCH_SPACES`."""
+    space = SEARCH_SPACES[controller]
+    rng = search_rng(controller, seed)
+    out: list[dict[str, float]] = [{}]
+    for _ in range(max(0, budget - 1)):
+        out.append({p.name: _round4(p.draw(rng)) for p in space})
+    return out
+
+
+def tune(controller: str, scenarios: Sequence[Scenario], *, budget: int, seed: int = TUNING_SEED,
+         plants: Sequence[str] = TUNING_PLANTS, progress: Progress | None = None) -> dict[str, Any]:
+    """Random search of :data:`SEARCH_SPACES` [``controller``] (see :data:`TUNING_PROCEDURE`).
+
+    Returns ``{"params", "objective", "default_objective", "candidates": [{"params", "objective"}...]}``.
+    """
+    wrap = progress or (lambda it, label: it)
+    results = []
+    for cand in wrap(candidates(controller, budget, seed), f"tuning {controller}"):
+        terms = []
+        for sc in scenarios:
+            for plant in plants:
+                row = run_one(sc, controller, plant, "none", cand).row
+                mean_err = row["iae"] / (row["samples"] * sc.reference.sample_time)
+                terms.append(mean_err + VIOLATION_PENALTY * row["violations"] / row["samples"])
+        obj = float(np.mean(terms))
+        results.append({"params": cand, "objective": obj if math.isfinite(obj) else None})
+    finite = [r for r in results if r["objective"] is not None]
+    best = min(finite, key=lambda r: r["objective"]) if finite else results[0]
+    return {"params": best["params"], "objective": best["objective"],
+            "default_objective": results[0]["objective"], "candidates": results}

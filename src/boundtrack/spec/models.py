@@ -1,0 +1,470 @@
+"""The run specification: one frozen, validated model per axis, each ``kind`` with its own options.
+
+A :class:`RunSpec` is everything one closed-loop run needs, as plain data (it round-trips through TOML and
+JSON). Each axis is a discriminated union on ``kind``: an option that does not belong to the chosen kind is an
+error naming it (``controller.kv: not an option of controller kind 'constrained'``), never silently ignored.
+Every kind's model also *builds* the numeric object it describes (:meth:`build`), so the model is the one
+registry entry of its kind: the TOML loader, ``run``, ``reproduce`` and ``compare`` all go through it.
+
+Defaults live with the numerics they configure (``GainBounds``, ``KanayamaGains``, ``MPCParams``, ...); the
+models read them from there, so each default is written once.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from boundtrack.baselines.kanayama import KanayamaController, KanayamaGains
+from boundtrack.baselines.mpc import MPCController, MPCParams
+from boundtrack.baselines.pure_pursuit import PurePursuitController, PurePursuitParams
+from boundtrack.control import ConstrainedController, FixedGainController
+from boundtrack.control.base import Controller
+from boundtrack.control.tracker import PAPER_FIXED_GAIN
+from boundtrack.core import reference as refs
+from boundtrack.core.law import LOOKAHEADS
+from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits
+from boundtrack.core.reference import Reference
+from boundtrack.sim.disturbance import Disturbance, GaussianNoise, ProportionalToReference, WheelSlip
+from boundtrack.sim.plants import ActuatorLimits, Plant, make_plant
+from boundtrack.solvers import METHODS
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Unit = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+Point2 = tuple[Finite, Finite]
+Pose3 = tuple[Finite, Finite, Finite]
+
+
+class Model(BaseModel):
+    """Frozen, strict about unknown keys; numbers must be finite."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False, validate_default=True)
+
+
+class Kind(Model):
+    """One option of an axis: ``kind`` names it; subclasses add its options."""
+
+    #: The axis this kind belongs to (``reference``, ``controller``, ...), for messages.
+    axis: ClassVar[str] = ""
+
+    @classmethod
+    def kind_name(cls) -> str:
+        return str(cls.model_fields["kind"].default)
+
+    @classmethod
+    def options(cls) -> list[str]:
+        return [k for k in cls.model_fields if k != "kind"]
+
+
+# --- limits and metrics ----------------------------------------------------------------------------------
+class LimitsSpec(Model):
+    """The hard bounds of the commands: ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s) (Eqs. 23-25)."""
+
+    v_max: Positive = 0.5
+    w_max: Positive = 0.45
+
+    def build(self) -> Limits:
+        return Limits(self.v_max, self.w_max)
+
+
+class MetricsSpec(Model):
+    """How a run is summarised (SPEC §4): convergence threshold (m); start of the steady window (s)."""
+
+    convergence_threshold: Positive = 0.05
+    steady_after: NonNegative | None = None
+
+
+# --- references ------------------------------------------------------------------------------------------
+class BuildContext(Model):
+    """What a reference builder needs besides its own options."""
+
+    sample_time: Positive
+    limits: LimitsSpec
+
+
+class SegmentsReference(Kind):
+    """Eq. 12 driven by piecewise-constant ``(V m/s, W rad/s, duration s)`` segments from ``start``."""
+
+    axis: ClassVar[str] = "reference"
+    kind: Literal["segments"] = "segments"
+    segments: Annotated[list[tuple[Finite, Finite, Positive]], Field(min_length=1)]
+    start: Point2 = (0.0, 0.0)
+    theta0: Finite = 0.0
+
+    def build(self, ctx: BuildContext) -> Reference:
+        return refs.from_segments(self.start, [tuple(s) for s in self.segments], ctx.sample_time,
+                                  theta0=self.theta0)
+
+
+class SquareReference(Kind):
+    """A square of ``side`` m at ``speed`` m/s from ``start``, ``laps`` times (Sec. 4.1, Figs. 6-7)."""
+
+    axis: ClassVar[str] = "reference"
+    kind: Literal["square"] = "square"
+    start: Point2 = (0.0, 0.0)
+    side: Positive = 4.0
+    speed: Positive = 0.3
+    laps: Positive = 2.0
+    ccw: bool = True
+
+    def build(self, ctx: BuildContext) -> Reference:
+        return refs.square(self.start, self.side, self.speed, ctx.sample_time, laps=self.laps, ccw=self.ccw)
+
+
+class FigureEightReference(Kind):
+    """A lemniscate of ``size`` m around ``center`` at ``speed`` m/s, ``laps`` times."""
+
+    axis: ClassVar[str] = "reference"
+    kind: Literal["figure-eight"] = "figure-eight"
+    center: Point2 = (0.0, 0.0)
+    size: Positive = 2.0
+    speed: Positive = 0.3
+    laps: Positive = 1.0
+
+    def build(self, ctx: BuildContext) -> Reference:
+        return refs.figure_eight(self.center, self.size, self.speed, ctx.sample_time, laps=self.laps)
+
+
+class CsvReference(Kind):
+    """A user's time-stamped path: CSV with columns ``t,x,y[,theta]`` (s, m, m, rad), resampled at T0.
+
+    ``path`` is made absolute when a scenario file is loaded (relative to the file), so a resolved spec
+    names the same file wherever it is rerun from.
+    """
+
+    axis: ClassVar[str] = "reference"
+    kind: Literal["csv"] = "csv"
+    path: Annotated[str, Field(min_length=1)]
+
+    def build(self, ctx: BuildContext) -> Reference:
+        from boundtrack.io.reference_csv import read_reference_csv
+
+        return read_reference_csv(Path(self.path), ctx.sample_time)
+
+
+class RandomReference(Kind):
+    """A seeded random smooth reference (:func:`boundtrack.core.reference.random_smooth`).
+
+    The generator is ``default_rng(SeedSequence(seed, spawn_key=(index,)))``, i.e. child ``index`` of
+    ``SeedSequence(seed).spawn(...)``. From it are drawn, in order: the distance ``U(0.2, 1)`` m and bearing
+    ``U(-pi, pi)`` of the first point from the origin, the initial heading ``U(-pi, pi)``, then the
+    velocities. The velocities stay inside the run's limits with margin.
+    """
+
+    axis: ClassVar[str] = "reference"
+    kind: Literal["random"] = "random"
+    seed: Annotated[int, Field(ge=0)]
+    index: Annotated[int, Field(ge=0)] = 0
+    duration: Positive = 60.0
+
+    def build(self, ctx: BuildContext) -> Reference:
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.index,)))
+        dist = rng.uniform(0.2, 1.0)
+        bearing = rng.uniform(-np.pi, np.pi)
+        theta0 = float(rng.uniform(-np.pi, np.pi))
+        return refs.random_smooth(rng, ctx.limits.build(), ctx.sample_time, self.duration,
+                                  start=(dist * math.cos(bearing), dist * math.sin(bearing)), theta0=theta0)
+
+
+ReferenceSpec = Annotated[
+    SegmentsReference | SquareReference | FigureEightReference | CsvReference | RandomReference,
+    Field(discriminator="kind"),
+]
+
+
+# --- controllers -----------------------------------------------------------------------------------------
+Lookahead = Literal["predict", "previous", "same"]
+Method = Literal["exact", "slsqp", "trust-constr"]
+assert set(Lookahead.__args__) == set(LOOKAHEADS) and set(Method.__args__) == set(METHODS)  # type: ignore[attr-defined]
+
+
+class ConstrainedSpec(Kind):
+    """The paper's controller: Eq. 11 with (kv, kw) re-chosen every sample by the NLP of Sec. 3.2.
+
+    ``kv_min..kv_max``, ``kw_min..kw_max``: the gain intervals of Eqs. 23-24 (paper: 0.92, 0.94, 1, 1).
+    ``method``: the NLP solver; ``heading_lookahead``: how th_ez(n+1) is formed (SPEC §2);
+    ``keep_curvature``: on an infeasible sample, scale V with the saturated W.
+    """
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["constrained"] = "constrained"
+    kv_min: Unit = DEFAULT_GAINS.kv_min
+    kw_min: Unit = DEFAULT_GAINS.kw_min
+    kv_max: Unit = DEFAULT_GAINS.kv_max
+    kw_max: Unit = DEFAULT_GAINS.kw_max
+    method: Method = "exact"
+    heading_lookahead: Lookahead = "predict"
+    keep_curvature: bool = False
+
+    @model_validator(mode="after")
+    def _ordered(self) -> ConstrainedSpec:
+        self.gains()  # raises ValueError naming the inverted bound
+        return self
+
+    def gains(self) -> GainBounds:
+        return GainBounds(self.kv_min, self.kw_min, self.kv_max, self.kw_max)
+
+    def build(self, limits: Limits, sample_time: float, name: str = "boundtrack") -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s."""
+        return ConstrainedController(limits, sample_time, gains=self.gains(), heading_lookahead=self.heading_lookahead,
+                                     method=self.method, keep_curvature=self.keep_curvature, name=name)
+
+
+LimitMode = Literal["clip", "scale"]
+
+
+class FixedSpec(Kind):
+    """The original law of refs [1], [6] with fixed gains (Sec. 4.4); ``limit_mode``: ``none`` sends the law's
+    output as is (the paper's Fig. 13a), ``clip`` saturates each axis at the bounds."""
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["fixed"] = "fixed"
+    kv: Unit = PAPER_FIXED_GAIN
+    kw: Unit = PAPER_FIXED_GAIN
+    heading_lookahead: Lookahead = "predict"
+    limit_mode: Literal["none", "clip"] = "none"
+
+    def build(self, limits: Limits, sample_time: float, name: str = "fixed-gain") -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s."""
+        return FixedGainController(sample_time, kv=self.kv, kw=self.kw,
+                                   limits=limits if self.limit_mode == "clip" else None,
+                                   heading_lookahead=self.heading_lookahead, name=name)
+
+
+_KG, _MP, _PP = KanayamaGains(), MPCParams(), PurePursuitParams()
+
+
+class KanayamaSpec(Kind):
+    """Kanayama et al. 1990; ``limit_mode``: ``clip`` each axis or ``scale`` both by one factor."""
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["kanayama"] = "kanayama"
+    kx: Positive = _KG.kx
+    ky: Positive = _KG.ky
+    kth: Positive = _KG.kth
+    limit_mode: LimitMode = "clip"
+
+    def build(self, limits: Limits, sample_time: float, name: str = "kanayama") -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s."""
+        return KanayamaController(limits, sample_time, gains=KanayamaGains(self.kx, self.ky, self.kth),
+                                  limit_mode=self.limit_mode, name=name)
+
+
+class MPCSpec(Kind):
+    """Linear tracking-error MPC (Klancar & Skrjanc 2007), the limits as hard QP constraints (OSQP)."""
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["mpc"] = "mpc"
+    horizon: Annotated[int, Field(ge=1)] = _MP.horizon
+    q_x: NonNegative = _MP.q_x
+    q_y: NonNegative = _MP.q_y
+    q_th: NonNegative = _MP.q_th
+    r_v: Positive = _MP.r_v
+    r_w: Positive = _MP.r_w
+    terminal: NonNegative = _MP.terminal
+    eps: Positive = _MP.eps
+    max_iter: Annotated[int, Field(ge=1)] = _MP.max_iter
+
+    def build(self, limits: Limits, sample_time: float, name: str = "mpc") -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s."""
+        params = MPCParams(**self.model_dump(exclude={"kind"}))
+        return MPCController(limits, sample_time, params=params, name=name)
+
+
+class PurePursuitSpec(Kind):
+    """Pure pursuit (Coulter 1992) on the timed reference; ``limit_mode``: ``scale`` or ``clip``."""
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["pure-pursuit"] = "pure-pursuit"
+    lookahead_time: Positive = _PP.lookahead_time
+    speed_gain: Positive = _PP.speed_gain
+    limit_mode: LimitMode = "scale"
+
+    def build(self, limits: Limits, sample_time: float, name: str = "pure-pursuit") -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s."""
+        params = PurePursuitParams(self.lookahead_time, self.speed_gain)
+        return PurePursuitController(limits, sample_time, params=params, limit_mode=self.limit_mode, name=name)
+
+
+ControllerSpec = Annotated[
+    ConstrainedSpec | FixedSpec | KanayamaSpec | MPCSpec | PurePursuitSpec, Field(discriminator="kind")
+]
+
+
+# --- plants and disturbances -----------------------------------------------------------------------------
+class PlantSpec(Model):
+    """The simulated robot (SPEC §1): ``euler`` (Eq. 2), ``arc`` (exact Eq. 1), ``pioneer`` (3-DX with laser),
+    ``pioneer-p3dx``; optional actuator clipping of what is applied (m/s, rad/s)."""
+
+    kind: Literal["euler", "arc", "pioneer", "pioneer-p3dx"] = "arc"
+    actuator_v_max: Positive | None = None
+    actuator_w_max: Positive | None = None
+
+    def build(self, sample_time: float) -> Plant:
+        return make_plant(self.kind, sample_time)
+
+    def actuator(self) -> ActuatorLimits | None:
+        if self.actuator_v_max is None and self.actuator_w_max is None:
+            return None
+        return ActuatorLimits(self.actuator_v_max if self.actuator_v_max is not None else math.inf,
+                              self.actuator_w_max if self.actuator_w_max is not None else math.inf)
+
+
+class NoDisturbance(Kind):
+    """No disturbance."""
+
+    axis: ClassVar[str] = "disturbance"
+    kind: Literal["none"] = "none"
+
+    def build(self, rng: np.random.Generator) -> Disturbance | None:
+        return None
+
+
+class Eq26Disturbance(Kind):
+    """Eq. 26: the plant applies ``V - factor Vd``, ``W - factor Wd`` (Sec. 4.2)."""
+
+    axis: ClassVar[str] = "disturbance"
+    kind: Literal["eq26"] = "eq26"
+    factor: Finite = 0.1
+
+    def build(self, rng: np.random.Generator) -> Disturbance | None:
+        return ProportionalToReference(self.factor)
+
+
+class GaussianDisturbance(Kind):
+    """Additive white noise ``N(bias, sigma^2)`` on V (m/s) and W (rad/s), from the run's seeded generator."""
+
+    axis: ClassVar[str] = "disturbance"
+    kind: Literal["gaussian"] = "gaussian"
+    sigma_v: NonNegative = 0.02
+    sigma_w: NonNegative = 0.02
+    bias_v: Finite = 0.0
+    bias_w: Finite = 0.0
+
+    def build(self, rng: np.random.Generator) -> Disturbance | None:
+        return GaussianNoise(self.sigma_v, self.sigma_w, rng, self.bias_v, self.bias_w)
+
+
+class SlipDisturbance(Kind):
+    """Multiplicative slip: the plant applies ``(1 - slip_v) V``, ``(1 - slip_w) W``."""
+
+    axis: ClassVar[str] = "disturbance"
+    kind: Literal["slip"] = "slip"
+    slip_v: Finite = 0.05
+    slip_w: Finite = 0.05
+
+    def build(self, rng: np.random.Generator) -> Disturbance | None:
+        return WheelSlip(self.slip_v, self.slip_w)
+
+
+DisturbanceSpec = Annotated[
+    NoDisturbance | Eq26Disturbance | GaussianDisturbance | SlipDisturbance, Field(discriminator="kind")
+]
+
+#: The default kind of each axis whose section may omit ``kind``.
+DEFAULT_KINDS: dict[str, str] = {"reference": "segments", "controller": "constrained", "disturbance": "none"}
+
+
+# --- the run ---------------------------------------------------------------------------------------------
+class RunSpec(Model):
+    """Everything one run needs (see docs/spec.md).
+
+    ``start``: the robot's pose ``(x m, y m, theta rad)`` at n = 0, or ``"reference"``: on the reference's first
+    point, with its heading. ``seed`` seeds the run's one random generator (``numpy.random.default_rng``).
+    ``sample_time``: T0 in s. ``allow_infeasible_reference``: run a reference faster than ``v_max`` anyway."""
+
+    name: Annotated[str, Field(min_length=1, pattern=r"^[^/\\]+$")] = "run"
+    description: str = ""
+    sample_time: Positive = 0.1
+    start: Pose3 | Literal["reference"] = (0.0, 0.0, 0.0)
+    seed: Annotated[int, Field(ge=0)] = 0
+    limits: LimitsSpec = LimitsSpec()
+    reference: ReferenceSpec
+    controller: ControllerSpec = ConstrainedSpec()
+    plant: PlantSpec = PlantSpec()
+    disturbance: DisturbanceSpec = NoDisturbance()
+    metrics: MetricsSpec = MetricsSpec()
+    allow_infeasible_reference: bool = False
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_kinds(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            data = dict(data)
+            for axis, kind in DEFAULT_KINDS.items():
+                sec = data.get(axis)
+                if isinstance(sec, dict) and "kind" not in sec:
+                    data[axis] = {"kind": kind, **sec}
+        return data
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if v.strip() in ("", ".", ".."):
+            raise ValueError("expected a run name (a folder name)")
+        return v
+
+    # -- builders ---------------------------------------------------------------------------------------
+    def context(self) -> BuildContext:
+        return BuildContext(sample_time=self.sample_time, limits=self.limits)
+
+    def build_reference(self) -> Reference:
+        """The sampled reference, refused if faster than ``v_max`` unless ``allow_infeasible_reference``."""
+        ref = self.reference.build(self.context())
+        if not self.allow_infeasible_reference:
+            bad = ref.first_infeasible_time(self.limits.v_max)
+            if bad is not None:
+                k = int(round((bad - float(ref.t[0])) / self.sample_time))
+                need = float(ref.speeds()[min(k, len(ref) - 1)])
+                raise ValueError(
+                    f"reference: needs {need:.4g} m/s at t = {bad:.4g} s, above v_max = {self.limits.v_max} m/s "
+                    "(use --allow-infeasible-reference to run it anyway)")
+        return ref
+
+    def build_controller(self, name: str | None = None) -> Controller:
+        """The controller, called ``name`` (default: its kind's usual name)."""
+        c = self.controller
+        if name is None:
+            return c.build(self.limits.build(), self.sample_time)
+        return c.build(self.limits.build(), self.sample_time, name)
+
+    def build_plant(self) -> Plant:
+        return self.plant.build(self.sample_time)
+
+    def rng(self) -> np.random.Generator:
+        """The run's one random generator, seeded here at the edge."""
+        return np.random.default_rng(self.seed)
+
+    def resolved_start(self, reference: Reference) -> tuple[float, float, float]:
+        if self.start != "reference":
+            return (float(self.start[0]), float(self.start[1]), float(self.start[2]))
+        return float(reference.xy[0, 0]), float(reference.xy[0, 1]), float(reference.theta[0])
+
+
+#: The axes whose sections are tagged unions, with their member models, in documentation order.
+AXES: dict[str, tuple[type[Kind], ...]] = {
+    "reference": (SegmentsReference, SquareReference, FigureEightReference, CsvReference, RandomReference),
+    "controller": (ConstrainedSpec, FixedSpec, KanayamaSpec, MPCSpec, PurePursuitSpec),
+    "disturbance": (NoDisturbance, Eq26Disturbance, GaussianDisturbance, SlipDisturbance),
+}
+
+
+def kinds(axis: str) -> tuple[str, ...]:
+    """The kind names of ``axis`` (``reference``, ``controller``, ``disturbance``, ``plant``)."""
+    if axis == "plant":
+        return tuple(PlantSpec.model_fields["kind"].annotation.__args__)  # type: ignore[union-attr]
+    return tuple(m.kind_name() for m in AXES[axis])
+
+
+def kind_model(axis: str, kind: str) -> type[Kind]:
+    """The model of ``kind`` on ``axis``; ValueError naming the axis otherwise."""
+    for m in AXES[axis]:
+        if m.kind_name() == kind:
+            return m
+    raise ValueError(f"{axis}.kind: expected one of {', '.join(kinds(axis))}, got {kind!r}")
