@@ -142,9 +142,9 @@ def test_bad_toml(text: str, message: str, tmp_path: Path, capsys) -> None:
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["--sample-time", "0"], "sample_time: must be > 0"),
-    (["--v-max", "-1"], "v_max: must be > 0"),
-    (["--w-max", "0"], "w_max: must be > 0"),
+    (["--sample-time", "0"], "--sample-time: must be > 0"),
+    (["--v-max", "-1"], "--v-max: must be > 0"),
+    (["--w-max", "0"], "--w-max: must be > 0"),
     (["--kv-min", "0.99", "--kv-max", "0.95"], "inverted gain bounds"),
     (["--start", "1,2"], "--start: expected 3 comma-separated numbers"),
     (["--start", "1,2,nan"], "start[2]: must be finite"),

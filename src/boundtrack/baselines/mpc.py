@@ -170,9 +170,9 @@ class MPCController:
         self._A = sp.csc_matrix((np.asarray(vals)[perm], order.indices.copy(), order.indptr.copy()),
                                 shape=order.shape)
         ks = np.arange(1, h)
-        self._slot_wx = np.array([slot[varying[("wx", k)]] for k in ks], dtype=int)
-        self._slot_wy = np.array([slot[varying[("wy", k)]] for k in ks], dtype=int)
-        self._slot_v = np.array([slot[varying[("v", k)]] for k in ks], dtype=int)
+        self._slot_wx = np.array([slot[varying[("wx", int(k))]] for k in ks], dtype=np.intp)
+        self._slot_wy = np.array([slot[varying[("wy", int(k))]] for k in ks], dtype=np.intp)
+        self._slot_v = np.array([slot[varying[("v", int(k))]] for k in ks], dtype=np.intp)
         self._Ax = self._A.data.copy()
         self._l = np.zeros(ne + nu)
         self._u = np.zeros(ne + nu)
@@ -231,13 +231,13 @@ class MPCController:
         lo[ne + 1::2] = wr - lim.w_max
         u[ne + 1::2] = wr + lim.w_max
 
-        if self._solver is None:
+        fresh = self._solver is None
+        if fresh:
             self._setup()
-            self._solver.update(Ax=ax, l=lo, u=u)
-        else:
-            self._solver.update(Ax=ax, l=lo, u=u)
-            if self._z_prev is not None:
-                self._solver.warm_start(x=self._z_prev)
+        assert self._solver is not None
+        self._solver.update(Ax=ax, l=lo, u=u)
+        if not fresh and self._z_prev is not None:
+            self._solver.warm_start(x=self._z_prev)
         res = self._solver.solve(**self._solve_kwargs)
         z = res.x
         ok = res.info.status_val in (1, 2) and z is not None and np.all(np.isfinite(z))  # solved (inaccurate)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -49,6 +50,7 @@ from boundtrack.casestudy.slam import (
 )
 from boundtrack.casestudy.world import ROBOT_RADIUS, World
 from boundtrack.control import ConstrainedController
+from boundtrack.control.base import Controller
 from boundtrack.core.angles import wrap
 from boundtrack.core.params import Limits, check_finite, check_positive
 from boundtrack.sim.plants import ArcPlant
@@ -98,6 +100,8 @@ class EpisodeConfig:
     person_legs: bool = True
     memory_scans: int = 10
     search_after: float = 2.0
+    #: Builds the tracker from (limits, sample_time); the CLI passes a controller spec's ``build``.
+    controller: Callable[[Limits, float], Controller] = ConstrainedController
     start_sd: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
 
     def __post_init__(self) -> None:
@@ -154,7 +158,7 @@ def run_episode(world: World, rng: np.random.Generator, config: EpisodeConfig = 
     laser = LaserConfig(fov=cfg.laser.fov, beams=cfg.laser.beams, max_range=cfg.laser.max_range,
                         min_range=cfg.laser.min_range, sigma=cfg.laser.sigma,
                         dropout=1.0 - (1.0 - cfg.laser.dropout) * (1.0 - cfg.faults.dropout))
-    controller = ConstrainedController(cfg.limits, t0)
+    controller = cfg.controller(cfg.limits, t0)
     plant = ArcPlant(t0)
     state = plant.initial(world.robot_start)
     agent = start_agent(world, cfg.agent, r_agent)
@@ -359,9 +363,9 @@ def summarize(res: EpisodeResult, reached: bool) -> dict[str, Any]:
         "missed_detections": int(np.count_nonzero(in_field & ~det)),
         "in_field_samples": int(np.count_nonzero(in_field)),
         "detected_in_field": int(np.count_nonzero(in_field & good)),
-        "precision": float(np.count_nonzero(good) / max(np.count_nonzero(det), 1)),
-        "recall": float(np.count_nonzero(in_field & good) / max(np.count_nonzero(in_field), 1)),
-        "precision_world": float(np.count_nonzero(good_world) / max(np.count_nonzero(det), 1)),
+        "precision": float(np.count_nonzero(good) / max(int(np.count_nonzero(det)), 1)),
+        "recall": float(np.count_nonzero(in_field & good) / max(int(np.count_nonzero(in_field)), 1)),
+        "precision_world": float(np.count_nonzero(good_world) / max(int(np.count_nonzero(det)), 1)),
         "map_features": len(res.map_kinds),
         "map_lines": int(sum(k == LINE for k in res.map_kinds)),
         "map_corners": int(sum(k != LINE for k in res.map_kinds)),

@@ -73,11 +73,11 @@ def settings_from_args(args: argparse.Namespace) -> Any:
             resolve_scenario_names(scenarios, scenario_catalogue(quick=args.quick, seed=seed))
         except ValueError as exc:
             raise ValueError(f"--{exc}") from None
-    fields = {"controllers": _split(args.controllers) or CONTROLLERS, "plants": _split(args.plant) or DEFAULT_PLANTS}
     try:
         return CompareSettings(scenarios=scenarios, disturbances=dist, quick=args.quick,
                                tuning_budget=args.tuning_budget, seed=seed, figures=not args.no_figures,
-                               **fields)
+                               controllers=_split(args.controllers) or CONTROLLERS,
+                               plants=_split(args.plant) or DEFAULT_PLANTS)
     except ValueError as exc:
         msg = str(exc)
         for field, option in (("controllers", "--controllers"), ("plants", "--plant")):

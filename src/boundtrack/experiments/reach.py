@@ -20,6 +20,7 @@ from boundtrack.casestudy.episode import EpisodeConfig, EpisodeResult, FaultConf
 from boundtrack.casestudy.world import World
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.io.tables import write_columns, write_rows
+from boundtrack.spec import ConstrainedSpec
 
 #: Columns of timeseries.csv, in order (see docs/casestudy.md).
 TIMESERIES_COLUMNS = (
@@ -30,9 +31,11 @@ TIMESERIES_COLUMNS = (
 )
 
 
-def make_config(*, use_slam: bool = True, faults: bool = False, time_limit: float = 60.0) -> EpisodeConfig:
-    """The episode configuration of the CLI: defaults, optionally without SLAM and with the fault set."""
-    return EpisodeConfig(use_slam=use_slam, time_limit=time_limit,
+def make_config(*, use_slam: bool = True, faults: bool = False, time_limit: float = 60.0,
+                controller: ConstrainedSpec = ConstrainedSpec()) -> EpisodeConfig:
+    """The episode configuration of the CLI: defaults, optionally without SLAM and with the fault set; the
+    tracker from its run-specification model (the paper's constrained controller by default)."""
+    return EpisodeConfig(use_slam=use_slam, time_limit=time_limit, controller=controller.build,
                          faults=FaultConfig.standard() if faults else FaultConfig())
 
 

@@ -77,7 +77,7 @@ def _square_side_errors(run: RunResult) -> float:
     th = ref.theta
     corners = np.flatnonzero(np.abs(np.diff(th)) > 1.0) + 1
     lap = len(ref) // 2
-    ends = [k - 1 for k in corners if k - 1 >= lap]
+    ends = [int(k) - 1 for k in corners if k - 1 >= lap]
     ends.append(len(run) - 1)
     return float(np.max(run["error"][ends]))
 

@@ -14,7 +14,8 @@ from boundtrack.core.reference import Reference
 class Disturbance(Protocol):
     """``apply(n, v, w, reference)`` returns the velocities the plant actually applies at sample n."""
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]: ...
 

@@ -22,8 +22,11 @@ ARC_EPS = 1e-9
 class Plant(Protocol):
     """What the simulator integrates. ``step(state, v, w)`` advances one sample of ``sample_time`` s."""
 
-    name: str
-    sample_time: float
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def sample_time(self) -> float: ...
 
     def initial(self, pose: tuple[float, float, float]) -> State: ...
 

@@ -68,13 +68,16 @@ def describe(exc: ValidationError, *, options: Mapping[Path, str] | None = None)
         return f"{where}: missing section [{where}]" if len(path) == 1 and path[0] in AXES else f"{where}: missing"
     ctx = err.get("ctx") or {}
     got = err.get("input")
-    plain = {"greater_than": f"must be > {ctx.get('gt'):g}", "greater_than_equal": f"must be >= {ctx.get('ge'):g}",
-             "less_than": f"must be < {ctx.get('lt'):g}", "less_than_equal": f"must be <= {ctx.get('le'):g}",
-             "finite_number": "must be finite", "float_parsing": "expected a number", "float_type": "expected a number",
+    bounds = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+    plain = {"finite_number": "must be finite", "float_parsing": "expected a number", "float_type": "expected a number",
              "int_parsing": "expected an integer", "int_type": "expected an integer",
              "int_from_float": "expected an integer", "bool_type": "expected true or false",
              "bool_parsing": "expected true or false", "string_type": "expected a string",
              "too_short": "too few items", "too_long": "too many items"}
+    if kind in bounds:
+        limit = next(iter(ctx.values()), "")
+        return f"{where}: must be {bounds[kind]} {limit:g}, got {got!r}" if isinstance(limit, (int, float)) \
+            else f"{where}: must be {bounds[kind]} {limit}, got {got!r}"
     if kind in plain:
         return f"{where}: {plain[kind]}, got {got!r}"
     if kind == "literal_error":

@@ -98,7 +98,7 @@ class SegmentsReference(Kind):
     theta0: Finite = 0.0
 
     def build(self, ctx: BuildContext) -> Reference:
-        return refs.from_segments(self.start, [tuple(s) for s in self.segments], ctx.sample_time,
+        return refs.from_segments(self.start, [(v, w, d) for v, w, d in self.segments], ctx.sample_time,
                                   theta0=self.theta0)
 
 

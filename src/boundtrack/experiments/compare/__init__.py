@@ -32,7 +32,8 @@ from boundtrack.experiments.compare.tuning import SEARCH_SPACES, TUNING_BUDGET, 
 
 __all__ = [
     "DEFAULT_PLANTS", "CompareOutcome", "CompareSettings", "run_compare", "CONTROLLERS", "DESCRIPTIONS",
-    "EVAL_SEED", "GROUPS", "LINEUP", "TUNING_SEED", "Scenario", "make_controller", "resolve_scenario_names", "scenario_catalogue",
+    "EVAL_SEED", "GROUPS", "LINEUP", "TUNING_SEED", "Scenario", "make_controller", "resolve_scenario_names",
+    "scenario_catalogue",
     "select_scenarios", "tuning_scenarios", "evaluate_targets", "render_markdown", "DISTURBANCES", "ROW_COLUMNS",
     "CompareRun", "run_one", "run_spec", "SEARCH_SPACES", "TUNING_BUDGET", "search_rng", "tune",
 ]

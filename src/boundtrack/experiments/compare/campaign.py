@@ -160,11 +160,11 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     times: dict[str, list[np.ndarray]] = defaultdict(list)
     first_plant, first_dist = settings.plants[0], settings.disturbances[0]
     for sc, plant, dist, ctl in wrap(tasks, "compare"):
-        res = run_one(sc, ctl, plant, dist, params[ctl])
-        rows.append(res.row)
-        times[ctl].append(res.compute_us)
+        one = run_one(sc, ctl, plant, dist, params[ctl])
+        rows.append(one.row)
+        times[ctl].append(one.compute_us)
         if plant == first_plant and dist == first_dist:
-            paths[sc.name][ctl] = res.path
+            paths[sc.name][ctl] = one.path
 
     pooled = {c: np.concatenate(times[c]) for c in settings.controllers}
     compute = {c: {"median_us": float(np.median(v)), "p99_us": float(np.percentile(v, 99))}

@@ -63,10 +63,10 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
                       "wins": dict(wins),
                       "geomean_ratio_to_best": {c: float(np.exp(np.mean(np.log(v)))) for c, v in ratio.items()}}
     if "boundtrack" in compute and "mpc" in compute:
-        r = compute["mpc"]["median_us"] / compute["boundtrack"]["median_us"]
+        ratio_c = compute["mpc"]["median_us"] / compute["boundtrack"]["median_us"]
         out["compute"] = {"boundtrack_median_us": compute["boundtrack"]["median_us"],
-                          "mpc_median_us": compute["mpc"]["median_us"], "ratio": r,
-                          "met": r >= COMPUTE_RATIO_TARGET}
+                          "mpc_median_us": compute["mpc"]["median_us"], "ratio": ratio_c,
+                          "met": ratio_c >= COMPUTE_RATIO_TARGET}
     return out
 
 
@@ -102,7 +102,7 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
     if v is not None:
         lines.append(f"- **Out-of-bound commands**: boundtrack sent {v['boundtrack_total']} out-of-bound commands "
                      f"in {v['runs']} runs - target {'met' if v['met'] else 'NOT met'}.")
-    others = defaultdict(int)
+    others: dict[str, int] = defaultdict(int)
     for r in rows:
         if r["controller"] != "boundtrack" and r["violations"]:
             others[r["controller"]] += r["violations"]
@@ -161,12 +161,12 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
                 top = min(clean, key=lambda r: r["iae"])["controller"] if clean else None
                 cells = []
                 for c in ctl:
-                    r = grp.get(c)
-                    if r is None:
+                    rc = grp.get(c)
+                    if rc is None:
                         cells.append("")
                         continue
-                    s = f"{r['iae']:.3f}"
-                    cells.append(f"**{s}**" if c == top else (f"*{s}*" if r["violations"] else s))
+                    s = f"{rc['iae']:.3f}"
+                    cells.append(f"**{s}**" if c == top else (f"*{s}*" if rc["violations"] else s))
                 lines.append(f"| {sc.name} | " + " | ".join(cells) + " |")
     lines += ["", "## Every run", "", "| " + " | ".join(ROW_COLUMNS) + " |", "|---" * len(ROW_COLUMNS) + "|"]
     for r in rows:
