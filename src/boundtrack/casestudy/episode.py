@@ -277,7 +277,7 @@ def run_episode(world: World, rng: np.random.Generator, config: EpisodeConfig = 
     for j, segs in line_ext.items():
         ext[j] = _extent(slam, j, np.concatenate(segs))
     res = EpisodeResult(world, cfg, arrays, plans, slam.mu[3:].copy(), slam.kinds, ext)
-    object.__setattr__(res, "summary", summarize(res, reached))
+    object.__setattr__(res, "summary", episode_summary(res, reached))
     return res
 
 
@@ -319,7 +319,7 @@ def nees(res: EpisodeResult) -> np.ndarray:
     return np.einsum("ni,ni->n", e, np.linalg.solve(P, e[..., None])[..., 0])
 
 
-def summarize(res: EpisodeResult, reached: bool) -> dict[str, Any]:
+def episode_summary(res: EpisodeResult, reached: bool) -> dict[str, Any]:
     """The scalar results of an episode (see docs/casestudy.md for each field)."""
     a = res.arrays
     t = a["t"]
