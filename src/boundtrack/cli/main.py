@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from boundtrack._version import __version__
+from boundtrack.cli.export import bag_target
 from boundtrack.cli.progress import progress
 
 EPILOG = "Documentation: README.md. Every command writes its results atomically under --out."
@@ -39,12 +40,25 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 def _scenario_from_args(args: argparse.Namespace):
     from boundtrack.io.scenarios import load_scenario, scenario_from_dict
 
-    if args.reference is not None:
+    if args.topic is not None and args.reference_bag is None:
+        raise ValueError("--topic: only with --reference-bag BAG")
+    if args.reference is not None or args.reference_bag is not None:
         if args.scenario is not None:
-            raise ValueError("run: give either SCENARIO|FILE.toml or --reference FILE.csv, not both")
-        path = Path(args.reference)
-        scn = scenario_from_dict({"name": args.name or path.stem, "reference": {"kind": "csv", "path": str(path)}},
-                                 source="--reference")
+            raise ValueError("run: give either SCENARIO|FILE.toml or --reference FILE.csv / --reference-bag BAG, "
+                             "not both")
+        if args.reference is not None and args.reference_bag is not None:
+            raise ValueError("run: give either --reference FILE.csv or --reference-bag BAG, not both")
+        if args.reference_bag is not None:
+            from boundtrack.io.bags import reference_bag_section
+
+            path = Path(args.reference_bag)
+            section, desc = reference_bag_section(path, args.topic)
+            scn = scenario_from_dict({"name": args.name or path.stem, "description": desc, "reference": section},
+                                     source="--reference-bag")
+        else:
+            path = Path(args.reference)
+            scn = scenario_from_dict({"name": args.name or path.stem,
+                                      "reference": {"kind": "csv", "path": str(path)}}, source="--reference")
         if args.start is None:
             # Default start: on the reference's first point with its heading.
             ref = scn.replace(sample_time=args.sample_time or scn.sample_time,
@@ -96,6 +110,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"max |W| {summary['max_abs_w']:.3f} rad/s, "
           f"error after convergence {summary['error_after_convergence_max']:.4f} m, "
           f"statuses {summary['status_counts']}")
+    if args.bag is not None:
+        from boundtrack.cli.export import write_bag
+
+        write_bag(folder, args.bag)
     return 0
 
 
@@ -134,6 +152,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a name from 'boundtrack scenarios' or a TOML file")
     sp.add_argument("--reference", metavar="FILE.csv",
                     help="a reference path: CSV with columns t,x,y[,theta] (s, m, m, rad)")
+    sp.add_argument("--reference-bag", metavar="BAG",
+                    help="a reference recorded in a ROS 2 bag: Odometry/PoseStamped (timed) or Path (walked at "
+                         "0.8 v_max); see docs/ros2.md")
+    sp.add_argument("--topic", metavar="TOPIC", help="the --reference-bag topic (default: its only reference topic)")
+    sp.add_argument("--bag", metavar="FILE", type=bag_target,
+                    help="also write the run as a ROS 2 bag (FILE.mcap, FILE.db3 or a rosbag2 folder; docs/ros2.md)")
     sp.add_argument("--name", help="run name (folder under --out); default: the scenario's or the CSV's stem")
     sp.add_argument("--start", metavar="X,Y,THETA", help="robot start pose (m, m, rad); default: the scenario's, "
                     "or the CSV's first point and heading")
@@ -170,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     sp.set_defaults(func=_cmd_reproduce)
 
-    for module in ("boundtrack.cli.compare", "boundtrack.cli.reach"):
+    for module in ("boundtrack.cli.compare", "boundtrack.cli.reach", "boundtrack.cli.export"):
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:

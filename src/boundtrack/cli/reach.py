@@ -8,6 +8,8 @@ import math
 import sys
 from typing import Any
 
+from boundtrack.cli.export import bag_target
+
 WORLD_HELP = "a built-in world (free, room, corridor) or a world TOML file (default: free)"
 
 
@@ -29,6 +31,8 @@ def register(subparsers: Any) -> None:
                    help="inject faults: 5%% beam dropouts, the person hidden for 2 s, odometry slip")
     p.add_argument("--time-limit", type=float, default=60.0, metavar="S", help="episode time limit, s (60)")
     p.add_argument("--animate", action="store_true", help="also write an animated GIF of the run")
+    p.add_argument("--bag", metavar="FILE", type=bag_target,
+                   help="also write the episode as a ROS 2 bag (scans, estimate, person, map; docs/ros2.md)")
     p.set_defaults(func=cmd_reach)
 
     c = subparsers.add_parser(
@@ -67,6 +71,10 @@ def cmd_reach(args: argparse.Namespace) -> int:
     brief = {k: s[k] for k in ("reached", "time_to_reach", "min_clearance", "max_abs_v", "max_abs_w",
                                "position_rmse", "heading_rmse_deg", "detections", "missed_detections")}
     sys.stdout.write(f"{folder}\n{json.dumps(brief)}\n")
+    if args.bag is not None:
+        from boundtrack.cli.export import write_bag
+
+        write_bag(folder, args.bag)
     return 0
 
 

@@ -1,6 +1,7 @@
 """Run the case study and write its outputs (issue 3 item 8): one episode, or a seeded campaign.
 
-``run_reach`` writes ``DIR/<name>/timeseries.csv``, ``summary.json``, ``scene.png`` (Figs. 16a/17a),
+``run_reach`` writes ``DIR/<name>/timeseries.csv``, ``summary.json``, ``episode.npz`` (scans, pose
+covariance), ``map.json`` (the SLAM map), ``scene.png`` (Figs. 16a/17a),
 ``controls.png`` (Figs. 16b/17b), ``figure.png`` (both) and, with ``animate``, ``run.gif``; ``run_campaign``
 writes ``DIR/episodes.csv``, ``DIR/summary.json`` and ``DIR/distance.png`` (Fig. 18). An episode folder is
 built in a staging folder and moved into place whole, so a failed run leaves no half-written folder; the
@@ -17,6 +18,7 @@ import numpy as np
 
 from boundtrack.casestudy import campaign as cs_campaign
 from boundtrack.casestudy.episode import EpisodeConfig, EpisodeResult, FaultConfig, run_episode
+from boundtrack.casestudy.slam import LINE
 from boundtrack.casestudy.world import World
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.io.tables import write_columns, write_rows
@@ -59,14 +61,46 @@ def timeseries(res: EpisodeResult) -> dict[str, np.ndarray]:
     return cols
 
 
-def _write_episode(folder: Path, res: EpisodeResult, seed: int, animate: bool) -> None:
-    from boundtrack.plot import casestudy as plot  # plotting only where files are written
+def slam_map(res: EpisodeResult) -> dict[str, object]:
+    """The final EKF-SLAM map as JSON-ready data (``map.json``), world frame, m and rad.
 
+    ``features``: one entry per feature j in the filter's order: ``{"id": j, "kind": "line", "rho", "alpha",
+    "ends": [[x, y], [x, y]] or None}`` (the line ``x cos(alpha) + y sin(alpha) = rho`` and the extreme
+    points seen on it) or ``{"id": j, "kind": "convex"|"concave", "x", "y"}`` (a corner).
+    """
+    feats: list[dict[str, object]] = []
+    for j, kind in enumerate(res.map_kinds):
+        a, b = (float(v) for v in res.map_mu[2 * j: 2 * j + 2])
+        if kind == LINE:
+            ends = res.line_extents[j]
+            feats.append({"id": j, "kind": kind, "rho": a, "alpha": b,
+                          "ends": ends.tolist() if np.all(np.isfinite(ends)) else None})
+        else:
+            feats.append({"id": j, "kind": kind, "x": a, "y": b})
+    return {"features": feats}
+
+
+def write_episode_data(folder: Path, res: EpisodeResult, seed: int) -> None:
+    """Write the data files of an episode into ``folder``: ``timeseries.csv``, ``summary.json``,
+    ``episode.npz`` (the raw scans and the pose covariance, float64, what ``boundtrack export`` puts on
+    ``/scan`` and ``/estimate``) and ``map.json`` (:func:`slam_map`)."""
     write_columns(folder / "timeseries.csv", timeseries(res))
     summary = dict(res.summary, seed=int(seed), limits={"v_max": res.config.limits.v_max,
                                                           "w_max": res.config.limits.w_max},
                    sample_time=res.config.sample_time, reach_radius=res.config.reach_radius)
     write_json(folder / "summary.json", summary)
+    las = res.config.laser
+    # t (N,) s; ranges (N, B) m; valid (N, B); angles (B,) rad in the robot frame; range limits m;
+    # pose_cov (N, 3, 3) of (x, y, theta).
+    np.savez(folder / "episode.npz", t=res.arrays["t"], ranges=res.arrays["ranges"], valid=res.arrays["valid"],
+             angles=las.angles, range_min=las.min_range, range_max=las.max_range, pose_cov=res.arrays["pose_cov"])
+    write_json(folder / "map.json", slam_map(res))
+
+
+def _write_episode(folder: Path, res: EpisodeResult, seed: int, animate: bool) -> None:
+    from boundtrack.plot import casestudy as plot  # plotting only where files are written
+
+    write_episode_data(folder, res, seed)
     fig = plot.episode_figure(res)
     fig.savefig(folder / "figure.png", dpi=130)
     plot.close(fig)

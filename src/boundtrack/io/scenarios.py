@@ -27,7 +27,7 @@ from boundtrack.sim.disturbance import Disturbance, GaussianNoise, ProportionalT
 from boundtrack.sim.plants import PLANTS, ActuatorLimits, make_plant
 from boundtrack.solvers import METHODS
 
-REFERENCE_KINDS = ("segments", "square", "figure-eight", "csv")
+REFERENCE_KINDS = ("segments", "square", "figure-eight", "csv", "bag")
 CONTROLLER_KINDS = ("constrained", "fixed")
 DISTURBANCE_KINDS = ("none", "eq26", "gaussian", "slip")
 
@@ -35,7 +35,8 @@ _TOP = {"name", "description", "sample_time", "start", "limits", "reference", "c
         "disturbance", "metrics", "allow_infeasible_reference"}
 _SECTIONS: dict[str, set[str]] = {
     "limits": {"v_max", "w_max"},
-    "reference": {"kind", "start", "theta0", "segments", "side", "speed", "laps", "ccw", "center", "size", "path"},
+    "reference": {"kind", "start", "theta0", "segments", "side", "speed", "laps", "ccw", "center", "size", "path",
+                  "topic"},
     "controller": {"kind", "method", "heading_lookahead", "kv_min", "kw_min", "kv_max", "kw_max", "kv", "kw",
                    "keep_curvature", "clip"},
     "plant": {"kind", "actuator_v_max", "actuator_w_max"},
@@ -91,7 +92,12 @@ class Scenario:
             path = Path(r["path"])
             if not path.is_absolute() and self.base_dir is not None:
                 path = self.base_dir / path
-            ref = read_reference_csv(path, t0)
+            if kind == "csv":
+                ref = read_reference_csv(path, t0)
+            else:
+                from boundtrack.io.bags import read_reference_bag  # optional extra: imported when used
+
+                ref = read_reference_bag(path, r.get("topic"), t0, v_max=self.limits.v_max)
         if not self.allow_infeasible_reference:
             bad = ref.first_infeasible_time(self.limits.v_max)
             if bad is not None:
@@ -192,6 +198,9 @@ def _validated(s: Scenario) -> Scenario:
         r["segments"] = [_num_list(seg, 3, f"reference.segments[{i}]") for i, seg in enumerate(segs)]
     if kind == "csv":
         _expect(isinstance(r.get("path"), str), "reference.path: expected the path of a CSV file (t,x,y[,theta])")
+    if kind == "bag":
+        _expect(isinstance(r.get("path"), str), "reference.path: expected the path of a ROS 2 bag")
+        _expect(isinstance(r.get("topic", ""), str), "reference.topic: expected a topic name such as /odom")
     c = _kind(s.controller, "controller", "constrained", CONTROLLER_KINDS)
     if "method" in c:
         _expect(c["method"] in METHODS, f"controller.method: expected one of {', '.join(METHODS)}, got {c['method']!r}")

@@ -44,3 +44,26 @@ def write_rows(path: str | Path, rows: Sequence[Mapping[str, object]]) -> None:
         raise ValueError("write_rows: no rows")
     names = list(rows[0])
     write_columns(path, {n: [r.get(n) for r in rows] for n in names})
+
+
+def read_columns(path: str | Path, *, option: str = "file") -> dict[str, list[str]]:
+    """Read a CSV table written by :func:`write_columns` back as ``{column: [cell text, ...]}``.
+
+    Cells stay text: ``float(cell)`` gives back every float bit for bit (they were written by ``repr``).
+    Raises ``ValueError`` naming ``option`` and the path on a missing, non-UTF-8, empty or ragged file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{option}: {path}: no such file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{option}: {path}: not UTF-8 text, expected a CSV table") from None
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows or not rows[0]:
+        raise ValueError(f"{option}: {path}: empty file, expected a CSV header and rows")
+    names = rows[0]
+    for lineno, row in enumerate(rows[1:], start=2):
+        if len(row) != len(names):
+            raise ValueError(f"{option}: {path}: row {lineno}: expected {len(names)} fields, got {len(row)}")
+    return {n: [r[i] for r in rows[1:]] for i, n in enumerate(names)}
