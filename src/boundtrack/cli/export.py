@@ -30,15 +30,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     return sp
 
 
-def bag_target(text: str) -> Path:
-    """argparse ``type`` of a ``--bag FILE`` option: checked before the run starts (extra installed, the
-    target writable and not something other than a bag)."""
+def check_bag(to: str | Path) -> Path:
+    """Check a ``--bag FILE`` target before a run starts (extra installed, writable, not something other than
+    a bag); ValueError/ImportError name ``--bag``."""
     from boundtrack.io.bags import check_target
 
-    try:
-        return check_target(text, option="--bag")[0]
-    except (ValueError, ImportError) as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    return check_target(to, option="--bag")[0]
 
 
 def write_bag(folder: str | Path, to: str | Path, *, storage: str | None = None) -> int:

@@ -13,7 +13,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from boundtrack._version import __version__
-from boundtrack.cli.export import bag_target
 from boundtrack.cli.progress import progress
 
 EPILOG = "Documentation: README.md. Every command writes its results atomically under --out."
@@ -102,6 +101,10 @@ def _scenario_from_args(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from boundtrack.experiments.run import execute, write_run
 
+    if args.bag is not None:
+        from boundtrack.cli.export import check_bag, write_bag
+
+        check_bag(args.bag)  # before any work
     scn = _scenario_from_args(args)
     run, summary = execute(scn)
     folder = write_run(args.out, run, summary, scn, figures=not args.no_figures)
@@ -111,8 +114,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"error after convergence {summary['error_after_convergence_max']:.4f} m, "
           f"statuses {summary['status_counts']}")
     if args.bag is not None:
-        from boundtrack.cli.export import write_bag
-
         write_bag(folder, args.bag)
     return 0
 
@@ -156,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a reference recorded in a ROS 2 bag: Odometry/PoseStamped (timed) or Path (walked at "
                          "0.8 v_max); see docs/ros2.md")
     sp.add_argument("--topic", metavar="TOPIC", help="the --reference-bag topic (default: its only reference topic)")
-    sp.add_argument("--bag", metavar="FILE", type=bag_target,
+    sp.add_argument("--bag", metavar="FILE",
                     help="also write the run as a ROS 2 bag (FILE.mcap, FILE.db3 or a rosbag2 folder; docs/ros2.md)")
     sp.add_argument("--name", help="run name (folder under --out); default: the scenario's or the CSV's stem")
     sp.add_argument("--start", metavar="X,Y,THETA", help="robot start pose (m, m, rad); default: the scenario's, "

@@ -8,8 +8,6 @@ import math
 import sys
 from typing import Any
 
-from boundtrack.cli.export import bag_target
-
 WORLD_HELP = "a built-in world (free, room, corridor) or a world TOML file (default: free)"
 
 
@@ -31,7 +29,7 @@ def register(subparsers: Any) -> None:
                    help="inject faults: 5%% beam dropouts, the person hidden for 2 s, odometry slip")
     p.add_argument("--time-limit", type=float, default=60.0, metavar="S", help="episode time limit, s (60)")
     p.add_argument("--animate", action="store_true", help="also write an animated GIF of the run")
-    p.add_argument("--bag", metavar="FILE", type=bag_target,
+    p.add_argument("--bag", metavar="FILE",
                    help="also write the episode as a ROS 2 bag (scans, estimate, person, map; docs/ros2.md)")
     p.set_defaults(func=cmd_reach)
 
@@ -64,6 +62,10 @@ def cmd_reach(args: argparse.Namespace) -> int:
     from boundtrack.experiments.reach import run_reach
     from boundtrack.io.worlds import load_world
 
+    if args.bag is not None:
+        from boundtrack.cli.export import check_bag, write_bag
+
+        check_bag(args.bag)  # before any work
     world = load_world(args.world)
     folder, res = run_reach(world, args.out, seed=args.seed, name=args.name, use_slam=not args.no_slam,
                             animate=args.animate, faults=args.faults, time_limit=_positive_time(args.time_limit))
@@ -72,8 +74,6 @@ def cmd_reach(args: argparse.Namespace) -> int:
                                "position_rmse", "heading_rmse_deg", "detections", "missed_detections")}
     sys.stdout.write(f"{folder}\n{json.dumps(brief)}\n")
     if args.bag is not None:
-        from boundtrack.cli.export import write_bag
-
         write_bag(folder, args.bag)
     return 0
 
