@@ -422,7 +422,8 @@ def test_run_tracks_a_recorded_odometry(sim, tmp_path, capsys):
     assert "nav_msgs/msg/Odometry timed by header.stamp" in s["description"]
     new = read_csv(out / "timeseries.csv")
     assert len(new) == len(rows)
-    assert max(abs(f(a, "x_ref") - f(b, "x")) + abs(f(a, "y_ref") - f(b, "y")) for a, b in zip(new, rows, strict=True)) < 1e-12
+    gap = [abs(f(a, "x_ref") - f(b, "x")) + abs(f(a, "y_ref") - f(b, "y")) for a, b in zip(new, rows, strict=True)]
+    assert max(gap) < 1e-12
     assert (f(new[0], "x"), f(new[0], "y")) == (f(rows[0], "x"), f(rows[0], "y"))  # starts on the reference
     assert s["max_abs_v"] <= 0.5 and s["error_after_convergence_max"] < 0.05
 
