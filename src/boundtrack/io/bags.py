@@ -39,7 +39,7 @@ import math
 import os
 import struct
 import tempfile
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -309,7 +309,7 @@ class _Builder:
     def pose_stamped(self, ns: int, x: float, y: float, theta: float) -> Any:
         return self.T["PoseStamped"](header=self.header(WORLD_FRAME, ns), pose=self.pose(x, y, theta))
 
-    def marker(self, ns: int, space: str, ident: int, kind: int, *, points: list[tuple[float, float]] = (),
+    def marker(self, ns: int, space: str, ident: int, kind: int, *, points: Sequence[tuple[float, float]] = (),
                at: tuple[float, float] = (0.0, 0.0), scale: tuple[float, float, float],
                color: tuple[float, float, float]) -> Any:
         T = self.T
