@@ -25,13 +25,10 @@ FOREIGN = [(axis, m.kind_name(), opt) for axis, models in AXES.items() for m in 
 
 @pytest.mark.parametrize(("axis", "kind", "option"), FOREIGN)
 def test_an_option_of_another_kind_is_an_error_naming_it(axis: str, kind: str, option: str) -> None:
-    section = {"kind": kind, option: 1.0}
-    if axis == "reference" and kind == "segments":
-        section["segments"] = [[0.3, 0.0, 5.0]]
-    if axis == "reference" and kind == "csv":
-        section["path"] = "x.csv"
-    if axis == "reference" and kind == "random":
-        section["seed"] = 1
+    required = {"segments": [[0.3, 0.0, 5.0]], "path": "x.csv", "seed": 1}
+    model = next(m for m in AXES[axis] if m.kind_name() == kind)
+    section = {"kind": kind, option: 1.0,
+               **{k: required[k] for k, f in model.model_fields.items() if f.is_required()}}
     data = {**BASE, axis: section}
     with pytest.raises(ValueError, match=rf"^f\.toml: {axis}\.{option}: not an option of {axis} kind '{kind}'"):
         spec_from_dict(data, source="f.toml")

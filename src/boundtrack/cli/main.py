@@ -88,12 +88,25 @@ def _spec_from_args(args: argparse.Namespace):
     """The run specification: the scenario (or a CSV reference), then every option given, validated once."""
     from boundtrack.spec import load_spec, spec_from_dict, with_changes
 
-    if args.reference is not None:
+    if args.topic is not None and args.reference_bag is None:
+        raise ValueError("--topic: only with --reference-bag BAG")
+    if args.reference is not None or args.reference_bag is not None:
         if args.scenario is not None:
-            raise ValueError("run: give either SCENARIO|FILE.toml or --reference FILE.csv, not both")
-        path = Path(args.reference).expanduser()
-        spec = spec_from_dict({"name": path.stem or "run", "start": "reference",
-                               "reference": {"kind": "csv", "path": str(path.resolve())}}, source="--reference")
+            raise ValueError("run: give either SCENARIO|FILE.toml or --reference FILE.csv / --reference-bag BAG, "
+                             "not both")
+        if args.reference is not None and args.reference_bag is not None:
+            raise ValueError("run: give either --reference FILE.csv or --reference-bag BAG, not both")
+        if args.reference_bag is not None:
+            from boundtrack.io.bags import reference_bag_section
+
+            path = Path(args.reference_bag).expanduser()
+            section, desc = reference_bag_section(path, args.topic)
+            spec = spec_from_dict({"name": path.stem or "run", "description": desc, "start": "reference",
+                                   "reference": {**section, "path": str(path.resolve())}}, source="--reference-bag")
+        else:
+            path = Path(args.reference).expanduser()
+            spec = spec_from_dict({"name": path.stem or "run", "start": "reference",
+                                   "reference": {"kind": "csv", "path": str(path.resolve())}}, source="--reference")
     elif args.scenario is not None:
         spec = load_spec(args.scenario)
     else:
@@ -130,6 +143,10 @@ def _spec_from_args(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from boundtrack.experiments.run import execute, write_run
 
+    if args.bag is not None:
+        from boundtrack.cli.export import check_bag, write_bag
+
+        check_bag(args.bag)  # before any work
     spec = _spec_from_args(args)
     run, summary = execute(spec)
     folder = write_run(args.out, run, summary, figures=not args.no_figures)
@@ -138,6 +155,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"max |W| {summary['max_abs_w']:.3f} rad/s, "
           f"error after convergence {summary['error_after_convergence_max']:.4f} m, "
           f"statuses {summary['status_counts']}")
+    if args.bag is not None:
+        write_bag(folder, args.bag)
     return 0
 
 
@@ -194,6 +213,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a name from 'boundtrack scenarios', a TOML file, or a run's summary.json")
     sp.add_argument("--reference", metavar="FILE.csv",
                     help="a reference path: CSV with columns t,x,y[,theta] (s, m, m, rad)")
+    sp.add_argument("--reference-bag", metavar="BAG",
+                    help="a reference recorded in a ROS 2 bag: Odometry/PoseStamped (timed) or Path (walked at "
+                         "0.8 v_max); see docs/ros2.md")
+    sp.add_argument("--topic", metavar="TOPIC", help="the --reference-bag topic (default: its only reference topic)")
+    sp.add_argument("--bag", metavar="FILE",
+                    help="also write the run as a ROS 2 bag (FILE.mcap, FILE.db3 or a rosbag2 folder; docs/ros2.md)")
     sp.add_argument("--name", help="run name (folder under --out); default: the scenario's or the CSV's stem")
     sp.add_argument("--start", metavar="X,Y,THETA", help="robot start pose (m, m, rad); default: the scenario's, "
                     "or the CSV's first point and heading")
@@ -234,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     sp.set_defaults(func=_cmd_reproduce)
 
-    for module in ("boundtrack.cli.compare", "boundtrack.cli.reach"):
+    for module in ("boundtrack.cli.compare", "boundtrack.cli.reach", "boundtrack.cli.export"):
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:

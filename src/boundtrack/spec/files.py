@@ -39,7 +39,7 @@ def spec_from_dict(data: Mapping[str, Any], *, source: str = "spec", base_dir: P
         raise ValueError(f"{source}: expected a table, got {type(data).__name__}")
     data = dict(data)
     ref = data.get("reference")
-    if base_dir is not None and isinstance(ref, Mapping) and ref.get("kind") == "csv" \
+    if base_dir is not None and isinstance(ref, Mapping) and ref.get("kind") in ("csv", "bag") \
             and isinstance(ref.get("path"), str):
         p = Path(ref["path"]).expanduser()
         data["reference"] = {**ref, "path": str(p if p.is_absolute() else (base_dir / p).resolve())}

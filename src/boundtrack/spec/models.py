@@ -148,6 +148,22 @@ class CsvReference(Kind):
         return read_reference_csv(Path(self.path), ctx.sample_time)
 
 
+class BagReference(Kind):
+    """A reference recorded in a ROS 2 bag (extra ``bags``): ``topic`` of nav_msgs/Odometry or
+    geometry_msgs/PoseStamped (timed by header.stamp, resampled at T0) or nav_msgs/Path (untimed; walked at a
+    constant speed inside ``v_max``). ``topic`` None: the bag's only reference topic. See docs/ros2.md."""
+
+    axis: ClassVar[str] = "reference"
+    kind: Literal["bag"] = "bag"
+    path: Annotated[str, Field(min_length=1)]
+    topic: str | None = None
+
+    def build(self, ctx: BuildContext) -> Reference:
+        from boundtrack.io.bags import read_reference_bag  # optional extra: imported when used
+
+        return read_reference_bag(Path(self.path), self.topic, ctx.sample_time, v_max=ctx.limits.v_max)
+
+
 class RandomReference(Kind):
     """A seeded random smooth reference (:func:`boundtrack.core.reference.random_smooth`).
 
@@ -173,7 +189,7 @@ class RandomReference(Kind):
 
 
 ReferenceSpec = Annotated[
-    SegmentsReference | SquareReference | FigureEightReference | CsvReference | RandomReference,
+    SegmentsReference | SquareReference | FigureEightReference | CsvReference | BagReference | RandomReference,
     Field(discriminator="kind"),
 ]
 
@@ -449,7 +465,8 @@ class RunSpec(Model):
 
 #: The axes whose sections are tagged unions, with their member models, in documentation order.
 AXES: dict[str, tuple[type[Kind], ...]] = {
-    "reference": (SegmentsReference, SquareReference, FigureEightReference, CsvReference, RandomReference),
+    "reference": (SegmentsReference, SquareReference, FigureEightReference, CsvReference, BagReference,
+                  RandomReference),
     "controller": (ConstrainedSpec, FixedSpec, KanayamaSpec, MPCSpec, PurePursuitSpec),
     "disturbance": (NoDisturbance, Eq26Disturbance, GaussianDisturbance, SlipDisturbance),
 }
