@@ -1,4 +1,4 @@
-"""N seeded episodes and their aggregate statistics (issue 3 item 8, ``reach-campaign``).
+"""N seeded episodes and their aggregate statistics (``reach-campaign``).
 
 Episode ``i`` runs on ``numpy.random.default_rng(SeedSequence(seed).spawn(N)[i])``, so any episode can be
 re-run alone from ``(seed, i)`` and the campaign is identical run to run.

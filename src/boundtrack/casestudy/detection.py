@@ -83,14 +83,17 @@ class Track:
 
     @property
     def x(self) -> float:
+        """Estimated x position of the agent at time ``t``, m."""
         return float(self.s[0])
 
     @property
     def y(self) -> float:
+        """Estimated y position of the agent at time ``t``, m."""
         return float(self.s[1])
 
     @property
     def velocity(self) -> tuple[float, float]:
+        """Estimated velocity ``(vx, vy)`` of the agent, m/s."""
         return float(self.s[2]), float(self.s[3])
 
     def predict(self, t: float, max_predict: float) -> tuple[float, float]:

@@ -1,4 +1,4 @@
-"""One reaching episode of Section 4.5: sense, localize, detect, plan, track, at T0 = 0.2 s (issue 3 item 7).
+"""One reaching episode of Section 4.5: sense, localize, detect, plan, track, at T0 = 0.2 s.
 
 Each sample n (time ``t = n T0``):
 
@@ -58,7 +58,7 @@ STAGES = ("scan", "slam", "detection", "planning", "control")
 
 @dataclass(frozen=True, slots=True)
 class FaultConfig:
-    """Injected faults (issue 3 item 9).
+    """Injected faults (``--faults``).
 
     dropout : extra probability that a beam returns nothing.
     hide_start, hide_duration : s; the person is invisible to the laser in that window (None: never).
@@ -75,7 +75,7 @@ class FaultConfig:
 
     @staticmethod
     def standard() -> FaultConfig:
-        """The fault set of issue 3: 5 % dropouts, agent hidden for 2 s from t = 2 s, odometry slip."""
+        """The fault set of ``--faults``: 5 % dropouts, agent hidden for 2 s from t = 2 s, odometry slip."""
         return FaultConfig(dropout=0.05, hide_start=2.0, hide_duration=2.0, slip_rate=0.03)
 
 

@@ -72,6 +72,7 @@ class LineObs:
 
     @property
     def length(self) -> float:
+        """Distance between the two endpoints, m."""
         return float(np.hypot(*(self.ends[1] - self.ends[0])))
 
 

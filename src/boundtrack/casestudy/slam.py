@@ -89,13 +89,17 @@ class SlamState:
 
     @property
     def pose(self) -> tuple[float, float, float]:
+        """The robot pose estimate ``(x m, y m, theta rad)``, the first three entries of ``mu``."""
         return float(self.mu[0]), float(self.mu[1]), float(self.mu[2])
 
     @property
     def n_features(self) -> int:
+        """Number of mapped features F."""
         return len(self.kinds)
 
     def feature(self, j: int) -> np.ndarray:
+        """Estimate of feature ``j``, shape (2,): ``(rho m, alpha rad)`` of a line or ``(xc, yc)`` m of a corner
+        (a view into ``mu``)."""
         return self.mu[3 + 2 * j: 5 + 2 * j]
 
 

@@ -111,6 +111,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``boundtrack`` argument parser with every subcommand registered (the source of ``--help``)."""
     ap = argparse.ArgumentParser(
         prog="boundtrack",
         description="Trajectory tracking for unicycle robots with hard velocity limits (Serrano et al., Robotica): "
@@ -182,6 +183,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``boundtrack`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
+
+    0 on success, 2 on bad input (one line on stderr naming the field), 3 when an optional dependency is
+    missing, 130 when interrupted.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -1,4 +1,4 @@
-"""``boundtrack reach`` and ``boundtrack reach-campaign``: the case study of Section 4.5 (issue 3 item 8)."""
+"""``boundtrack reach`` and ``boundtrack reach-campaign``: the case study of Section 4.5."""
 
 from __future__ import annotations
 

@@ -58,9 +58,13 @@ class Controller(Protocol):
     name: str
     sample_time: float
 
-    def reset(self) -> None: ...
+    def reset(self) -> None:
+        """Forget the internal state (previous heading, warm starts) before a new run."""
+        ...
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command: ...
+    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+        """The command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        ...
 
 
 def check_pose(pose: Pose) -> tuple[float, float, float]:

@@ -16,6 +16,7 @@ class _LawController:
     _th_prev: float | None = None
 
     def reset(self) -> None:
+        """Forget the previous ``th_ez`` (used by the ``previous`` look-ahead) before a new run."""
         self._th_prev = None
 
     def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
@@ -27,11 +28,14 @@ class _LawController:
 
     def step_raw(self, x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float,
                  x2: float, y2: float) -> Command:
+        """:meth:`step` on plain floats already checked: the pose and the reference points n, n+1, n+2 (m)."""
         raise NotImplementedError
 
 
 class ConstrainedController(_LawController):
     """Eq. 11 with ``(kv, kw)`` re-chosen at every sample by the NLP of Section 3.2 (SPEC §3).
+
+    ``step`` sends a command inside the bounds at every sample, whatever the state.
 
     Parameters
     ----------
@@ -41,8 +45,6 @@ class ConstrainedController(_LawController):
     heading_lookahead : ``predict`` (default), ``previous`` or ``same`` (SPEC §2).
     method : ``exact`` (default), ``slsqp`` or ``trust-constr``.
     keep_curvature : on an infeasible sample, scale V by W's saturation factor (keeps the curvature).
-
-    ``step`` sends a command inside the bounds at every sample, whatever the state.
     """
 
     def __init__(
@@ -108,6 +110,7 @@ class FixedGainController(_LawController):
 
     def step_raw(self, x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float,
                  x2: float, y2: float) -> Command:
+        """:meth:`step` on plain floats already checked (the simulator's hot path)."""
         mode = self.heading_lookahead
         if mode == "previous" and self._th_prev is None:
             mode = "same"

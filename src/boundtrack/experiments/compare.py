@@ -1,4 +1,4 @@
-"""The comparison campaign of issue 4: boundtrack against the controllers people use instead, in one run.
+"""The comparison campaign: boundtrack against the controllers people use instead, in one run.
 
 Every selected controller runs on every selected scenario x plant x disturbance, with the same reference,
 start, sample time and limits. Baselines are first tuned on a *separate* set of references (other seeds), by
@@ -7,7 +7,7 @@ a documented random search (:func:`tune`); boundtrack and the unclipped original
 Outputs in ``DIR`` (written in a staging folder that replaces ``DIR`` whole when complete):
 
 * ``comparison.csv`` - one row per scenario x controller x plant x disturbance (:data:`ROW_COLUMNS`);
-* ``comparison.md`` - the tables and a plain-words verdict on each target of issue 4;
+* ``comparison.md`` - the tables and a plain-words verdict on each target;
 * ``tuning.json`` - the search, its seed, budget, tuning set, every candidate's objective, the chosen values;
 * ``figures/`` - ``paths-<scenario>.png`` (all controllers on one plot), ``iae-<plant>-<disturbance>.png``,
   ``compute.png``.
@@ -304,6 +304,7 @@ class SearchParam:
     log: bool = True
 
     def draw(self, rng: np.random.Generator) -> float:
+        """One value in ``[low, high]`` from ``rng`` (log-uniform if ``log``, else uniform)."""
         if self.log:
             return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
         return float(rng.uniform(self.low, self.high))
@@ -527,7 +528,7 @@ def _write_figures(folder: Path, rows: list[dict[str, Any]], scenarios: Sequence
 
 # --- verdict and report ------------------------------------------------------------------------------------
 def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
-    """Check the three targets of issue 4 on the rows; returns a JSON-ready dict (``None`` when not checkable).
+    """Check the comparison's three targets on the rows; returns a JSON-ready dict (``None`` when not checkable).
 
     1. boundtrack sends zero out-of-bound commands in every row;
     2. in each scenario x plant x disturbance group, boundtrack's IAE is the best, or within

@@ -1,4 +1,4 @@
-"""Run the case study and write its outputs (issue 3 item 8): one episode, or a seeded campaign.
+"""Run the case study and write its outputs: one episode, or a seeded campaign.
 
 ``run_reach`` writes ``DIR/<name>/timeseries.csv``, ``summary.json``, ``scene.png`` (Figs. 16a/17a),
 ``controls.png`` (Figs. 16b/17b), ``figure.png`` (both) and, with ``animate``, ``run.gif``; ``run_campaign``

@@ -103,6 +103,7 @@ class Scenario:
         return ref
 
     def build_controller(self) -> Controller:
+        """The ``[controller]`` section as a controller: constrained (default) or fixed gains."""
         c = self.controller
         if c["kind"] == "fixed":
             return FixedGainController(self.sample_time, kv=c.get("kv", 0.94), kw=c.get("kw", 0.94),
@@ -115,15 +116,18 @@ class Scenario:
                                      method=c.get("method", "exact"), keep_curvature=c.get("keep_curvature", False))
 
     def build_plant(self) -> Any:
+        """The ``[plant]`` section's plant (default ``arc``) at this scenario's sample time."""
         return make_plant(self.plant.get("kind", "arc"), self.sample_time)
 
     def build_actuator(self) -> ActuatorLimits | None:
+        """The clipping of what the plant applies (``actuator_v_max``, ``actuator_w_max``), or None if not set."""
         p = self.plant
         if "actuator_v_max" not in p and "actuator_w_max" not in p:
             return None
         return ActuatorLimits(p.get("actuator_v_max", math.inf), p.get("actuator_w_max", math.inf))
 
     def build_disturbance(self) -> Disturbance | None:
+        """The ``[disturbance]`` section's disturbance, or None for ``none``; ``gaussian`` draws from ``seed``."""
         d = self.disturbance
         kind = d.get("kind", "none")
         if kind == "none":

@@ -1,4 +1,4 @@
-"""Case-study worlds from TOML files or built-in names (issue 3 item 1).
+"""Case-study worlds from TOML files or built-in names.
 
 A world file::
 

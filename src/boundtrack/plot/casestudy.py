@@ -142,6 +142,7 @@ def episode_figure(res: EpisodeResult) -> Any:
 
 
 def distance_figure(traces: list[tuple[np.ndarray, np.ndarray]], title: str = "") -> Any:
+    """A figure of :func:`plot_distances`: one ``(t s, distance m)`` trace per episode (Fig. 18)."""
     fig, ax = plt.subplots(figsize=(7, 4))
     plot_distances(ax, traces)
     ax.set_title(title)

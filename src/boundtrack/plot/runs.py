@@ -99,6 +99,7 @@ def draw_gains(ax: Axes, run: RunResult) -> list:
 
 
 def figure_path(run: RunResult, title: str = "") -> Figure:
+    """A figure of the path (Fig. 3 style): reference dotted, robot with pose glyphs and time stamps."""
     fig, ax = plt.subplots(figsize=(6.4, 5.4), layout="constrained")
     draw_path(ax, run)
     ax.legend(loc="best", fontsize=8)
@@ -107,6 +108,7 @@ def figure_path(run: RunResult, title: str = "") -> Figure:
 
 
 def figure_errors(run: RunResult, title: str = "") -> Figure:
+    """A figure of the x, y (m) and theta (rad) tracking errors against time, one axis each."""
     fig, axes = plt.subplots(3, 1, figsize=(6.4, 6.0), sharex=True, layout="constrained")
     draw_errors(axes, run)
     axes[0].set_title(title or f"{run.name}: tracking errors")
@@ -114,6 +116,7 @@ def figure_errors(run: RunResult, title: str = "") -> Figure:
 
 
 def figure_commands(run: RunResult, v_max: float, w_max: float, title: str = "") -> Figure:
+    """A figure of V (m/s) and W (rad/s) against time, the bounds ``v_max``, ``w_max`` dashed."""
     fig, axes = plt.subplots(2, 1, figsize=(6.4, 4.8), sharex=True, layout="constrained")
     draw_commands(axes[0], axes[1], run, v_max, w_max, show_law=True)
     axes[0].set_title(title or f"{run.name}: control actions and bounds")
@@ -122,6 +125,7 @@ def figure_commands(run: RunResult, v_max: float, w_max: float, title: str = "")
 
 
 def figure_gains(run: RunResult, title: str = "") -> Figure:
+    """A figure of the gains kv, kw against time (Fig. 14 style)."""
     fig, ax = plt.subplots(figsize=(6.4, 3.2), layout="constrained")
     draw_gains(ax, run)
     ax.set_title(title or f"{run.name}: controller parameters")

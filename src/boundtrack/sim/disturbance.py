@@ -16,7 +16,9 @@ class Disturbance(Protocol):
 
     name: str
 
-    def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]: ...
+    def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
+        """The velocities (m/s, rad/s) applied at sample ``n`` when the controller sends ``v``, ``w``."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,6 +32,7 @@ class ProportionalToReference:
         check_finite("disturbance factor", self.factor)
 
     def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
+        """``v - factor Vd(n)``, ``w - factor Wd(n)`` (Eq. 26; the last sample's Vd, Wd past the end)."""
         k = min(n, len(reference) - 1)
         return v - self.factor * float(reference.v[k]), w - self.factor * float(reference.w[k])
 
@@ -46,6 +49,7 @@ class GaussianNoise:
     name: str = field(default="gaussian")
 
     def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
+        """``v + bias_v + sigma_v N(0, 1)``, ``w + bias_w + sigma_w N(0, 1)``; draws two normals from ``rng``."""
         dv, dw = self.rng.normal(0.0, 1.0, 2)
         return v + self.bias_v + self.sigma_v * float(dv), w + self.bias_w + self.sigma_w * float(dw)
 
@@ -59,4 +63,5 @@ class WheelSlip:
     name: str = "slip"
 
     def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
+        """``(1 - slip_v) v``, ``(1 - slip_w) w``."""
         return (1.0 - self.slip_v) * v, (1.0 - self.slip_w) * w

@@ -25,9 +25,13 @@ class Plant(Protocol):
     name: str
     sample_time: float
 
-    def initial(self, pose: tuple[float, float, float]) -> State: ...
+    def initial(self, pose: tuple[float, float, float]) -> State:
+        """The state of the plant at rest at ``pose`` (x m, y m, theta rad)."""
+        ...
 
-    def step(self, state: State, v: float, w: float) -> State: ...
+    def step(self, state: State, v: float, w: float) -> State:
+        """The state one sample later, with ``v`` (m/s) and ``w`` (rad/s) applied over the sample."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,9 +42,11 @@ class EulerPlant:
     name: str = "euler"
 
     def initial(self, pose: tuple[float, float, float]) -> State:
+        """The state ``(x, y, theta)`` at ``pose`` (m, m, rad)."""
         return (float(pose[0]), float(pose[1]), float(pose[2]))
 
     def step(self, state: State, v: float, w: float) -> State:
+        """Eq. 2: ``x + T0 v cos(theta)``, ``y + T0 v sin(theta)``, ``theta + T0 w``."""
         x, y, th = state[0], state[1], state[2]
         t0 = self.sample_time
         return (x + t0 * v * math.cos(th), y + t0 * v * math.sin(th), th + t0 * w)
@@ -54,9 +60,11 @@ class ArcPlant:
     name: str = "arc"
 
     def initial(self, pose: tuple[float, float, float]) -> State:
+        """The state ``(x, y, theta)`` at ``pose`` (m, m, rad)."""
         return (float(pose[0]), float(pose[1]), float(pose[2]))
 
     def step(self, state: State, v: float, w: float) -> State:
+        """The arc driven at constant ``v`` (m/s), ``w`` (rad/s) for one sample (chord along the mid-heading)."""
         x, y, th = state[0], state[1], state[2]
         t0 = self.sample_time
         dth = w * t0
@@ -102,9 +110,11 @@ class PioneerPlant:
             raise ValueError("params: theta1 and theta2 must be non-zero")
 
     def initial(self, pose: tuple[float, float, float]) -> State:
+        """The state ``(x, y, theta, u, omega)`` at rest at ``pose`` (m, m, rad; u = omega = 0)."""
         return (float(pose[0]), float(pose[1]), float(pose[2]), 0.0, 0.0)
 
     def step(self, state: State, v: float, w: float) -> State:
+        """One sample of the dynamic model with ``v`` (m/s), ``w`` (rad/s) as the PID's references (RK4)."""
         t1, t2, t3, t4, t5, t6 = self.params
         k = max(1, int(round(self.sample_time / self.inner_step)))
         h = self.sample_time / k
@@ -140,6 +150,7 @@ class ActuatorLimits:
         check_positive("actuator w_max", self.w_max)
 
     def apply(self, v: float, w: float) -> tuple[float, float]:
+        """``(v, w)`` clipped to ``[-v_max, v_max]`` m/s and ``[-w_max, w_max]`` rad/s."""
         return min(max(v, -self.v_max), self.v_max), min(max(w, -self.w_max), self.w_max)
 
 

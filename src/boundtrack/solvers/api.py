@@ -45,6 +45,7 @@ class GainSolution:
 
     @property
     def objective(self) -> float:
+        """The NLP's objective at the solution, ``kv^2 + kw^2`` (Section 3.2)."""
         return self.kv * self.kv + self.kw * self.kw
 
 
