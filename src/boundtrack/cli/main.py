@@ -15,7 +15,8 @@ from pathlib import Path
 from boundtrack._version import __version__
 from boundtrack.cli.progress import progress
 
-EPILOG = "Documentation: README.md. Every command writes its results atomically under --out."
+EPILOG = ("Documentation: README.md and docs/ (make docs builds the site). "
+          "Every command writes its results atomically under --out.")
 
 
 def _floats(text: str, n: int, name: str) -> tuple[float, ...]:

@@ -112,7 +112,8 @@ class GainProblem:
     ----------
     pose : (x m, y m, theta rad), the robot at sample n.
     ref : (pd(n), pd(n+1), pd(n+2)), three reference points (m).
-    sample_time : T0, s.  v_max, w_max : bounds, m/s and rad/s.
+    sample_time : T0, s.
+    v_max, w_max : bounds, m/s and rad/s.
     kv_min, kw_min, kv_max, kw_max : gain intervals (Eqs. 23-24, closed).
     heading_lookahead : "predict" | "previous" | "same" (SPEC §2).
     th_ez_prev : th_ez of the previous sample (rad), for ``previous``; None means "first sample".

@@ -46,7 +46,7 @@ _SECTIONS: dict[str, set[str]] = {
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything one run needs. Sections are kept as validated dicts; see the README for the keys."""
+    """Everything one run needs. Sections are kept as validated dicts; the keys are documented in docs/scenarios.md."""
 
     name: str
     sample_time: float

@@ -12,7 +12,7 @@ from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance
 from boundtrack.sim.plants import ActuatorLimits, Plant
 
-#: Columns of a run's time series, in order (see README "Output files").
+#: Columns of a run's time series, in order (documented in docs/guide.md, "Output files").
 COLUMNS: tuple[str, ...] = (
     "t", "x", "y", "theta", "x_ref", "y_ref", "theta_ref", "v_cmd", "w_cmd", "v", "w",
     "v_applied", "w_applied", "kv", "kw", "status", "error", "solve_time_us",
