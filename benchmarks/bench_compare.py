@@ -48,7 +48,7 @@ def main() -> str:
     times = measure()
     ref = float(np.median(times["boundtrack"]))
     lines = [
-        "## Compute per control sample, all controllers side by side (issue 4)",
+        "## Compute per control sample, all controllers side by side",
         "",
         f"{platform.machine()}, {os.cpu_count()} cores; scenarios {', '.join(SCENARIOS)} on the arc plant, "
         f"best of {ROUNDS} rounds per sample, {times['boundtrack'].size} samples per controller.",

@@ -42,7 +42,7 @@ def markdown(timings: dict[str, np.ndarray]) -> str:
     share = 100 * tm.sum(axis=0) / total.sum()
     lines.append(f"| **all** | {tm.shape[0]} | {1e3 * np.median(total):.2f} | {1e3 * np.percentile(total, 99):.2f} | "
                  + " | ".join(f"{v:.0f}" for v in share) + " |")
-    lines += ["", "Targets: median <= 20 ms, p99 <= 100 ms (issue 3)."]
+    lines += ["", "Targets: median <= 20 ms, p99 <= 100 ms."]
     return "\n".join(lines) + "\n"
 
 

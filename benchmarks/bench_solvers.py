@@ -166,7 +166,7 @@ def main() -> str:
         (f"Closed loop, scenario 4.4 (NLP gains, exact solver, arc plant, {n_samples} samples, best of 5): "
          + "; ".join(f"{k}: **{v:,.0f} samples/s**" for k, v in rates.items()) + "."),
         "",
-        (f"Targets (issue 2 item 11), for `{fast}`: median <= 5 µs on the closed-form path "
+        (f"Targets, for `{fast}`: median <= 5 µs on the closed-form path "
          f"({'met' if e_closed[0] <= 5 else 'missed'}: {e_closed[0]:.1f} µs); p99 <= 100 µs over random instances "
          f"({'met' if e_all[1] <= 100 else 'missed'}: {e_all[1]:.0f} µs on this w_bound-heavy mix); "
          f">= 100x faster than slsqp (median over all: {s_all[0] / e_all[0]:.0f}x, "
