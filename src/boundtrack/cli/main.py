@@ -15,7 +15,8 @@ from pathlib import Path
 from boundtrack._version import __version__
 from boundtrack.cli.progress import progress
 
-EPILOG = "Documentation: README.md. Every command writes its results atomically under --out."
+EPILOG = ("Documentation: README.md and docs/ (make docs builds the site). "
+          "Every command writes its results atomically under --out.")
 
 
 def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
@@ -172,6 +173,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``boundtrack`` argument parser with every subcommand registered (the source of ``--help``)."""
     from boundtrack.control.tracker import PAPER_FIXED_GAIN
     from boundtrack.core.law import LOOKAHEADS
     from boundtrack.core.params import DEFAULT_GAINS as g
@@ -271,6 +273,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``boundtrack`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
+
+    0 on success, 2 on bad input (one line on stderr naming the field), 3 when an optional dependency is
+    missing, 130 when interrupted.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

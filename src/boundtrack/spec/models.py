@@ -55,10 +55,12 @@ class Kind(Model):
 
     @classmethod
     def kind_name(cls) -> str:
+        """The value of ``kind`` that selects this model."""
         return str(cls.model_fields["kind"].default)
 
     @classmethod
     def options(cls) -> list[str]:
+        """This kind's options (every field but ``kind``)."""
         return [k for k in cls.model_fields if k != "kind"]
 
 
@@ -70,6 +72,7 @@ class LimitsSpec(Model):
     w_max: Positive = 0.45
 
     def build(self) -> Limits:
+        """The numeric :class:`~boundtrack.core.params.Limits`."""
         return Limits(self.v_max, self.w_max)
 
 
@@ -98,6 +101,7 @@ class SegmentsReference(Kind):
     theta0: Finite = 0.0
 
     def build(self, ctx: BuildContext) -> Reference:
+        """The sampled reference at ``ctx.sample_time``."""
         return refs.from_segments(self.start, [(v, w, d) for v, w, d in self.segments], ctx.sample_time,
                                   theta0=self.theta0)
 
@@ -114,6 +118,7 @@ class SquareReference(Kind):
     ccw: bool = True
 
     def build(self, ctx: BuildContext) -> Reference:
+        """The sampled reference at ``ctx.sample_time``."""
         return refs.square(self.start, self.side, self.speed, ctx.sample_time, laps=self.laps, ccw=self.ccw)
 
 
@@ -128,6 +133,7 @@ class FigureEightReference(Kind):
     laps: Positive = 1.0
 
     def build(self, ctx: BuildContext) -> Reference:
+        """The sampled reference at ``ctx.sample_time``."""
         return refs.figure_eight(self.center, self.size, self.speed, ctx.sample_time, laps=self.laps)
 
 
@@ -143,6 +149,7 @@ class CsvReference(Kind):
     path: Annotated[str, Field(min_length=1)]
 
     def build(self, ctx: BuildContext) -> Reference:
+        """The sampled reference at ``ctx.sample_time``."""
         from boundtrack.io.reference_csv import read_reference_csv
 
         return read_reference_csv(Path(self.path), ctx.sample_time)
@@ -159,6 +166,7 @@ class BagReference(Kind):
     topic: str | None = None
 
     def build(self, ctx: BuildContext) -> Reference:
+        """The sampled reference at ``ctx.sample_time``."""
         from boundtrack.io.bags import read_reference_bag  # optional extra: imported when used
 
         return read_reference_bag(Path(self.path), self.topic, ctx.sample_time, v_max=ctx.limits.v_max)
@@ -180,6 +188,7 @@ class RandomReference(Kind):
     duration: Positive = 60.0
 
     def build(self, ctx: BuildContext) -> Reference:
+        """The sampled reference at ``ctx.sample_time``."""
         rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.index,)))
         dist = rng.uniform(0.2, 1.0)
         bearing = rng.uniform(-np.pi, np.pi)
@@ -224,6 +233,7 @@ class ConstrainedSpec(Kind):
         return self
 
     def gains(self) -> GainBounds:
+        """The gain intervals as :class:`~boundtrack.core.params.GainBounds`."""
         return GainBounds(self.kv_min, self.kw_min, self.kv_max, self.kw_max)
 
     def build(self, limits: Limits, sample_time: float, name: str = "boundtrack") -> Controller:
@@ -323,9 +333,11 @@ class PlantSpec(Model):
     actuator_w_max: Positive | None = None
 
     def build(self, sample_time: float) -> Plant:
+        """The plant at T0 = ``sample_time`` s."""
         return make_plant(self.kind, sample_time)
 
     def actuator(self) -> ActuatorLimits | None:
+        """The actuator clipping of what the plant applies, or None."""
         if self.actuator_v_max is None and self.actuator_w_max is None:
             return None
         return ActuatorLimits(self.actuator_v_max if self.actuator_v_max is not None else math.inf,
@@ -339,6 +351,7 @@ class NoDisturbance(Kind):
     kind: Literal["none"] = "none"
 
     def build(self, rng: np.random.Generator) -> Disturbance | None:
+        """The disturbance (None for none); ``rng`` is the run's generator."""
         return None
 
 
@@ -350,6 +363,7 @@ class Eq26Disturbance(Kind):
     factor: Finite = 0.1
 
     def build(self, rng: np.random.Generator) -> Disturbance | None:
+        """The disturbance (None for none); ``rng`` is the run's generator."""
         return ProportionalToReference(self.factor)
 
 
@@ -364,6 +378,7 @@ class GaussianDisturbance(Kind):
     bias_w: Finite = 0.0
 
     def build(self, rng: np.random.Generator) -> Disturbance | None:
+        """The disturbance (None for none); ``rng`` is the run's generator."""
         return GaussianNoise(self.sigma_v, self.sigma_w, rng, self.bias_v, self.bias_w)
 
 
@@ -376,6 +391,7 @@ class SlipDisturbance(Kind):
     slip_w: Finite = 0.05
 
     def build(self, rng: np.random.Generator) -> Disturbance | None:
+        """The disturbance (None for none); ``rng`` is the run's generator."""
         return WheelSlip(self.slip_v, self.slip_w)
 
 
@@ -428,6 +444,7 @@ class RunSpec(Model):
 
     # -- builders ---------------------------------------------------------------------------------------
     def context(self) -> BuildContext:
+        """What the reference builders need: T0 and the limits."""
         return BuildContext(sample_time=self.sample_time, limits=self.limits)
 
     def build_reference(self) -> Reference:
@@ -451,6 +468,7 @@ class RunSpec(Model):
         return c.build(self.limits.build(), self.sample_time, name)
 
     def build_plant(self) -> Plant:
+        """The plant at this spec's T0."""
         return self.plant.build(self.sample_time)
 
     def rng(self) -> np.random.Generator:
@@ -458,6 +476,7 @@ class RunSpec(Model):
         return np.random.default_rng(self.seed)
 
     def resolved_start(self, reference: Reference) -> tuple[float, float, float]:
+        """The robot's start pose (x m, y m, theta rad); ``"reference"``: its first point and heading."""
         if self.start != "reference":
             return (float(self.start[0]), float(self.start[1]), float(self.start[2]))
         return float(reference.xy[0, 0]), float(reference.xy[0, 1]), float(reference.theta[0])

@@ -101,22 +101,27 @@ class Scenario:
 
     @property
     def name(self) -> str:
+        """The scenario's name (the spec's)."""
         return self.spec.name
 
     @property
     def description(self) -> str:
+        """What the scenario is (the spec's description)."""
         return self.spec.description
 
     @cached_property
     def reference(self) -> Reference:
+        """The sampled reference (built once)."""
         return self.spec.build_reference()
 
     @property
     def start(self) -> tuple[float, float, float]:
+        """The robot's start pose (x m, y m, theta rad)."""
         return self.spec.resolved_start(self.reference)
 
     @property
     def limits(self) -> Limits:
+        """The bounds the controllers must hold."""
         return self.spec.limits.build()
 
     def work_key(self) -> str:

@@ -39,6 +39,7 @@ class SearchParam:
     log: bool = True
 
     def draw(self, rng: np.random.Generator) -> float:
+        """One value in ``[low, high]`` from ``rng`` (log-uniform if ``log``, else uniform)."""
         if self.log:
             return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
         return float(rng.uniform(self.low, self.high))
