@@ -87,6 +87,9 @@ class World:
         if len(ar) != 4 or ar[0] >= ar[1] or ar[2] >= ar[3]:
             raise ValueError(f"arena: expected [xmin, xmax, ymin, ymax] with min < max, got {list(ar)}")
         object.__setattr__(self, "arena", ar)
+        if self.agent_start is not None and not self.in_arena(np.array(self.agent_start)):
+            raise ValueError(f"agent_start: {list(self.agent_start)} is outside the arena {list(ar)} "
+                             "(xmin, xmax, ymin, ymax) the agent walks in")
 
     # --- geometric queries -------------------------------------------------------------------------------
 

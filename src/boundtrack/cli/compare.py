@@ -87,9 +87,11 @@ def settings_from_args(args: argparse.Namespace) -> Any:
 
 def handle(args: argparse.Namespace) -> int:
     """Run the comparison; print where the outputs are and the verdict of each target. Exit code 0."""
+    from boundtrack.cli.paths import check_out_dir
     from boundtrack.experiments.compare import run_compare
 
     settings = settings_from_args(args)
+    check_out_dir("--out", args.out, marker="comparison.csv")
     out = run_compare(args.out, settings, progress=progress)
     v = out.verdict
     print(f"{out.out_dir}: {len(out.rows)} runs -> comparison.csv, comparison.md, tuning.json"

@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from boundtrack._version import __version__
+from boundtrack.cli.interrupt import Terminated, stop_on_signals
+from boundtrack.cli.paths import check_input_file, check_out_dir
 from boundtrack.cli.progress import progress
 
 EPILOG = "Documentation: README.md. Every command writes its results atomically under --out."
@@ -43,13 +45,17 @@ def _scenario_from_args(args: argparse.Namespace):
         if args.scenario is not None:
             raise ValueError("run: give either SCENARIO|FILE.toml or --reference FILE.csv, not both")
         path = Path(args.reference)
-        scn = scenario_from_dict({"name": args.name or path.stem, "reference": {"kind": "csv", "path": str(path)}},
-                                 source="--reference")
-        if args.start is None:
-            # Default start: on the reference's first point with its heading.
-            ref = scn.replace(sample_time=args.sample_time or scn.sample_time,
-                              allow_infeasible_reference=True).build_reference()
-            scn = scn.replace(start=(float(ref.xy[0, 0]), float(ref.xy[0, 1]), float(ref.theta[0])))
+        try:
+            scn = scenario_from_dict({"name": args.name or path.stem,
+                                      "reference": {"kind": "csv", "path": str(path)}}, source="--reference")
+            if args.start is None:
+                # Default start: on the reference's first point with its heading.
+                ref = scn.replace(sample_time=args.sample_time or scn.sample_time,
+                                  allow_infeasible_reference=True).build_reference()
+                scn = scn.replace(start=(float(ref.xy[0, 0]), float(ref.xy[0, 1]), float(ref.theta[0])))
+        except ValueError as exc:
+            msg = str(exc)
+            raise ValueError(msg if msg.startswith("--reference") else f"--reference: {msg}") from None
     elif args.scenario is not None:
         scn = load_scenario(args.scenario)
         if args.name:
@@ -85,12 +91,27 @@ def _scenario_from_args(args: argparse.Namespace):
     return scn
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from boundtrack.experiments.run import execute, write_run
+def _is_file_argument(scenario: str) -> bool:
+    """True if SCENARIO names a file rather than a shipped scenario (as :func:`load_scenario` decides)."""
+    from boundtrack.io.scenarios import scenario_names
 
+    return scenario not in scenario_names() and (scenario.lower().endswith(".toml") or Path(scenario).exists())
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from boundtrack.experiments.run import execute, write_run_files
+    from boundtrack.io.atomic import staged_dir
+
+    if args.reference is not None:
+        check_input_file("--reference", args.reference)
+    elif args.scenario is not None and _is_file_argument(args.scenario):
+        check_input_file("SCENARIO", args.scenario)
+    check_out_dir("--out", args.out)
     scn = _scenario_from_args(args)
-    run, summary = execute(scn)
-    folder = write_run(args.out, run, summary, scn, figures=not args.no_figures)
+    folder = check_out_dir("--out", Path(args.out) / scn.name, marker="summary.json")
+    with staged_dir(folder) as tmp:
+        run, summary = execute(scn)
+        write_run_files(tmp, run, summary, scn, figures=not args.no_figures)
     print(f"{folder}: {summary['samples']} samples, cost {summary['cost']:.3f}, "
           f"max |V| {summary['max_abs_v']:.3f} m/s, "
           f"max |W| {summary['max_abs_w']:.3f} rad/s, "
@@ -100,13 +121,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    """Exit 0 when every claim of the table holds, 1 when any fails (listed on stderr)."""
+    from boundtrack.experiments.claims import tally
     from boundtrack.experiments.reproduce import reproduce
 
+    check_out_dir("--out", args.out, marker="claims.json")
     report, claims = reproduce(args.out, progress=progress, figures=not args.no_figures)
-    ok = sum(c.holds for c in claims)
-    print(f"{report}: {ok}/{len(claims)} of the paper's claims reproduced")
+    print(f"{report}: {tally(claims)}")
     for c in claims:
-        print(f"  [{'ok' if c.holds else 'NO'}] {c.claim}: {c.ours} (paper: {c.paper})")
+        kind = ", fitted" if c.claim.fitted else ""
+        print(f"  [{'ok' if c.holds else 'NO'}] {c.claim.key}{kind}: {c.ours}; accepted {c.claim.accepted} "
+              f"(paper: {c.claim.paper})")
+    failed = [c.claim.key for c in claims if not c.holds]
+    if failed:
+        print(f"boundtrack: {len(failed)} claim(s) not reproduced: {', '.join(failed)} (see {report})",
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -182,22 +212,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; exit codes: 0 done, 1 claims not reproduced (``reproduce``), 2 bad input, 3 missing
+    optional dependency, 130 SIGINT (Ctrl-C), 143 SIGTERM. An interrupted command leaves its previous output
+    intact and no temporary folder (boundtrack.cli.interrupt)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    try:
-        return int(args.func(args))
-    except (ValueError, OSError) as exc:
-        print(f"boundtrack: error: {exc}", file=sys.stderr)
-        return 2
-    except ImportError as exc:
-        print(f"boundtrack: error: {exc}", file=sys.stderr)
-        return 3
-    except KeyboardInterrupt:
-        print("boundtrack: interrupted", file=sys.stderr)
-        return 130
+    with stop_on_signals() as done:
+        try:
+            try:
+                return int(args.func(args))
+            finally:
+                done()
+        except ValueError as exc:
+            print(f"boundtrack: error: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:  # never a raw "[Errno 17] ...": the file and the reason, on one line
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"boundtrack: error: {where}{exc.strerror or exc}", file=sys.stderr)
+            return 2
+        except ImportError as exc:
+            print(f"boundtrack: error: {exc}", file=sys.stderr)
+            return 3
+        except KeyboardInterrupt:
+            print("boundtrack: interrupted (SIGINT); previous outputs kept", file=sys.stderr)
+            return 130
+        except Terminated:
+            print("boundtrack: terminated (SIGTERM); previous outputs kept", file=sys.stderr)
+            return 143
 
 
 if __name__ == "__main__":

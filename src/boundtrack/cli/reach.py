@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 WORLD_HELP = "a built-in world (free, room, corridor) or a world TOML file (default: free)"
@@ -57,12 +58,17 @@ def _positive_time(v: float) -> float:
 
 def cmd_reach(args: argparse.Namespace) -> int:
     """Handler of ``reach``; raises ValueError on bad input (main prints ``boundtrack: error: ...``)."""
-    from boundtrack.experiments.reach import run_reach
-    from boundtrack.io.worlds import load_world
+    from boundtrack.cli.paths import check_out_dir, load_world_option
+    from boundtrack.experiments.reach import default_name, run_reach
 
-    world = load_world(args.world)
+    time_limit = _positive_time(args.time_limit)
+    check_out_dir("--out", args.out)
+    world = load_world_option("--world", args.world)
+    if args.name is not None and (not args.name or "/" in args.name or args.name in (".", "..")):
+        raise ValueError(f"--name: expected a plain folder name, got {args.name!r}")
+    check_out_dir("--out", Path(args.out) / (args.name or default_name(world, args.seed)), marker="summary.json")
     folder, res = run_reach(world, args.out, seed=args.seed, name=args.name, use_slam=not args.no_slam,
-                            animate=args.animate, faults=args.faults, time_limit=_positive_time(args.time_limit))
+                            animate=args.animate, faults=args.faults, time_limit=time_limit)
     s = res.summary
     brief = {k: s[k] for k in ("reached", "time_to_reach", "min_clearance", "max_abs_v", "max_abs_w",
                                "position_rmse", "heading_rmse_deg", "detections", "missed_detections")}
@@ -74,15 +80,17 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """Handler of ``reach-campaign``."""
     if args.episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+    from boundtrack.cli.paths import check_out_dir, load_world_option
     from boundtrack.cli.progress import progress
     from boundtrack.experiments.reach import run_campaign
-    from boundtrack.io.worlds import load_world
 
-    world = load_world(args.world)
+    time_limit = _positive_time(args.time_limit)
+    check_out_dir("--out", args.out, marker="episodes.csv")
+    world = load_world_option("--world", args.world)
     n = args.episodes
     folder, result = run_campaign(
         world, args.out, episodes=n, seed=args.seed, use_slam=not args.no_slam, faults=args.faults,
-        time_limit=_positive_time(args.time_limit),
+        time_limit=time_limit,
         wrap_iter=lambda it: progress(it, f"reach {world.name}", total=n))
     a = result.aggregate
     brief = {k: a[k] for k in ("success_rate", "time_to_reach_median", "time_to_reach_p90", "worst_clearance",

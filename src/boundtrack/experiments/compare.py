@@ -21,6 +21,7 @@ controller are axes of the comparison here, each is skipped when its twin is sel
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import platform
 from collections import defaultdict
@@ -437,8 +438,15 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                 progress: Progress | None = None) -> CompareOutcome:
     """Tune, run every combination, write the outputs into ``out_dir`` (replaced whole). See the module doc.
 
-    ``progress(iterable, label)`` may wrap the loops (a progress bar); it must yield the same items.
+    ``progress(iterable, label)`` may wrap the loops (a progress bar); it must yield the same items. The output
+    is staged beside ``out_dir`` from the start and replaces it only when complete.
     """
+    with staged_dir(out_dir) as tmp:
+        outcome = _compare_into(tmp, settings, progress)
+    return dataclasses.replace(outcome, out_dir=Path(out_dir))
+
+
+def _compare_into(folder: Path, settings: CompareSettings, progress: Progress | None) -> CompareOutcome:
     wrap: Progress = progress or (lambda it, label: it)
     catalogue = scenario_catalogue(quick=settings.quick, seed=settings.seed)
     scenarios, skipped = select_scenarios(settings.scenarios, catalogue)
@@ -490,13 +498,12 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     tuning["machine"] = machine
     md = render_markdown(rows, verdict, tuning, settings, scenarios, skipped, compute, machine)
 
-    with staged_dir(out_dir) as tmp:
-        write_rows(tmp / "comparison.csv", [{k: r[k] for k in ROW_COLUMNS} for r in rows])
-        write_text(tmp / "comparison.md", md)
-        write_json(tmp / "tuning.json", tuning)
-        if settings.figures:
-            _write_figures(tmp / "figures", rows, scenarios, paths, compute, settings)
-    return CompareOutcome(Path(out_dir), rows, tuning, verdict)
+    write_rows(folder / "comparison.csv", [{k: r[k] for k in ROW_COLUMNS} for r in rows])
+    write_text(folder / "comparison.md", md)
+    write_json(folder / "tuning.json", tuning)
+    if settings.figures:
+        _write_figures(folder / "figures", rows, scenarios, paths, compute, settings)
+    return CompareOutcome(folder, rows, tuning, verdict)
 
 
 def _write_figures(folder: Path, rows: list[dict[str, Any]], scenarios: Sequence[CompareScenario],

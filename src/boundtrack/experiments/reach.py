@@ -3,8 +3,8 @@
 ``run_reach`` writes ``DIR/<name>/timeseries.csv``, ``summary.json``, ``scene.png`` (Figs. 16a/17a),
 ``controls.png`` (Figs. 16b/17b), ``figure.png`` (both) and, with ``animate``, ``run.gif``; ``run_campaign``
 writes ``DIR/episodes.csv``, ``DIR/summary.json`` and ``DIR/distance.png`` (Fig. 18). An episode folder is
-built in a staging folder and moved into place whole, so a failed run leaves no half-written folder; the
-campaign's files are each written atomically (its folder may hold other things).
+built in a staging folder and moved into place whole, so a failed or interrupted run leaves no half-written
+folder and the previous one intact; the campaign's folder is staged and replaced whole the same way.
 """
 
 from __future__ import annotations
@@ -87,13 +87,17 @@ def run_reach(world: World, out: str | Path, *, seed: int = 0, name: str | None 
     """Run one episode (generator ``default_rng(seed)``) and write ``out/<name>/``. Returns the folder."""
     if name is not None and (not name or "/" in name or name in (".", "..")):
         raise ValueError(f"name: expected a plain folder name, got {name!r}")
-    name = name or f"reach-{world.name}-seed{seed}"
-    res = run_episode(world, np.random.default_rng(int(seed)), make_config(use_slam=use_slam, faults=faults,
-                                                                            time_limit=time_limit))
-    final = Path(out) / name
-    with staged_dir(final) as tmp:
+    final = Path(out) / (name or default_name(world, seed))
+    with staged_dir(final) as tmp:  # staged from the start: an interrupted run leaves the old folder as it was
+        res = run_episode(world, np.random.default_rng(int(seed)), make_config(use_slam=use_slam, faults=faults,
+                                                                                time_limit=time_limit))
         _write_episode(tmp, res, seed, animate)
     return final, res
+
+
+def default_name(world: World, seed: int) -> str:
+    """The folder name of an episode when none is given: ``reach-<world>-seed<seed>``."""
+    return f"reach-{world.name}-seed{seed}"
 
 
 def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0, use_slam: bool = True,
@@ -106,17 +110,15 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
     from boundtrack.plot import casestudy as plot
 
     cfg = make_config(use_slam=use_slam, faults=faults, time_limit=time_limit)
-    result = cs_campaign.run_campaign(world, int(episodes), int(seed), cfg, wrap_iter=wrap_iter)
     final = Path(out)
-    agg = dict(result.aggregate, world=world.name, seed=int(seed), slam=use_slam, faults=faults,
-               limits={"v_max": cfg.limits.v_max, "w_max": cfg.limits.w_max})
-    # The campaign folder may hold other results: each file is replaced atomically, the folder is kept.
-    write_rows(final / "episodes.csv", result.episodes)
-    write_json(final / "summary.json", agg)
-    fig = plot.distance_figure(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
-                                                    f"success {100 * agg['success_rate']:.0f} %")
-    with staged_dir(final / ".distance-png") as tmp:  # savefig is not atomic: render aside, then rename
+    with staged_dir(final) as tmp:  # the campaign folder is replaced whole, once every file is written
+        result = cs_campaign.run_campaign(world, int(episodes), int(seed), cfg, wrap_iter=wrap_iter)
+        agg = dict(result.aggregate, world=world.name, seed=int(seed), slam=use_slam, faults=faults,
+                   limits={"v_max": cfg.limits.v_max, "w_max": cfg.limits.w_max})
+        write_rows(tmp / "episodes.csv", result.episodes)
+        write_json(tmp / "summary.json", agg)
+        fig = plot.distance_figure(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
+                                                        f"success {100 * agg['success_rate']:.0f} %")
         fig.savefig(tmp / "distance.png", dpi=130)
-        (tmp / "distance.png").replace(final / "distance.png")
-    plot.close(fig)
+        plot.close(fig)
     return final, dataclasses.replace(result, aggregate=agg)

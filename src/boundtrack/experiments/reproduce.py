@@ -1,149 +1,65 @@
 """``boundtrack reproduce``: every experiment of Sections 4.1-4.4, the paper's figures, and a report.
 
-The report (``report.md``) puts each claim of the paper beside the number measured here, with the source
-(section, figure, table) and the tolerance used to call it reproduced.
+The report (``report.md``) puts each claim of the paper (the table of :mod:`boundtrack.experiments.claims`)
+beside the number measured here, with the source, the accepted interval and why, and counts independent and
+fitted (calibration) claims apart. The whole ``out`` folder is staged beside itself and replaces the previous one
+only when complete (docs/claims.md, "Outputs").
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-import numpy as np
-
 from boundtrack._version import __version__
+from boundtrack.experiments.claims import Outcome, cell, evaluate, tally
 from boundtrack.experiments.run import execute, write_run
-from boundtrack.io.atomic import write_json, write_text
-from boundtrack.io.scenarios import PAPER_SCENARIOS, load_scenario
+from boundtrack.io.atomic import staged_dir, write_json, write_text
+from boundtrack.io.scenarios import PAPER_SCENARIOS, Scenario, load_scenario
 from boundtrack.sim.loop import RunResult
-from boundtrack.sim.metrics import first_time_at_bound
 
 T = TypeVar("T")
 Progress = Callable[[Iterable[T], str], Iterable[T]]
-
-# Source: paper, Table I.
-PAPER_C1 = 72.165
-PAPER_C2 = 61.583
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One line of the report: a claim of the paper, its source, what we measured and whether it holds."""
-
-    claim: str
-    source: str
-    paper: str
-    ours: str
-    holds: bool
 
 
 def _plain(items: Iterable[T], label: str) -> Iterable[T]:
     return items
 
 
-def reproduce(out: str | Path, *, progress: Progress = _plain, figures: bool = True,
-              plants: tuple[str, ...] = ("arc", "pioneer")) -> tuple[Path, list[Claim]]:
-    """Run the six paper scenarios on each plant of ``plants`` into ``out``; write figures and ``report.md``.
+def paper_scenario(name: str, plant: str) -> Scenario:
+    """The shipped scenario ``name`` on ``plant``; other plants than the scenario's get a ``-<plant>`` suffix."""
+    scn = load_scenario(name)
+    if plant != scn.plant["kind"]:
+        scn = scn.with_section("plant", kind=plant).replace(name=f"{name}-{plant}")
+    return scn
 
-    ``arc`` runs keep the scenario names; other plants' runs get a ``-<plant>`` suffix.
+
+def reproduce(out: str | Path, *, progress: Progress = _plain, figures: bool = True,
+              plants: tuple[str, ...] = ("arc", "pioneer")) -> tuple[Path, list[Outcome]]:
+    """Run the six paper scenarios on each plant of ``plants``; write them, figures and ``report.md`` to ``out``.
+
+    ``out`` is replaced whole when everything is written (nothing of it changes if this raises or is
+    interrupted). Returns the report's path and the claims measured (:func:`boundtrack.experiments.claims.evaluate`).
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    jobs = [(name, plant) for plant in plants for name in PAPER_SCENARIOS]
-    runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]] = {}
-    for name, plant in progress(jobs, "reproduce"):
-        scn = load_scenario(name)
-        if plant != scn.plant["kind"]:
-            scn = scn.with_section("plant", kind=plant).replace(name=f"{name}-{plant}")
-        run, summary = execute(scn)
-        write_run(out, run, summary, scn, figures=figures)
-        runs[(name, plant)] = (run, summary)
-    claims = _claims(runs, plants)
-    if figures:
-        _comparison_figures(out, runs)
-    _write_report(out, runs, claims, plants, figures)
-    return out / "report.md", claims
+    final = Path(out)
+    with staged_dir(final) as out:
+        jobs = [(name, plant) for plant in plants for name in PAPER_SCENARIOS]
+        runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]] = {}
+        for name, plant in progress(jobs, "reproduce"):
+            scn = paper_scenario(name, plant)
+            run, summary = execute(scn)
+            write_run(out, run, summary, scn, figures=figures)
+            runs[(name, plant)] = (run, summary)
+        claims = evaluate({k: v[0] for k, v in runs.items()})
+        if figures:
+            _comparison_figures(out, runs)
+        _write_report(out, runs, claims, plants, figures)
+    return final / "report.md", claims
 
 
 def _fmt(x: float | None, nd: int = 3) -> str:
     return "n/a" if x is None else f"{x:.{nd}f}"
-
-
-def _square_side_errors(run: RunResult) -> float:
-    """Largest error at the end of each side (just before a corner) after the first lap, m."""
-    ref = run.reference
-    th = ref.theta
-    corners = np.flatnonzero(np.abs(np.diff(th)) > 1.0) + 1
-    lap = len(ref) // 2
-    ends = [k - 1 for k in corners if k - 1 >= lap]
-    ends.append(len(run) - 1)
-    return float(np.max(run["error"][ends]))
-
-
-def _claims(runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], plants: tuple[str, ...]) -> list[Claim]:
-    s = {k: v[1] for k, v in runs.items()}
-    r = {k: v[0] for k, v in runs.items()}
-    cl: list[Claim] = []
-    nlp = [n for n in PAPER_SCENARIOS if n != "paper-4.4-fixed"]
-    for plant in plants:
-        worst_v = max(s[(n, plant)]["max_abs_v"] for n in nlp)
-        worst_w = max(s[(n, plant)]["max_abs_w"] for n in nlp)
-        viol = sum(s[(n, plant)]["violations"] for n in nlp)
-        cl.append(Claim(f"NLP controller: |V| <= 0.5, |W| <= 0.45 at every sample of 4.1-4.4 ({plant} plant)",
-                        "Secs. 4.1-4.4, Figs. 5a, 8a, 10, 13b", "never exceeded",
-                        f"max |V| = {worst_v:.4f}, max |W| = {worst_w:.4f}, {viol} violations", viol == 0))
-    free = all(set(s[(n, "arc")]["status_counts"]) <= {"interior", "v_bound"}
-               for n in ("paper-4.1-line-circle", "paper-4.4-nlp"))
-    counts = {n: s[(n, "arc")]["status_counts"] for n in ("paper-4.1-line-circle", "paper-4.4-nlp")}
-    cl.append(Claim("No saturation needed in 4.1 and 4.4: every sample's optimum is feasible",
-                    "Secs. 4.1, 4.4; SPEC §3", "no saturation", f"statuses {counts}", free))
-    c1 = s[("paper-4.4-fixed", "arc")]["cost"]
-    c2 = s[("paper-4.4-nlp", "arc")]["cost"]
-    cl.append(Claim("Table I C1 (fixed gains kv = kw = 0.94)", "Table I", f"{PAPER_C1}",
-                    f"{c1:.3f} ({100 * (c1 - PAPER_C1) / PAPER_C1:+.1f} %)", abs(c1 - PAPER_C1) / PAPER_C1 < 0.03))
-    cl.append(Claim("Table I C2 (NLP gains)", "Table I", f"{PAPER_C2}",
-                    f"{c2:.3f} ({100 * (c2 - PAPER_C2) / PAPER_C2:+.1f} %)", abs(c2 - PAPER_C2) / PAPER_C2 < 0.01))
-    cl.append(Claim("C2/C1: the NLP controller needs less effort", "Sec. 4.4, Table I",
-                    f"{PAPER_C2 / PAPER_C1:.3f}", f"{c2 / c1:.3f}", c2 / c1 < 0.9))
-    run44 = r[("paper-4.4-nlp", "arc")]
-    t_at = first_time_at_bound(run44, 0.5)
-    kv0 = float(run44["kv"][0])
-    k_end = int(round(t_at / run44.sample_time))
-    kv_end = float(run44["kv"][min(k_end, len(run44) - 1)])
-    cl.append(Claim("4.4: V at Vmax at the start while kv falls from ~0.99 to 0.92", "Figs. 13b, 14; SPEC §5",
-                    "~8.7 s, 0.99 -> 0.92", f"{t_at:.1f} s, {kv0:.3f} -> {kv_end:.3f}",
-                    abs(t_at - 8.7) <= 0.5 and abs(kv0 - 0.99) < 0.01 and abs(kv_end - 0.92) < 1e-6))
-    sf = s[("paper-4.4-fixed", "arc")]
-    cl.append(Claim("Fixed gains saturate: commands beyond the bounds at the start", "Fig. 13a; SPEC §5",
-                    "V ~1.7 m/s, |W| ~0.83 rad/s",
-                    f"V = {sf['max_abs_v']:.3f} m/s, |W| = {sf['max_abs_w']:.3f} rad/s, "
-                    f"{sf['violations']} samples out",
-                    sf["max_abs_v"] > 0.5 and sf["max_abs_w"] > 0.45))
-    for plant in ("arc", "pioneer"):
-        if plant not in plants:
-            continue
-        e = [s[(n, plant)]["error_after_convergence_max"] for n in ("paper-4.1-line-circle", "paper-4.4-nlp")]
-        cl.append(Claim(f"Tracking error after convergence < 0.06 m ({plant} plant; t >= 20 s)",
-                        "Sec. 4.1, Fig. 4; SPEC §5 (arc ~0.01, pioneer 0.003-0.010)", "< 0.06 m",
-                        f"4.1: {e[0]:.4f} m, 4.4: {e[1]:.4f} m", max(e) < 0.06))
-    e42 = s[("paper-4.2-disturbance", "arc")]["error_after_convergence_mean"]
-    e43 = s[("paper-4.3-disturbance-T0-0.05", "arc")]["error_after_convergence_mean"]
-    cl.append(Claim("Eq. 26 disturbance: steady error ~0.1 Vd T0 / (1 - kv)", "Sec. 4.2, Fig. 9; SPEC §5",
-                    "~0.037 m at T0 = 0.1 s", f"{e42:.4f} m", abs(e42 - 0.0375) < 0.005))
-    cl.append(Claim("Halving T0 shrinks the error under disturbance", "Sec. 4.3, Figs. 9 vs 11; SPEC §5",
-                    "~0.019 m at T0 = 0.05 s", f"{e43:.4f} m (ratio {e43 / e42:.2f})",
-                    e43 < e42 and abs(e43 - 0.019) < 0.004))
-    sq = s[("paper-4.1-square", "arc")]
-    side = _square_side_errors(r[("paper-4.1-square", "arc")])
-    nin = sq["status_counts"].get("infeasible_w", 0)
-    cl.append(Claim("Square: errors at corners (a 90 deg turn needs 3.5 s at 0.45 rad/s), back near zero between",
-                    "Sec. 4.1, Figs. 6-7; SPEC §5", "tends to the path between corners",
-                    f"{nin} infeasible_w samples at corners; "
-                    f"max error after 20 s {sq['error_after_convergence_max']:.3f} m; "
-                    f"error before each corner <= {side:.4f} m", nin > 0 and side < 0.06))
-    return cl
 
 
 def _comparison_figures(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]]) -> None:
@@ -161,8 +77,10 @@ def _comparison_figures(out: Path, runs: dict[tuple[str, str], tuple[RunResult, 
                str(out / "fig9_11_T0_effect.png"))
 
 
-def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], claims: list[Claim],
+def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], claims: list[Outcome],
                   plants: tuple[str, ...], figures: bool) -> None:
+    count = tally(claims)
+    failed = [c for c in claims if not c.holds]
     lines = [
         "# boundtrack: reproduction of Serrano et al., Sections 4.1-4.4",
         "",
@@ -170,10 +88,23 @@ def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[s
         "",
         "## The paper's claims beside our numbers",
         "",
-        "| claim | source | paper | ours | reproduced |",
-        "|---|---|---|---|---|",
+        f"**{count}.**",
+        "",
+        "*Fitted* claims are about numbers SPEC calibrates to the paper (the fixed gains kv = kw = 0.94 and the "
+        "circle's duration are chosen to reproduce Table I), so they check the calibration and are not "
+        "independent evidence. The accepted interval is as tight as the source's own precision allows; the "
+        "reason is in the table. The table and its tolerances are documented in docs/claims.md.",
+        "",
     ]
-    lines += [f"| {c.claim} | {c.source} | {c.paper} | {c.ours} | {'yes' if c.holds else '**no**'} |" for c in claims]
+    if failed:
+        lines += ["Not reproduced: " + "; ".join(f"`{c.claim.key}` ({c.claim.claim}: ours {c.ours}, accepted "
+                                                 f"{c.claim.accepted})" for c in failed) + ".", ""]
+    lines += ["| claim | source | paper | ours | accepted | why | fitted | reproduced |",
+              "|---|---|---|---|---|---|---|---|"]
+    lines += ["| " + " | ".join(cell(x) for x in (c.claim.claim, c.claim.source, c.claim.paper, c.ours,
+                                                  c.claim.accepted, c.claim.tolerance,
+                                                  "yes" if c.claim.fitted else "no",
+                                                  "yes" if c.holds else "**no**")) + " |" for c in claims]
     lines += ["", "## Every run", "",
               "| run | plant | samples | cost C | max abs V | max abs W | violations | error after conv. max [m] "
               "| convergence [s] | ratio to bound | statuses |",
@@ -196,4 +127,4 @@ def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[s
             lines += [f"### {name}", "", f"![path]({name}/path.png) ![commands]({name}/commands.png)",
                       f"![errors]({name}/errors.png) ![gains]({name}/gains.png)", ""]
     write_text(out / "report.md", "\n".join(lines) + "\n")
-    write_json(out / "claims.json", [c.__dict__ for c in claims])
+    write_json(out / "claims.json", [c.as_dict() for c in claims])

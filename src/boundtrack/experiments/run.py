@@ -38,16 +38,22 @@ def execute(scn: Scenario) -> tuple[RunResult, dict[str, Any]]:
 
 def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], scn: Scenario, *,
               figures: bool = True) -> Path:
-    """Write ``out_dir/<run name>/`` whole or not at all; return its path."""
+    """Write ``out_dir/<run name>/`` whole or not at all (it replaces an earlier one whole); return its path."""
     final = Path(out_dir) / run.name
     with staged_dir(final) as tmp:
-        write_columns(tmp / "timeseries.csv", {c: run[c] for c in COLUMNS})
-        write_json(tmp / "summary.json", summary)
-        if figures:
-            from boundtrack.plot import runs as plots
-
-            plots.save(plots.figure_path(run, f"{run.name}: path"), str(tmp / "path.png"))
-            plots.save(plots.figure_errors(run), str(tmp / "errors.png"))
-            plots.save(plots.figure_commands(run, scn.limits.v_max, scn.limits.w_max), str(tmp / "commands.png"))
-            plots.save(plots.figure_gains(run), str(tmp / "gains.png"))
+        write_run_files(tmp, run, summary, scn, figures=figures)
     return final
+
+
+def write_run_files(folder: Path, run: RunResult, summary: dict[str, Any], scn: Scenario, *,
+                    figures: bool = True) -> None:
+    """Write a run's files into ``folder`` (a staging folder of :func:`boundtrack.io.atomic.staged_dir`)."""
+    write_columns(folder / "timeseries.csv", {c: run[c] for c in COLUMNS})
+    write_json(folder / "summary.json", summary)
+    if figures:
+        from boundtrack.plot import runs as plots
+
+        plots.save(plots.figure_path(run, f"{run.name}: path"), str(folder / "path.png"))
+        plots.save(plots.figure_errors(run), str(folder / "errors.png"))
+        plots.save(plots.figure_commands(run, scn.limits.v_max, scn.limits.w_max), str(folder / "commands.png"))
+        plots.save(plots.figure_gains(run), str(folder / "gains.png"))

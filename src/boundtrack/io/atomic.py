@@ -6,7 +6,9 @@ import contextlib
 import json
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -52,11 +54,40 @@ def _clean(obj: Any) -> Any:
 
 
 @contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Defer SIGINT and SIGTERM while a few renames or a clean-up run, so that an interruption cannot leave them
+    half done; a signal that came meanwhile is raised again when the block ends. Main thread only (the only one
+    Python runs signal handlers in); elsewhere a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+
+    def defer(signum: int, frame: object) -> None:
+        pending.append(signum)
+
+    held = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    held = {s: h for s, h in held.items() if h is not None}  # None: a handler not installed from Python
+    for s in held:
+        signal.signal(s, defer)
+    try:
+        yield
+    finally:
+        for s, h in held.items():
+            signal.signal(s, h)
+        for s in dict.fromkeys(pending):
+            signal.raise_signal(s)
+
+
+@contextlib.contextmanager
 def staged_dir(final: str | Path) -> Iterator[Path]:
     """Yield a temporary sibling folder; on success it replaces ``final`` whole, on error it is removed.
 
-    So a run that fails half-way leaves no half-written run folder, and a previous good one stays intact
-    until the new one is complete.
+    So a run that fails or is interrupted half-way (an exception, ``KeyboardInterrupt``, or SIGTERM turned into an
+    exception by the CLI) leaves no half-written folder and no temporary one, and a previous good ``final`` stays
+    intact until the new one is complete. The swap (two renames) and the clean-up run with SIGINT and SIGTERM
+    deferred, so a signal cannot cut them short; only a hard kill between the two renames can leave the previous
+    folder under a ``.<name>.old-<pid>`` name.
     """
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -65,12 +96,22 @@ def staged_dir(final: str | Path) -> Iterator[Path]:
     try:
         yield tmp
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        with _signals_held():
+            shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if final.exists():
-        old = final.with_name(f".{final.name}.old-{os.getpid()}")
-        os.replace(final, old)
-    os.replace(tmp, final)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    with _signals_held():
+        old = None
+        try:
+            if final.exists():
+                old = final.with_name(f".{final.name}.old-{os.getpid()}")
+                os.replace(final, old)
+            os.replace(tmp, final)
+        except BaseException:
+            if old is not None and not final.exists():
+                os.replace(old, final)  # put the previous folder back
+                old = None
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        finally:
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)

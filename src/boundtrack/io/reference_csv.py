@@ -20,6 +20,8 @@ def read_reference_csv(path: str | Path, sample_time: float) -> Reference:
     binary content, empty file, missing columns, a non-numeric or non-finite cell, non-increasing time.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a directory, expected a CSV file")
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
     raw = path.read_bytes()

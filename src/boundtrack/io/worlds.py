@@ -75,12 +75,19 @@ def load_world(spec: str | Path) -> World:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ValueError(f"world: file not found: {s}") from None
+        raise ValueError(f"world: {s}: no such file") from None
+    except IsADirectoryError:
+        raise ValueError(f"world: {s} is a directory, expected a TOML file") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"world: {s}: not UTF-8 text (byte {exc.start}), expected a TOML world") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"world: {s} is not valid TOML: {exc}") from None
-    return world_from_dict(data, path.stem)
+    try:
+        return world_from_dict(data, path.stem)
+    except ValueError as exc:
+        raise ValueError(f"world: {s}: {exc}") from None
 
 
 def world_to_toml(world: World) -> str:

@@ -1,0 +1,72 @@
+"""Ctrl-C and SIGTERM stop a command promptly and cleanly (docs/claims.md, "Outputs").
+
+SIGINT raises ``KeyboardInterrupt`` and SIGTERM raises :class:`Terminated` in the main thread, so every
+``staged_dir`` on the way up removes its temporary folder and the previous output stays as it was; ``main`` turns
+them into exit codes 130 and 143.
+
+Python runs a signal handler between two bytecodes of the main thread, and that may be inside a finaliser (a
+weakref callback, ``__del__``), where an exception is printed and dropped ("Exception ignored in ...") and the
+command would go on. So once a signal has come, it is sent again to the main thread every
+:data:`RESEND_EVERY` seconds until the command acknowledges that the exception reached it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from types import FrameType
+
+#: Seconds between two re-sends of a signal whose exception has not reached the command yet.
+RESEND_EVERY = 0.5
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that staged outputs are cleaned up as for Ctrl-C (exit 143).
+
+    A ``BaseException``, like ``KeyboardInterrupt``, so ``except Exception`` in library code does not swallow it.
+    """
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[Callable[[], None]]:
+    """Install the SIGINT and SIGTERM handlers for the duration of a command; yield ``done()``.
+
+    Call ``done()`` when the command has returned or its exception has reached the top: from then on signals are
+    not raised again. Only the main thread can install handlers; elsewhere (and for a signal the caller's
+    environment ignores) nothing changes. The previous handlers are restored on exit.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: None
+        return
+    done = threading.Event()
+    first: list[int] = []
+    exceptions: dict[int, type[BaseException]] = {signal.SIGINT: KeyboardInterrupt, signal.SIGTERM: Terminated}
+
+    def resend() -> None:
+        main_id = threading.main_thread().ident
+        while not done.wait(RESEND_EVERY):
+            if main_id is not None:
+                signal.pthread_kill(main_id, first[0])
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if done.is_set():
+            return
+        if not first:
+            first.append(signum)
+            if hasattr(signal, "pthread_kill"):
+                threading.Thread(target=resend, name="boundtrack-signal-resend", daemon=True).start()
+        raise exceptions[signum]()
+
+    previous: dict[int, object] = {}
+    current = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+    for sig, default in current.items():
+        if signal.getsignal(sig) is default:  # leave alone a signal the caller ignores or handles itself
+            previous[sig] = signal.signal(sig, handler)
+    try:
+        yield done.set
+    finally:
+        done.set()
+        for sig, old in previous.items():
+            signal.signal(sig, old)  # type: ignore[arg-type]
