@@ -39,6 +39,9 @@ def test_user_world_with_starts(tmp_path):
     ("robot_start = [0, 0, 0]\n", "walls: missing"),
     ("walls = []\nrobot_start = [0, 0]\n", "robot_start"),
     ("walls = [[-9, 1.9, -9, 2.1]]\n", "robot_start"),
+    # The default arena of a walled world is the walls' box: a start outside it is refused, not run.
+    ("walls = [[-12, -4, 4, -4], [4, -4, 4, 8]]\nagent_start = [20, 2]\n", "agent_start: [20.0, 2.0] is outside"),
+    ("walls = []\narena = [-10, 0, -5, 5]\nagent_start = [3, 0]\n", "agent_start: [3.0, 0.0] is outside"),
 ])
 def test_bad_world_files_name_the_field(tmp_path, text, field):
     f = tmp_path / "bad.toml"
@@ -50,7 +53,7 @@ def test_bad_world_files_name_the_field(tmp_path, text, field):
 def test_unknown_world_and_missing_file():
     with pytest.raises(ValueError, match="unknown world"):
         load_world("kitchen")
-    with pytest.raises(ValueError, match="not found"):
+    with pytest.raises(ValueError, match="/nonexistent/world.toml: no such file"):
         load_world("/nonexistent/world.toml")
 
 

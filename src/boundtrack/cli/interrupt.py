@@ -5,18 +5,20 @@ SIGINT raises ``KeyboardInterrupt`` and SIGTERM raises :class:`Terminated` in th
 them into exit codes 130 and 143.
 
 Python runs a signal handler between two bytecodes of the main thread, and that may be inside a finaliser (a
-weakref callback, ``__del__``), where an exception is printed and dropped ("Exception ignored in ...") and the
-command would go on. So once a signal has come, it is sent again to the main thread every
-:data:`RESEND_EVERY` seconds until the command acknowledges that the exception reached it.
+weakref callback, ``__del__``), where an exception is dropped (``sys.unraisablehook``) and the command would go
+on. So once a signal has come, it is sent again to the main thread every :data:`RESEND_EVERY` seconds until the
+command acknowledges that the exception reached it, and the dropped copies are not reported.
 """
 
 from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from types import FrameType
+from typing import Any
 
 #: Seconds between two re-sends of a signal whose exception has not reached the command yet.
 RESEND_EVERY = 0.5
@@ -59,14 +61,22 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
                 threading.Thread(target=resend, name="boundtrack-signal-resend", daemon=True).start()
         raise exceptions[signum]()
 
+    unraisable = sys.unraisablehook
+
+    def quiet(info: Any) -> None:  # a copy dropped in a finaliser: it will be sent again, say nothing
+        if not (first and isinstance(info.exc_value, tuple(exceptions.values()))):
+            unraisable(info)
+
     previous: dict[int, object] = {}
     current = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
     for sig, default in current.items():
         if signal.getsignal(sig) is default:  # leave alone a signal the caller ignores or handles itself
             previous[sig] = signal.signal(sig, handler)
+    sys.unraisablehook = quiet
     try:
         yield done.set
     finally:
         done.set()
+        sys.unraisablehook = unraisable
         for sig, old in previous.items():
             signal.signal(sig, old)  # type: ignore[arg-type]

@@ -1,0 +1,164 @@
+"""Ctrl-C and SIGTERM on a real ``boundtrack`` subprocess (issue 8 item 2): a command interrupted while it works
+stops promptly with exit code 130 (SIGINT) or 143 (SIGTERM), leaves no temporary folder, and its previous output
+is byte for byte what it was."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from boundtrack.cli.interrupt import Terminated, stop_on_signals
+from boundtrack.cli.main import main
+from boundtrack.io.atomic import staged_dir
+
+#: A liveness bound, not a timing measurement: a stopped command is done in well under a second; the margin is
+#: for a loaded CI machine (2 cores shared by many jobs).
+STOP_WITHIN = 15.0
+#: Longest wait for the command to reach the point where it is interrupted (it imports numpy, numba, ...).
+START_WITHIN = 180.0
+CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
+
+def _default_signals() -> None:
+    """Give the child the default dispositions a user's shell gives it: a test runner started as a background
+    job has SIGINT ignored, and Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def staging(final: Path) -> list[Path]:
+    return sorted(final.parent.glob(f".{final.name}.*"))
+
+
+def interrupt(argv: list[str], final: Path, sig: int, ready: Callable[[Path], bool]) -> tuple[int, str]:
+    """Start ``boundtrack argv``, wait until its staging folder for ``final`` exists and ``ready(staging)``,
+    send ``sig``; return the exit code and stderr once it has stopped."""
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, "-m", "boundtrack", *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, env=env, preexec_fn=_default_signals, text=True)
+    try:
+        deadline = time.monotonic() + START_WITHIN
+        while True:
+            tmp = [p for p in staging(final) if p.name.endswith(".partial")]
+            if tmp and ready(tmp[0]):
+                break
+            assert proc.poll() is None, f"ended before it could be interrupted: {proc.communicate()[1]}"
+            assert time.monotonic() < deadline, "never reached its staging folder"
+            time.sleep(0.01)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=STOP_WITHIN)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return proc.returncode, err
+
+
+def check_stopped(rc: int, err: str, sig: int, final: Path, before: dict[str, bytes]) -> None:
+    assert rc == CODES[sig], err
+    assert ("SIGINT" if sig == signal.SIGINT else "SIGTERM") in err.splitlines()[-1]
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert staging(final) == []  # no .partial, no .old-<pid>
+    assert snapshot(final) == before
+
+
+def test_staged_dir_replaces_whole_or_leaves_the_old_folder(tmp_path: Path) -> None:
+    final = tmp_path / "out"
+    final.mkdir()
+    (final / "old.txt").write_text("old\n")
+    with pytest.raises(KeyboardInterrupt), staged_dir(final) as tmp:
+        (tmp / "new.txt").write_text("half\n")
+        raise KeyboardInterrupt
+    assert snapshot(final) == {"old.txt": b"old\n"} and staging(final) == []
+    with staged_dir(final) as tmp:
+        (tmp / "new.txt").write_text("new\n")
+    assert snapshot(final) == {"new.txt": b"new\n"} and staging(final) == []
+
+
+def test_a_signal_dropped_by_a_finaliser_is_sent_again(capsys) -> None:
+    # Python may run the handler inside a finaliser, where the exception is dropped; the signal is sent again
+    # until the exception reaches the command, and the dropped copy is not reported.
+    class Finaliser:
+        def __del__(self) -> None:
+            os.kill(os.getpid(), signal.SIGTERM)
+            t = time.monotonic()
+            while time.monotonic() - t < 0.2:  # the handler runs here and its exception is dropped
+                pass
+
+    reached = False
+    with stop_on_signals() as done, pytest.raises(Terminated):
+        try:
+            obj = Finaliser()
+            del obj
+            reached = True
+            deadline = time.monotonic() + STOP_WITHIN
+            while time.monotonic() < deadline:  # the re-sent signal raises here
+                pass
+        finally:
+            done()
+    assert reached and "Exception ignored" not in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # restored
+
+
+@pytest.fixture(scope="module")
+def old_reproduce(tmp_path_factory) -> tuple[Path, dict[str, bytes]]:
+    """A previous, complete ``reproduce`` output (without figures, to keep the test short)."""
+    out = tmp_path_factory.mktemp("reproduce") / "results"
+    assert main(["reproduce", "--out", str(out), "--no-figures"]) == 0
+    return out, snapshot(out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_reproduce_keeps_the_previous_results(sig: int, old_reproduce, capsys) -> None:
+    out, before = old_reproduce
+    # Interrupted once the first new run folder is written inside the staging folder: the situation that used to
+    # leave one new run folder beside the old report.md.
+    rc, err = interrupt(["reproduce", "--out", str(out)], out, sig,
+                        ready=lambda tmp: any(p.is_dir() and not p.name.startswith(".") for p in tmp.iterdir()))
+    check_stopped(rc, err, sig, out, before)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_run_keeps_the_previous_run_folder(sig: int, tmp_path: Path, capsys) -> None:
+    short, long = tmp_path / "short.csv", tmp_path / "long.csv"
+    short.write_text("t,x,y\n0,0,0\n10,3,0\n")
+    long.write_text("t,x,y\n0,0,0\n20000,6000,0\n")  # 200,001 samples at T0 = 0.1 s: seconds of work
+    out = tmp_path / "results"
+    assert main(["run", "--reference", str(short), "--name", "job", "--out", str(out), "--no-figures"]) == 0
+    before = snapshot(out / "job")
+    rc, err = interrupt(["run", "--reference", str(long), "--name", "job", "--out", str(out), "--no-figures"],
+                        out / "job", sig, ready=lambda tmp: True)
+    check_stopped(rc, err, sig, out / "job", before)
+    assert sorted(p.name for p in out.iterdir()) == ["job"]
+
+
+@pytest.fixture(scope="module")
+def old_compare(tmp_path_factory) -> tuple[Path, dict[str, bytes]]:
+    """A previous, complete (small) ``compare`` output."""
+    out = tmp_path_factory.mktemp("compare") / "compare"
+    assert main(["compare", "--quick", "--no-figures", "--scenarios", "paper-4.1-line-circle", "--controllers",
+                 "boundtrack", "--plant", "arc", "--disturbance", "none", "--out", str(out)]) == 0
+    return out, snapshot(out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_compare_keeps_the_previous_comparison(sig: int, old_compare, capsys) -> None:
+    out, before = old_compare
+    rc, err = interrupt(["compare", "--quick", "--out", str(out)], out, sig, ready=lambda tmp: True)
+    check_stopped(rc, err, sig, out, before)
