@@ -19,7 +19,7 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/activate
 	touch $@ $(VENV)/.installed
 
 reproduce: $(VENV)/.installed
-	$(BIN)/boundtrack reproduce --out $(OUT)
+	$(BIN)/boundtrack reproduce --out $(OUT)/reproduce
 
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks

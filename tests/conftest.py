@@ -7,6 +7,8 @@ solver's internals, so the solver is checked against an independent implementati
 from __future__ import annotations
 
 import math
+import os
+import secrets
 
 import numpy as np
 import pytest
@@ -15,11 +17,37 @@ from hypothesis import HealthCheck, settings
 from boundtrack.core.law import GainProblem
 from boundtrack.core.reference import from_segments, square
 
-settings.register_profile(
-    "ci", deadline=None, max_examples=60, derandomize=True, print_blob=True,
-    suppress_health_check=[HealthCheck.too_slow],
-)
-settings.load_profile("ci")
+# Hypothesis profiles: random examples in both (no derandomize: a property must hold for examples nobody chose).
+# `ci` (HYPOTHESIS_PROFILE=ci, or whenever CI is set; .ci/run sets it): SCALE x the examples each test asks for,
+# one fresh seed per run printed in pytest's header (rerun with --hypothesis-seed=N), and the failing example's
+# @reproduce_failure blob printed. `dev` (default): Hypothesis's defaults, the example database replays failures.
+# No deadline in either: a deadline is a timing check, and this machine is shared (COMMON.md: no timed tests).
+settings.register_profile("ci", max_examples=300, derandomize=False, print_blob=True, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("dev", deadline=None)
+PROFILE = os.environ.get("HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev")
+settings.load_profile(PROFILE)
+SCALE = 3 if PROFILE == "ci" else 1
+
+
+def examples(n: int) -> int:
+    """``max_examples`` for a property test that asks for ``n`` in the dev profile (``SCALE`` x ``n`` in ci)."""
+    return n * SCALE
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_configure(config: pytest.Config) -> None:
+    # Before Hypothesis's own plugin reads --hypothesis-seed: in ci, draw the run's seed here so it can be printed.
+    if PROFILE == "ci" and config.getoption("hypothesis_seed", None) is None:
+        config.option.hypothesis_seed = str(secrets.randbelow(2**32))
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    seed = config.getoption("hypothesis_seed", None)
+    if seed is None:
+        return f"hypothesis profile {PROFILE!r}: random seeds, failures replayed from .hypothesis/"
+    return (f"hypothesis profile {PROFILE!r}, seed {seed}: rerun with "
+            f"HYPOTHESIS_PROFILE={PROFILE} pytest --hypothesis-seed={seed}")
 
 EPS = 2.220446049250313e-16
 

@@ -24,6 +24,7 @@ from boundtrack.control.base import Controller, Status
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import from_segments, square
 from boundtrack.sim import make_plant, simulate
+from conftest import examples
 
 T0 = 0.1
 PAPER = Limits(0.5, 0.45)
@@ -139,7 +140,7 @@ def test_mpc_is_deterministic_after_reset():
     assert [(c.v, c.w) for c in a] == [(c.v, c.w) for c in b]
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=examples(60), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(x=st.floats(-5, 5), y=st.floats(-5, 5), th=st.floats(-10, 10), n=st.integers(0, 599),
        v_max=st.floats(0.05, 2.0), w_max=st.floats(0.05, 3.0), horizon=st.integers(1, 15))
 def test_mpc_commands_never_leave_the_bounds(x, y, th, n, v_max, w_max, horizon):

@@ -15,6 +15,7 @@ from boundtrack.core.params import GainBounds, Limits
 from boundtrack.core.reference import from_segments, square
 from boundtrack.sim import ArcPlant, EulerPlant, simulate
 from boundtrack.solvers import solve_gains
+from conftest import examples
 
 REFS = {
     "line-circle": from_segments((0.2, 0.2), [(0.3, 0.0, 5.0), (0.3, 0.25, 5.0)], 0.1),
@@ -23,7 +24,7 @@ REFS = {
 }
 
 
-@settings(max_examples=150)
+@settings(max_examples=examples(150))
 @given(
     st.sampled_from(sorted(REFS)), st.integers(0, 120),
     st.one_of(st.floats(-1e3, 1e3), st.just(0.0)), st.one_of(st.floats(-1e3, 1e3), st.just(0.0)),

@@ -20,7 +20,7 @@ from hypothesis import given, settings
 from boundtrack.core.law import LOOKAHEADS, GainProblem
 from boundtrack.solvers import exact
 from boundtrack.solvers.api import GainSolution
-from conftest import random_problem
+from conftest import examples, random_problem
 from test_solvers import check_solution, problems
 
 pytest.importorskip("numba")
@@ -113,7 +113,7 @@ def test_kernel_agrees_on_infeasible_v_and_extreme_instances():
     assert statuses["infeasible_v"] >= 30 and statuses["infeasible_w"] >= 20 and statuses["w_bound"] >= 20, statuses
 
 
-@settings(max_examples=300)
+@settings(max_examples=examples(300))
 @given(problems())
 def test_kernel_agrees_on_hypothesis_instances(p):
     k, py = both(p)

@@ -30,7 +30,14 @@ def paper_runs():
     return {(n, p): execute(paper_scenario(n, p))[0] for p in ("arc", "pioneer") for n in PAPER_SCENARIOS}
 
 
-@pytest.mark.parametrize("claim", cl.CLAIMS, ids=[c.key for c in cl.CLAIMS])
+#: Claims that fail with our numbers (a finding, never a reason to loosen the table): key -> the measured value and
+#: why. Each becomes xfail(strict=True), so the test fails again once the claim holds. Empty: every row holds.
+KNOWN_FAILURES: dict[str, str] = {}
+
+
+@pytest.mark.parametrize("claim", [
+    pytest.param(c, id=c.key, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[c.key])]
+                 if c.key in KNOWN_FAILURES else []) for c in cl.CLAIMS])
 def test_claim(claim: cl.Claim, paper_runs) -> None:
     out = claim.evaluate(paper_runs)
     assert claim.low <= out.value <= claim.high, (

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from boundtrack.core.law import LOOKAHEADS, GainProblem
 from boundtrack.solvers import solve_gains
-from conftest import grid_best, random_problem, v_tol, w_tol
+from conftest import examples, grid_best, random_problem, v_tol, w_tol
 
 FEASIBLE = ("interior", "v_bound", "w_bound")
 
@@ -124,7 +124,7 @@ def check_solution(p: GainProblem, sol) -> None:
         pytest.fail(f"unknown status {sol.status!r}")
 
 
-@settings(max_examples=250)
+@settings(max_examples=examples(250))
 @given(problems())
 def test_exact_sent_command_inside_bounds_and_status_consistent(p):
     sol = solve_gains(p)
@@ -132,7 +132,7 @@ def test_exact_sent_command_inside_bounds_and_status_consistent(p):
     assert sol.method == "exact"
 
 
-@settings(max_examples=120)
+@settings(max_examples=examples(120))
 @given(problems(), st.booleans())
 def test_exact_never_infeasible_when_a_coarse_grid_finds_a_point(p, keep_curvature):
     sol = solve_gains(p, keep_curvature=keep_curvature)
@@ -144,7 +144,7 @@ def test_exact_never_infeasible_when_a_coarse_grid_finds_a_point(p, keep_curvatu
         assert sol.v * sol.w_cmd == pytest.approx(min(sol.v_cmd, p.v_max) * sol.w, rel=1e-9, abs=1e-300)
 
 
-@settings(max_examples=25)
+@settings(max_examples=examples(25))
 @given(problems())
 def test_slsqp_sent_command_inside_bounds(p):
     sol = solve_gains(p, "slsqp")

@@ -65,7 +65,10 @@ def test_campaign_is_reproducible_and_aggregates():
     assert [{k: v for k, v in e.items() if k not in timing} for e in c1.episodes] == \
         [{k: v for k, v in e.items() if k not in timing} for e in c2.episodes]
     agg = c1.aggregate
-    assert agg["episodes"] == 3 and 0.0 <= agg["success_rate"] <= 1.0
+    # The aggregate agrees with the episode rows it summarises (counted here independently of campaign.aggregate).
+    reached = [e for e in c1.episodes if e["reached"]]
+    assert agg["episodes"] == 3 and agg["success_rate"] == len(reached) / 3
+    assert agg["time_to_reach_median"] == pytest.approx(float(np.median([e["time_to_reach"] for e in reached])))
     assert agg["max_abs_v"] <= 1.0 and agg["max_abs_w"] <= 2.5
     with pytest.raises(ValueError, match="episodes"):
         episode_rngs(0, 0)

@@ -12,12 +12,13 @@ from hypothesis import strategies as st
 from boundtrack.casestudy.planner import PlannerConfig, arc_geometry, arc_points, plan
 from boundtrack.casestudy.world import builtin, distance_to_segments
 from boundtrack.core.params import Limits
+from conftest import examples
 
 LIM = Limits(1.0, 2.5)
 
 
 @given(gx=st.floats(0.2, 6.0), gy=st.floats(-5.0, 5.0))
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80))
 def test_arc_passes_through_goal_tangent_to_heading(gx, gy):
     kappa, _, length = arc_geometry(np.array([gx]), np.array([gy]))
     x, y, th = arc_points(kappa[0], np.array([0.0, 1e-7, length[0]]))

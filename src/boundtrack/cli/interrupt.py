@@ -78,5 +78,5 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
     finally:
         done.set()
         sys.unraisablehook = unraisable
-        for sig, old in previous.items():
-            signal.signal(sig, old)  # type: ignore[arg-type]
+        for signum, old in previous.items():
+            signal.signal(signum, old)  # type: ignore[arg-type]

@@ -17,7 +17,9 @@ from boundtrack.cli.interrupt import Terminated, stop_on_signals
 from boundtrack.cli.paths import check_input_file, check_out_dir
 from boundtrack.cli.progress import progress
 
-EPILOG = "Documentation: README.md. Every command writes its results atomically under --out."
+EPILOG = ("Documentation: README.md, docs/. Every command stages its output beside --out and renames it into place "
+          "when complete (docs/claims.md). Exit codes: 0 done, 1 a paper claim not reproduced, 2 bad input, "
+          "130 interrupted (SIGINT), 143 terminated (SIGTERM).")
 
 
 def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
@@ -195,8 +197,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("reproduce", help="reproduce every experiment of Sections 4.1-4.4 with figures and a report",
                         description="Run the six paper scenarios on the arc and pioneer plants, draw Figs. 12-14 "
-                                    "and write OUT/report.md, which puts each claim of the paper beside our number.")
-    sp.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results)")
+                                    "and write OUT/report.md, which puts each claim of the paper beside our number. "
+                                    "Exit code 1 if a claim is not reproduced.")
+    sp.add_argument("--out", default="results/reproduce", metavar="DIR",
+                    help="output folder, replaced whole when complete (default: results/reproduce)")
     sp.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     sp.set_defaults(func=_cmd_reproduce)
 

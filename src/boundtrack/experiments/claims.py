@@ -166,7 +166,7 @@ def _num(x: float) -> str:
         return "inf" if x > 0 else "-inf"
     if x == int(x) and abs(x) < 1e6:
         return str(int(x))
-    return f"{x:.4g}" if abs(x) >= 1e-3 else f"{x:.2g}"
+    return f"{x:.5g}" if abs(x) >= 1e-3 else f"{x:.2g}"
 
 
 # --- measures ----------------------------------------------------------------------------------------------

@@ -75,8 +75,8 @@ def _signals_held() -> Iterator[None]:
     finally:
         for s, h in held.items():
             signal.signal(s, h)
-        for s in dict.fromkeys(pending):
-            signal.raise_signal(s)
+        for signum in dict.fromkeys(pending):
+            signal.raise_signal(signum)
 
 
 @contextlib.contextmanager
