@@ -13,10 +13,13 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from boundtrack._version import __version__
+from boundtrack.cli.interrupt import Terminated, stop_on_signals
+from boundtrack.cli.paths import check_input_file, check_out_dir
 from boundtrack.cli.progress import progress
 
-EPILOG = ("Documentation: README.md and docs/ (make docs builds the site). "
-          "Every command writes its results atomically under --out.")
+EPILOG = ("Documentation: README.md and docs/ (make docs builds the site). Every command stages its output beside "
+          "--out and renames it into place when complete (docs/claims.md). Exit codes: 0 done, 1 a paper claim not "
+          "reproduced, 2 bad input, 130 interrupted (SIGINT), 143 terminated (SIGTERM).")
 
 
 def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
@@ -141,16 +144,41 @@ def _spec_from_args(args: argparse.Namespace):
     return with_changes(spec, changes, options=options) if changes else spec
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from boundtrack.experiments.run import execute, write_run
+def _is_file_argument(scenario: str) -> bool:
+    """True if SCENARIO names a file rather than a shipped scenario (as :func:`load_spec` decides)."""
+    from boundtrack.spec import scenario_names
 
+    return scenario not in scenario_names() and (scenario.lower().endswith((".toml", ".json"))
+                                                 or Path(scenario).exists())
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from boundtrack.experiments.run import execute, write_run_files
+    from boundtrack.io.atomic import staged_dir
+
+    if args.reference is not None:
+        check_input_file("--reference", args.reference)
+    elif args.reference_bag is not None:
+        pass  # a bag may be a folder: io.bags checks it, naming --reference-bag
+    elif args.scenario is not None and _is_file_argument(args.scenario):
+        check_input_file("SCENARIO", args.scenario)
+    check_out_dir("--out", args.out)
     if args.bag is not None:
         from boundtrack.cli.export import check_bag, write_bag
 
         check_bag(args.bag)  # before any work
     spec = _spec_from_args(args)
-    run, summary = execute(spec)
-    folder = write_run(args.out, run, summary, figures=not args.no_figures)
+    source = "--reference" if args.reference is not None else "--reference-bag" if args.reference_bag else None
+    if source is not None:  # read the user's file before any work, and name the option in its errors
+        try:
+            spec.build_reference()
+        except ValueError as exc:
+            msg = str(exc)
+            raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+    folder = check_out_dir("--out", Path(args.out) / spec.name, marker="summary.json")
+    with staged_dir(folder) as tmp:
+        run, summary = execute(spec)
+        write_run_files(tmp, run, summary, figures=not args.no_figures)
     print(f"{folder}: {summary['samples']} samples, cost {summary['cost']:.3f}, "
           f"max |V| {summary['max_abs_v']:.3f} m/s, "
           f"max |W| {summary['max_abs_w']:.3f} rad/s, "
@@ -162,13 +190,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    """Exit 0 when every claim of the table holds, 1 when any fails (listed on stderr)."""
+    from boundtrack.experiments.claims import tally
     from boundtrack.experiments.reproduce import reproduce
 
+    check_out_dir("--out", args.out, marker="claims.json")
     report, claims = reproduce(args.out, progress=progress, figures=not args.no_figures)
-    ok = sum(c.holds for c in claims)
-    print(f"{report}: {ok}/{len(claims)} of the paper's claims reproduced")
+    print(f"{report}: {tally(claims)}")
     for c in claims:
-        print(f"  [{'ok' if c.holds else 'NO'}] {c.claim}: {c.ours} (paper: {c.paper})")
+        kind = ", fitted" if c.claim.fitted else ""
+        print(f"  [{'ok' if c.holds else 'NO'}] {c.claim.key}{kind}: {c.ours}; accepted {c.claim.accepted} "
+              f"(paper: {c.claim.paper})")
+    failed = [c.claim.key for c in claims if not c.holds]
+    if failed:
+        print(f"boundtrack: {len(failed)} claim(s) not reproduced: {', '.join(failed)} (see {report})",
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -256,8 +293,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = sub.add_parser("reproduce", help="reproduce every experiment of Sections 4.1-4.4 with figures and a report",
                         description="Run the six paper scenarios on the arc and pioneer plants, draw Figs. 12-14 "
-                                    "and write OUT/report.md, which puts each claim of the paper beside our number.")
-    sp.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results)")
+                                    "and write OUT/report.md, which puts each claim of the paper beside our number. "
+                                    "Exit code 1 if a claim is not reproduced.")
+    sp.add_argument("--out", default="results/reproduce", metavar="DIR",
+                    help="output folder, replaced whole when complete (default: results/reproduce)")
     sp.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     sp.set_defaults(func=_cmd_reproduce)
 
@@ -273,27 +312,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``boundtrack`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
-
-    0 on success, 2 on bad input (one line on stderr naming the field), 3 when an optional dependency is
-    missing, 130 when interrupted.
-    """
+    """Run one command; exit codes: 0 done, 1 claims not reproduced (``reproduce``), 2 bad input, 3 missing
+    optional dependency, 130 SIGINT (Ctrl-C), 143 SIGTERM. An interrupted command leaves its previous output
+    intact and no temporary folder (boundtrack.cli.interrupt)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    try:
-        return int(args.func(args))
-    except (ValueError, OSError) as exc:
-        print(f"boundtrack: error: {exc}", file=sys.stderr)
-        return 2
-    except ImportError as exc:
-        print(f"boundtrack: error: {exc}", file=sys.stderr)
-        return 3
-    except KeyboardInterrupt:
-        print("boundtrack: interrupted", file=sys.stderr)
-        return 130
+    with stop_on_signals() as done:
+        try:
+            try:
+                return int(args.func(args))
+            finally:
+                done()
+        except ValueError as exc:
+            print(f"boundtrack: error: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:  # never a raw "[Errno 17] ...": the file and the reason, on one line
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"boundtrack: error: {where}{exc.strerror or exc}", file=sys.stderr)
+            return 2
+        except ImportError as exc:
+            print(f"boundtrack: error: {exc}", file=sys.stderr)
+            return 3
+        except KeyboardInterrupt:
+            print("boundtrack: interrupted (SIGINT); previous outputs kept", file=sys.stderr)
+            return 130
+        except Terminated:
+            print("boundtrack: terminated (SIGTERM); previous outputs kept", file=sys.stderr)
+            return 143
 
 
 if __name__ == "__main__":
