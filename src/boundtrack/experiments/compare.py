@@ -38,6 +38,7 @@ from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference, from_velocities
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
+from boundtrack.report import compare_sections, write_html_report
 from boundtrack.sim import PLANTS, make_plant, simulate
 from boundtrack.sim.disturbance import ProportionalToReference
 from boundtrack.sim.metrics import summarize
@@ -496,6 +497,8 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
         write_json(tmp / "tuning.json", tuning)
         if settings.figures:
             _write_figures(tmp / "figures", rows, scenarios, paths, compute, settings)
+        write_html_report(tmp / "report.html", "boundtrack compare",
+                          compare_sections(tmp, rows, verdict, compute, scenarios, paths))
     return CompareOutcome(Path(out_dir), rows, tuning, verdict)
 
 

@@ -20,6 +20,7 @@ from boundtrack.casestudy.episode import EpisodeConfig, EpisodeResult, FaultConf
 from boundtrack.casestudy.world import World
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.io.tables import write_columns, write_rows
+from boundtrack.report import campaign_sections, write_html_report
 
 #: Columns of timeseries.csv, in order (see docs/casestudy.md).
 TIMESERIES_COLUMNS = (
@@ -119,4 +120,6 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
         fig.savefig(tmp / "distance.png", dpi=130)
         (tmp / "distance.png").replace(final / "distance.png")
     plot.close(fig)
+    write_html_report(final / "report.html", f"boundtrack reach-campaign: {world.name}, {int(episodes)} episodes",
+                      campaign_sections(final, result.episodes, agg, result.traces))
     return final, dataclasses.replace(result, aggregate=agg)

@@ -17,6 +17,7 @@ from boundtrack._version import __version__
 from boundtrack.experiments.run import execute, write_run
 from boundtrack.io.atomic import write_json, write_text
 from boundtrack.io.scenarios import PAPER_SCENARIOS, load_scenario
+from boundtrack.report import reproduce_sections, write_html_report
 from boundtrack.sim.loop import RunResult
 from boundtrack.sim.metrics import first_time_at_bound
 
@@ -197,3 +198,5 @@ def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[s
                       f"![errors]({name}/errors.png) ![gains]({name}/gains.png)", ""]
     write_text(out / "report.md", "\n".join(lines) + "\n")
     write_json(out / "claims.json", [c.__dict__ for c in claims])
+    write_html_report(out / "report.html", "boundtrack: reproduction of Serrano et al., Sections 4.1-4.4",
+                      reproduce_sections(out, runs, claims, figures=figures))
