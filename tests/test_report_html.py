@@ -15,11 +15,14 @@ import shutil
 import struct
 import sys
 from collections.abc import Iterator
+from html.parser import HTMLParser
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from boundtrack.cli.main import main
 from boundtrack.report import Image, Link, Panel, Plot, Section, Table, Trace, render_html, write_html_report
@@ -210,6 +213,44 @@ def test_cells_are_formatted_and_escaped() -> None:
     assert format_cell({"interior": 3, "v_bound": 2}) == "interior 3, v_bound 2"
     assert format_cell("<b>&") == "&lt;b&gt;&amp;"
     assert format_cell(Link("a<b", "run/summary.json")) == '<a href="run/summary.json">a&lt;b</a>'
+
+
+class _Parsed(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.tags: set[str] = set()
+        self.data: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        self.tags.add(tag)
+
+    def handle_data(self, data: str) -> None:
+        self.data.append(data)
+
+
+#: Every element the renderer writes (without plotly); any other one would have come from the text.
+PAGE_TAGS = {"html", "head", "meta", "link", "title", "style", "body", "main", "h1", "h2", "p", "nav", "ul", "li",
+             "a", "section", "div", "table", "caption", "thead", "tbody", "tr", "th", "td"}
+
+
+#: Text rich in markup: tags, entities, quotes, comments; and any Unicode text (no lone surrogates).
+MARKUP_TEXT = st.one_of(
+    st.lists(st.sampled_from(["<", ">", "&", '"', "'", "/", "=", ";", "#", "!--", "b", "script", "img", "amp",
+                              "lt", "x3c", " ", "\n", "é"]), min_size=1, max_size=12).map("".join),
+    st.text(st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=40),
+)
+
+
+@given(MARKUP_TEXT)
+def test_any_text_reaches_the_page_as_text(text: str) -> None:
+    page = render_html(text, [Section(text, paragraphs=[text], tables=[Table([{text: text}], caption=text)])],
+                       interactive=False)
+    parsed = _Parsed()
+    parsed.feed(page)
+    parsed.close()
+    assert parsed.tags <= PAGE_TAGS
+    # title, h1, nav entry, h2, paragraph, caption, column header, cell: each holds the text whole.
+    assert sum(d == text for d in parsed.data) >= 8
 
 
 @pytest.mark.parametrize("href", ["https://example.org/x", "/etc/passwd", "javascript:alert(1)", "data:,x"])

@@ -23,8 +23,7 @@ from boundtrack.sim.loop import RunResult
 #: Columns of the reproduce runs table, taken from each run's summary.json when present.
 RUN_COLUMNS = ("samples", "cost", "max_abs_v", "max_abs_w", "violations", "error_after_convergence_max",
                "convergence_time", "convergence_ratio", "status_counts")
-_REF = {"color": "#d62728", "dash": True}
-_BOUND = {"color": "#555555", "dash": True}
+REF_COLOR, BOUND_COLOR = "#d62728", "#555555"  # dotted red reference (as the PNGs), dotted grey bounds
 
 
 def _as_dict(obj: Any) -> dict[str, Any]:
@@ -65,15 +64,15 @@ def run_plots(runs: Sequence[tuple[str, RunResult]], limits: tuple[float, float]
     dotted) and the tracking error of runs along the same reference."""
     first = runs[0][1]
     t_ref = first["t"]
-    path = [Trace("reference", first["x_ref"], first["y_ref"], time=t_ref, **_REF)]
+    path = [Trace("reference", first["x_ref"], first["y_ref"], time=t_ref, dash=True, color=REF_COLOR)]
     path += [Trace(label, r["x"], r["y"], time=r["t"]) for label, r in runs]
     v = [Trace(label, r["t"], r["v"]) for label, r in runs]
     w = [Trace(label, r["t"], r["w"]) for label, r in runs]
     if limits is not None:
         span = np.array([t_ref[0], t_ref[-1]])
         for sign in (1.0, -1.0):
-            v.append(Trace("bound", span, sign * limits[0] * np.ones(2), **_BOUND))
-            w.append(Trace("bound", span, sign * limits[1] * np.ones(2), **_BOUND))
+            v.append(Trace("bound", span, sign * limits[0] * np.ones(2), dash=True, color=BOUND_COLOR))
+            w.append(Trace("bound", span, sign * limits[1] * np.ones(2), dash=True, color=BOUND_COLOR))
     err = [Trace(label, r["t"], r["error"]) for label, r in runs]
     return [Plot(f"{title}: path", "x [m]", [Panel("y [m]", path)], equal_aspect=True),
             Plot(f"{title}: commands sent and tracking error", "t [s]",
@@ -145,7 +144,7 @@ def compare_sections(folder: str | Path, rows: Sequence[Mapping[str, Any]], verd
     subs = []
     for sc in scenarios:
         ref = sc.reference
-        traces = [Trace("reference", ref.xy[:, 0], ref.xy[:, 1], time=ref.t, **_REF)]
+        traces = [Trace("reference", ref.xy[:, 0], ref.xy[:, 1], time=ref.t, dash=True, color=REF_COLOR)]
         for ctl, xy in paths.get(sc.name, {}).items():
             xy = np.asarray(xy, dtype=float)
             traces.append(Trace(ctl, xy[:, 0], xy[:, 1], time=ref.sample_time * np.arange(len(xy))))
