@@ -22,6 +22,7 @@ from boundtrack.casestudy.slam import LINE
 from boundtrack.casestudy.world import World
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.io.tables import write_columns, write_rows
+from boundtrack.report import campaign_sections, write_html_report
 from boundtrack.spec import ConstrainedSpec
 
 #: Columns of timeseries.csv, in order (see docs/casestudy.md).
@@ -158,4 +159,6 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
                                                         f"success {100 * agg['success_rate']:.0f} %")
         fig.savefig(tmp / "distance.png", dpi=130)
         plot.close(fig)
+        write_html_report(tmp / "report.html", f"boundtrack reach-campaign: {world.name}, {int(episodes)} episodes",
+                          campaign_sections(tmp, result.episodes, agg, result.traces))
     return final, dataclasses.replace(result, aggregate=agg)

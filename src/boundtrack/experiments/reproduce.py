@@ -16,6 +16,7 @@ from boundtrack._version import __version__
 from boundtrack.experiments.claims import Outcome, cell, evaluate, tally
 from boundtrack.experiments.run import execute, write_run
 from boundtrack.io.atomic import staged_dir, write_json, write_text
+from boundtrack.report import reproduce_sections, write_html_report
 from boundtrack.sim.loop import RunResult
 from boundtrack.spec import PAPER_SCENARIOS, RunSpec, load_spec, with_changes
 
@@ -127,3 +128,5 @@ def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[s
                       f"![errors]({name}/errors.png) ![gains]({name}/gains.png)", ""]
     write_text(out / "report.md", "\n".join(lines) + "\n")
     write_json(out / "claims.json", [c.as_dict() for c in claims])
+    write_html_report(out / "report.html", "boundtrack: reproduction of Serrano et al., Sections 4.1-4.4",
+                      reproduce_sections(out, runs, claims, figures=figures))

@@ -44,6 +44,7 @@ from boundtrack.experiments.compare.tuning import (
 )
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
+from boundtrack.report import compare_sections, write_html_report
 from boundtrack.spec import kinds
 
 T = TypeVar("T")
@@ -188,6 +189,8 @@ def _compare_into(folder: Path, settings: CompareSettings, progress: Progress | 
     write_json(folder / "tuning.json", tuning)
     if settings.figures:
         _write_figures(folder / "figures", rows, scenarios, paths, compute, settings)
+    write_html_report(folder / "report.html", "boundtrack compare",
+                      compare_sections(folder, rows, verdict, compute, scenarios, paths))
     return CompareOutcome(folder, rows, tuning, verdict)
 
 
