@@ -11,13 +11,23 @@ Public API::
     sol = boundtrack.solve_gains(prob)            # method="exact" | "slsqp" | "trust-constr"
     ctrl = boundtrack.ConstrainedController(boundtrack.Limits(0.5, 0.45), 0.1)
     cmd = ctrl.step((x, y, th), reference, n)      # cmd.v, cmd.w always inside the bounds
+    ref = boundtrack.from_path(xy, 0.1, boundtrack.PathLimits(0.5, 0.45, a_max=0.5))  # points -> fastest reference
 """
 
 from boundtrack._version import __version__
 from boundtrack.control import Command, ConstrainedController, Controller, FixedGainController, Status
 from boundtrack.core.law import GainProblem
-from boundtrack.core.params import GainBounds, Limits
-from boundtrack.core.reference import Reference, figure_eight, from_samples, from_segments, from_velocities, square
+from boundtrack.core.params import GainBounds, Limits, PathLimits
+from boundtrack.core.path import from_path
+from boundtrack.core.reference import (
+    LimitViolation,
+    Reference,
+    figure_eight,
+    from_samples,
+    from_segments,
+    from_velocities,
+    square,
+)
 from boundtrack.sim import ActuatorLimits, RunResult, make_plant, simulate
 from boundtrack.sim.disturbance import GaussianNoise, ProportionalToReference, WheelSlip
 from boundtrack.sim.metrics import summarize
@@ -27,6 +37,7 @@ __all__ = [
     "__version__", "GainProblem", "GainSolution", "solve_gains", "Limits", "GainBounds",
     "Command", "Controller", "ConstrainedController", "FixedGainController", "Status",
     "Reference", "from_segments", "from_velocities", "from_samples", "square", "figure_eight",
+    "from_path", "PathLimits", "LimitViolation",
     "simulate", "RunResult", "make_plant", "ActuatorLimits", "ProportionalToReference", "GaussianNoise",
     "WheelSlip", "summarize",
 ]

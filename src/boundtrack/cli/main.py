@@ -39,7 +39,20 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 def _scenario_from_args(args: argparse.Namespace):
     from boundtrack.io.scenarios import load_scenario, scenario_from_dict
 
-    if args.reference is not None:
+    if args.path is not None:
+        if args.scenario is not None or args.reference is not None:
+            raise ValueError("--path: give either SCENARIO|FILE.toml, --reference FILE.csv or --path FILE.csv")
+        path = Path(args.path)
+        scn = scenario_from_dict({"name": args.name or path.stem, "reference": {"kind": "path", "path": str(path)}},
+                                 source="--path")
+        try:  # checks the file now, so that its errors name the option
+            ref = scn.replace(sample_time=args.sample_time or scn.sample_time,
+                              allow_infeasible_reference=True).build_reference()
+        except ValueError as exc:
+            raise ValueError(f"--path: {exc}") from None
+        if args.start is None:  # default start: on the path's first point with its heading
+            scn = scn.replace(start=(float(ref.xy[0, 0]), float(ref.xy[0, 1]), float(ref.theta[0])))
+    elif args.reference is not None:
         if args.scenario is not None:
             raise ValueError("run: give either SCENARIO|FILE.toml or --reference FILE.csv, not both")
         path = Path(args.reference)
@@ -66,6 +79,22 @@ def _scenario_from_args(args: argparse.Namespace):
 
         scn = scn.replace(limits=Limits(args.v_max if args.v_max is not None else scn.limits.v_max,
                                         args.w_max if args.w_max is not None else scn.limits.w_max))
+    path_limits = {"track_width": args.track_width, "wheel_speed_max": args.wheel_speed_max}
+    if args.accel_max is not None:
+        path_limits["a_max"], path_limits["alpha_max"] = _floats(args.accel_max, 2, "--accel-max")
+    options = {"a_max": "--accel-max", "alpha_max": "--accel-max", "wheel_speed_max": "--wheel-speed-max",
+               "track_width": "--track-width"}
+    given = [k for k, v in path_limits.items() if v is not None]
+    for key in given:
+        if not path_limits[key] > 0:  # also refuses NaN
+            raise ValueError(f"{options[key]}: must be > 0, got {path_limits[key]}")
+    if (args.track_width is None) != (args.wheel_speed_max is None):
+        raise ValueError("--wheel-speed-max, --track-width: give both (wheel speeds are V +- W B/2)")
+    if given:
+        if scn.reference["kind"] != "path":
+            raise ValueError(f"{options[given[0]]}: used to time a path (--path, or [reference] kind = \"path\"); "
+                             "the controller does not take acceleration or wheel-speed limits yet")
+        scn = scn.with_section("reference", **path_limits)
     if args.controller is not None:
         scn = scn.replace(controller={"kind": args.controller})
     scn = scn.with_section("controller", method=args.method, heading_lookahead=args.heading_lookahead,
@@ -134,6 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a name from 'boundtrack scenarios' or a TOML file")
     sp.add_argument("--reference", metavar="FILE.csv",
                     help="a reference path: CSV with columns t,x,y[,theta] (s, m, m, rad)")
+    sp.add_argument("--path", metavar="FILE.csv",
+                    help="a geometric path: CSV with columns x,y (m), no time, timed as the fastest reference within "
+                         "the limits (smoothed by a spline)")
     sp.add_argument("--name", help="run name (folder under --out); default: the scenario's or the CSV's stem")
     sp.add_argument("--start", metavar="X,Y,THETA", help="robot start pose (m, m, rad); default: the scenario's, "
                     "or the CSV's first point and heading")
@@ -148,6 +180,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--sample-time", type=float, metavar="T0", help="sample time T0 in s")
     sp.add_argument("--v-max", type=float, help="bound on |V|, m/s")
     sp.add_argument("--w-max", type=float, help="bound on |W|, rad/s")
+    sp.add_argument("--accel-max", metavar="A,ALPHA",
+                    help="bounds on |dV/dt| (m/s^2) and |dW/dt| (rad/s^2), used to time --path")
+    sp.add_argument("--wheel-speed-max", type=float, metavar="U",
+                    help="bound on the wheel speeds |V +- W B/2| (m/s), with --track-width; used to time --path")
+    sp.add_argument("--track-width", type=float, metavar="B", help="distance between the wheels (m)")
     sp.add_argument("--kv-min", type=float, help="lower bound of kv (default 0.92)")
     sp.add_argument("--kw-min", type=float, help="lower bound of kw (default 0.94)")
     sp.add_argument("--kv-max", type=float, help="upper bound of kv (default 1)")

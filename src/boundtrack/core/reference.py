@@ -1,30 +1,98 @@
 """Reference trajectories sampled at the controller's sample time (SPEC §5).
 
-A :class:`Reference` holds, one row per sample n = 0..N-1, the time ``t`` (s), the position ``pd(n)`` (m),
-the heading ``theta_d(n)`` (rad) and the feed-forward velocities of Eqs. 13-14 (m/s, rad/s).
+A :class:`Reference` holds, one row per sample n = 0..N-1, the absolute time ``t`` (s), the position ``pd(n)``
+(m), the heading ``theta_d(n)`` (rad) and the feed-forward velocities of Eqs. 13-14 (m/s, rad/s), with a
+documented behaviour past its last sample (``end``) and a check of what it asks of a robot
+(:meth:`Reference.first_violation`).
 Builders: :func:`from_velocities` (Eq. 12), :func:`from_segments`, :func:`square`, :func:`figure_eight`,
-:func:`from_samples` (a user's time-stamped path, resampled).
+:func:`from_samples` (a user's time-stamped path, resampled); :func:`boundtrack.core.path.from_path` times a
+geometric path.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from boundtrack.core.angles import wrap_array
-from boundtrack.core.params import check_finite, check_positive
+from boundtrack.core.params import PathLimits, check_finite, check_positive
 
 Point = tuple[float, float]
+
+#: What a reference does past its last sample: ``hold`` its last point with zero feed-forward, or ``error``.
+END_POLICIES: tuple[str, ...] = ("hold", "error")
+
+# Relative slack of the feasibility check: float round-off of a reference built exactly at a limit.
+_FEASIBILITY_RTOL = 1e-9
+
+
+class ReferenceState(NamedTuple):
+    """The reference at one sample: position (m), heading (rad) and feed-forward ``v`` (m/s), ``w`` (rad/s)."""
+
+    x: float
+    y: float
+    theta: float
+    v: float
+    w: float
+
+
+@dataclass(frozen=True)
+class LimitViolation:
+    """The first sample at which a reference asks more than a limit allows (:meth:`Reference.first_violation`).
+
+    ``limit`` is the field of :class:`~boundtrack.core.params.PathLimits` (``v_max``, ``w_max``, ``a_max``,
+    ``alpha_max`` or ``wheel_speed_max``); ``value`` is what the reference needs there, ``bound`` the limit
+    (units of the limit); ``time`` the absolute time (s) of ``sample``.
+    """
+
+    time: float
+    sample: int
+    limit: str
+    value: float
+    bound: float
+
+    @property
+    def quantity(self) -> str:
+        return _QUANTITIES[self.limit][0]
+
+    @property
+    def unit(self) -> str:
+        return _QUANTITIES[self.limit][1]
+
+    def __str__(self) -> str:
+        return (f"reference: needs {self.quantity} = {self.value:.4g} {self.unit} at t = {self.time:.4g} s, "
+                f"above {self.limit} = {self.bound:g} {self.unit}")
+
+
+_QUANTITIES: dict[str, tuple[str, str]] = {
+    "v_max": ("|V|", "m/s"),
+    "w_max": ("|W|", "rad/s"),
+    "wheel_speed_max": ("wheel speed |V| + |W| b/2", "m/s"),
+    "a_max": ("|dV/dt|", "m/s^2"),
+    "alpha_max": ("|dW/dt|", "rad/s^2"),
+}
 
 
 @dataclass(frozen=True, eq=False)
 class Reference:
     """A sampled reference. Arrays are time-major: ``t (N,)``, ``xy (N, 2)``, ``theta (N,)``, ``v (N,)``, ``w (N,)``.
 
-    ``v`` and ``w`` are the velocities of Eqs. 13-14 at each sample (the last sample repeats the one before).
+    ``t`` is absolute time (s): ``t[n] = t[0] + n T0`` with ``t[0]`` the time of the first sample (a CSV starting
+    at 12.5 s keeps ``t[0] = 12.5``). ``v`` and ``w`` are the velocities of Eqs. 13-14 at each sample (the last
+    sample repeats the one before).
+
+    ``end`` says what the reference is past its last sample N-1 (the law's window reads ``pd(n+1)``,
+    ``pd(n+2)``, so the last two samples of a run always look past it):
+
+    - ``"hold"`` (default): the last point and heading are held with zero feed-forward, ``pd(n) = pd(N-1)``,
+      ``v = w = 0`` for n > N-1: the reference stops there and so does a robot that tracks it;
+    - ``"error"``: asking for a sample past N-1 raises ``ValueError`` naming the sample (a client that must
+      never run past its plan; with the law's window of three points the last usable sample is N-3).
     """
 
     sample_time: float
@@ -33,9 +101,12 @@ class Reference:
     theta: np.ndarray
     v: np.ndarray
     w: np.ndarray
+    end: str = "hold"
 
     def __post_init__(self) -> None:
         check_positive("sample_time", self.sample_time)
+        if self.end not in END_POLICIES:
+            raise ValueError(f"end: expected one of {', '.join(END_POLICIES)}, got {self.end!r}")
         n = self.xy.shape[0]
         if self.xy.ndim != 2 or self.xy.shape[1] != 2:
             raise ValueError(f"xy: expected shape (N, 2), got {self.xy.shape}")
@@ -48,6 +119,9 @@ class Reference:
         for name in ("t", "xy", "theta", "v", "w"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"{name}: reference contains NaN or inf")
+        grid = self.t[0] + self.sample_time * np.arange(n)
+        if not np.allclose(self.t, grid, rtol=0.0, atol=1e-9 * max(1.0, float(np.max(np.abs(grid))))):
+            raise ValueError(f"t: expected one sample every sample_time = {self.sample_time} s from t[0] = {self.t[0]}")
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -57,37 +131,97 @@ class Reference:
         """Time from the first to the last sample, s."""
         return float(self.t[-1] - self.t[0])
 
-    def point(self, n: int) -> Point:
-        """``pd(n)``; beyond the last sample the last step is extrapolated linearly (SPEC §2)."""
+    def with_end(self, end: str) -> Reference:
+        """The same samples with another end policy (``"hold"`` or ``"error"``)."""
+        return dataclasses.replace(self, end=end)
+
+    def _index(self, n: int) -> int:
+        """Row of sample ``n`` under the end policy (raises for n < 0, and past the end with ``error``)."""
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"n: sample index must be >= 0, got {n}")
         last = len(self) - 1
         if n <= last:
-            x, y = self.xy[n]
-            return float(x), float(y)
-        k = n - last
-        x1, y1 = self.xy[last]
-        x0, y0 = self.xy[last - 1]
-        return float(x1 + k * (x1 - x0)), float(y1 + k * (y1 - y0))
+            return n
+        if self.end == "error":
+            raise ValueError(f"reference: sample {n} (t = {self.t[0] + n * self.sample_time:.4g} s) is past the last "
+                             f"sample {last} (t = {self.t[-1]:.4g} s) and the reference's end policy is 'error'")
+        return last
+
+    def point(self, n: int) -> Point:
+        """``pd(n)`` (m); past the last sample the end policy applies (held, or ``ValueError``)."""
+        x, y = self.xy[self._index(n)]
+        return float(x), float(y)
 
     def window(self, n: int) -> tuple[Point, Point, Point]:
-        """``(pd(n), pd(n+1), pd(n+2))``, the three points the law of SPEC §2 needs at sample n."""
+        """``(pd(n), pd(n+1), pd(n+2))``, the three points the law of SPEC §2 needs at sample n.
+
+        Past the end the last point is held (zero feed-forward: ``pd(n+1) - pd(n) = 0``) or, with
+        ``end = "error"``, ``ValueError`` is raised.
+        """
         return self.point(n), self.point(n + 1), self.point(n + 2)
+
+    def state(self, n: int) -> ReferenceState:
+        """Position, heading and feed-forward (Eqs. 12-14) at sample n; past the end held with ``v = w = 0``."""
+        k = self._index(n)
+        x, y = self.xy[k]
+        if n > len(self) - 1:
+            return ReferenceState(float(x), float(y), float(self.theta[k]), 0.0, 0.0)
+        return ReferenceState(float(x), float(y), float(self.theta[k]), float(self.v[k]), float(self.w[k]))
 
     def speeds(self) -> np.ndarray:
         """``|pd(n+1) - pd(n)| / T0`` for n = 0..N-2, m/s: the speed a robot needs to stay on it."""
         return np.hypot(*np.diff(self.xy, axis=0).T) / self.sample_time
 
-    def first_infeasible_time(self, v_max: float) -> float | None:
-        """Time (s) of the first sample whose step needs more than ``v_max``, or None if none does."""
-        bad = np.flatnonzero(self.speeds() > v_max * (1.0 + 1e-9))
-        return None if bad.size == 0 else float(self.t[bad[0]])
+    def first_violation(self, limits: PathLimits) -> LimitViolation | None:
+        """The earliest sample at which the reference asks more than ``limits`` allow, or None.
+
+        What a robot needs to follow the samples, n = 0..N-2 (the last sample repeats the one before):
+
+        - speed ``V(n) = |pd(n+1) - pd(n)| / T0`` against ``v_max``;
+        - turn rate ``W(n) = wrap(theta_d(n+1) - theta_d(n)) / T0`` (Eq. 14) against ``w_max``;
+        - wheel speeds ``V(n) + |W(n)| b/2`` against ``wheel_speed_max`` (when given);
+        - accelerations ``(v(n+1) - v(n)) / T0`` and ``(w(n+1) - w(n)) / T0`` of the feed-forward of
+          Eqs. 13-14 against ``a_max`` and ``alpha_max`` (when given), reported at sample n+1.
+
+        A value counts as a violation when it exceeds the limit by more than a relative 1e-9 (round-off).
+        Ties at one sample are reported in the order above.
+        """
+        first: LimitViolation | None = None
+        for name, values, bound, shift in self.demands(limits):
+            bad = np.flatnonzero(values > bound * (1.0 + _FEASIBILITY_RTOL))
+            if bad.size and (first is None or bad[0] + shift < first.sample):
+                k = int(bad[0])
+                first = LimitViolation(time=float(self.t[k + shift]), sample=k + shift, limit=name,
+                                       value=float(values[k]), bound=float(bound))
+        return first
+
+    def demands(self, limits: PathLimits) -> list[tuple[str, np.ndarray, float, int]]:
+        """What the reference asks for each enabled limit of ``limits`` (see :meth:`first_violation`).
+
+        One ``(limit, values, bound, offset)`` per limit: ``values[k]`` belongs to sample ``k + offset``;
+        speeds and turn rates have N-1 values (offset 0), accelerations N-2 (offset 1).
+        """
+        t0 = self.sample_time
+        speed = self.speeds()
+        turn = np.abs(self.w[:-1])
+        out: list[tuple[str, np.ndarray, float, int]] = [("v_max", speed, limits.v_max, 0),
+                                                         ("w_max", turn, limits.w_max, 0)]
+        if limits.wheel_speed_max is not None and limits.track_width is not None:
+            out.append(("wheel_speed_max", speed + 0.5 * limits.track_width * turn, limits.wheel_speed_max, 0))
+        if limits.a_max is not None:
+            out.append(("a_max", np.abs(np.diff(self.v[:-1])) / t0, limits.a_max, 1))
+        if limits.alpha_max is not None:
+            out.append(("alpha_max", np.abs(np.diff(self.w[:-1])) / t0, limits.alpha_max, 1))
+        return out
 
     def shifted(self, n: int) -> Reference:
-        """The reference from sample n on, time re-based to 0 (used when a plan is replanned)."""
-        return _make(self.xy[n:], self.theta[n:], self.sample_time)
+        """The reference from sample n on, keeping its absolute time (used when a plan is replanned)."""
+        return _make(self.xy[n:], self.theta[n:], self.sample_time, float(self.t[n]), end=self.end)
 
 
-def _make(xy: np.ndarray, theta: np.ndarray, sample_time: float, t0: float = 0.0) -> Reference:
-    """Assemble a Reference, computing Eqs. 13-14 from positions and headings."""
+def _make(xy: np.ndarray, theta: np.ndarray, sample_time: float, t0: float = 0.0, *, end: str = "hold") -> Reference:
+    """Assemble a Reference starting at absolute time ``t0`` (s), computing Eqs. 13-14 from positions and headings."""
     xy = np.ascontiguousarray(xy, dtype=float)
     theta = np.ascontiguousarray(theta, dtype=float)
     n = xy.shape[0]
@@ -99,7 +233,7 @@ def _make(xy: np.ndarray, theta: np.ndarray, sample_time: float, t0: float = 0.0
     w[:-1] = wrap_array(np.diff(theta)) / sample_time
     v[-1], w[-1] = v[-2], w[-2]
     t = t0 + sample_time * np.arange(n)
-    return Reference(sample_time=float(sample_time), t=t, xy=xy, theta=theta, v=v, w=w)
+    return Reference(sample_time=float(sample_time), t=t, xy=xy, theta=theta, v=v, w=w, end=end)
 
 
 def from_velocities(
@@ -189,7 +323,8 @@ def from_samples(
     """Resample a user's path ``(t (M,), xy (M, 2)[, theta (M,)])`` at ``sample_time`` by linear interpolation.
 
     ``t`` must be strictly increasing. Without ``theta`` the heading is the direction of motion between
-    consecutive resampled points (held over stops). Time is re-based so the reference starts at t = 0.
+    consecutive resampled points (held over stops). The reference keeps the absolute time of the first
+    sample: ``t[0]`` of the result is ``t[0]`` of the input.
     """
     t0 = check_positive("sample_time", sample_time)
     t = np.asarray(t, dtype=float)
@@ -220,7 +355,7 @@ def from_samples(
         th = np.interp(tq, t, np.unwrap(theta))
     else:
         th = _heading_of_motion(rxy)
-    return _make(rxy, th, t0)
+    return _make(rxy, th, t0, float(t[0]))
 
 
 def _heading_of_motion(xy: np.ndarray) -> np.ndarray:

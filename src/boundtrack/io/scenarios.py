@@ -20,14 +20,17 @@ from boundtrack.control import ConstrainedController, FixedGainController
 from boundtrack.control.base import Controller
 from boundtrack.core import reference as refs
 from boundtrack.core.law import LOOKAHEADS
-from boundtrack.core.params import GainBounds, Limits, check_finite, check_positive
+from boundtrack.core.params import GainBounds, Limits, PathLimits, check_finite, check_positive
+from boundtrack.core.path import from_path
 from boundtrack.core.reference import Reference
-from boundtrack.io.reference_csv import read_reference_csv
+from boundtrack.io.reference_csv import read_path_csv, read_reference_csv
 from boundtrack.sim.disturbance import Disturbance, GaussianNoise, ProportionalToReference, WheelSlip
 from boundtrack.sim.plants import PLANTS, ActuatorLimits, make_plant
 from boundtrack.solvers import METHODS
 
-REFERENCE_KINDS = ("segments", "square", "figure-eight", "csv")
+REFERENCE_KINDS = ("segments", "square", "figure-eight", "csv", "path")
+#: Keys of ``[reference] kind = "path"`` that time the path with :func:`boundtrack.core.path.from_path`.
+PATH_LIMIT_KEYS = ("a_max", "alpha_max", "wheel_speed_max", "track_width")
 CONTROLLER_KINDS = ("constrained", "fixed")
 DISTURBANCE_KINDS = ("none", "eq26", "gaussian", "slip")
 
@@ -35,7 +38,8 @@ _TOP = {"name", "description", "sample_time", "start", "limits", "reference", "c
         "disturbance", "metrics", "allow_infeasible_reference"}
 _SECTIONS: dict[str, set[str]] = {
     "limits": {"v_max", "w_max"},
-    "reference": {"kind", "start", "theta0", "segments", "side", "speed", "laps", "ccw", "center", "size", "path"},
+    "reference": {"kind", "start", "theta0", "segments", "side", "speed", "laps", "ccw", "center", "size", "path",
+                  *PATH_LIMIT_KEYS},
     "controller": {"kind", "method", "heading_lookahead", "kv_min", "kw_min", "kv_max", "kw_max", "kv", "kw",
                    "keep_curvature", "clip"},
     "plant": {"kind", "actuator_v_max", "actuator_w_max"},
@@ -73,8 +77,15 @@ class Scenario:
         return self.replace(**{section: new})
 
     # -- builders -------------------------------------------------------------------------------------
+    def path_limits(self) -> PathLimits:
+        """The limits a reference is checked against: ``[limits]`` and, for ``kind = "path"``, its timing limits."""
+        r = self.reference
+        extra = {k: r[k] for k in PATH_LIMIT_KEYS if k in r} if r["kind"] == "path" else {}
+        return PathLimits.from_limits(self.limits, **extra)
+
     def build_reference(self) -> Reference:
-        """The sampled reference (refused if faster than v_max unless ``allow_infeasible_reference``)."""
+        """The sampled reference, refused if it needs more than :meth:`path_limits` allow (speed, turn rate, and
+        for a path its accelerations and wheel speeds) unless ``allow_infeasible_reference``."""
         r = self.reference
         t0 = self.sample_time
         kind = r["kind"]
@@ -91,15 +102,18 @@ class Scenario:
             path = Path(r["path"])
             if not path.is_absolute() and self.base_dir is not None:
                 path = self.base_dir / path
-            ref = read_reference_csv(path, t0)
+            if kind == "csv":
+                ref = read_reference_csv(path, t0)
+            else:
+                xy = read_path_csv(path)
+                try:
+                    ref = from_path(xy, t0, self.path_limits())
+                except ValueError as exc:
+                    raise ValueError(f"{path}: {exc}") from None
         if not self.allow_infeasible_reference:
-            bad = ref.first_infeasible_time(self.limits.v_max)
+            bad = ref.first_violation(self.path_limits())
             if bad is not None:
-                k = int(round(bad / t0))
-                need = float(ref.speeds()[k])
-                raise ValueError(
-                    f"reference: needs {need:.4g} m/s at t = {bad:.4g} s, above v_max = {self.limits.v_max} m/s "
-                    "(use --allow-infeasible-reference to run it anyway)")
+                raise ValueError(f"{bad} (use --allow-infeasible-reference to run it anyway)")
         return ref
 
     def build_controller(self) -> Controller:
@@ -192,6 +206,17 @@ def _validated(s: Scenario) -> Scenario:
         r["segments"] = [_num_list(seg, 3, f"reference.segments[{i}]") for i, seg in enumerate(segs)]
     if kind == "csv":
         _expect(isinstance(r.get("path"), str), "reference.path: expected the path of a CSV file (t,x,y[,theta])")
+    if kind == "path":
+        _expect(isinstance(r.get("path"), str), "reference.path: expected the path of a CSV file (x,y)")
+    for key in PATH_LIMIT_KEYS:
+        if key in r:
+            _expect(kind == "path", f"reference.{key}: only for kind = \"path\" (it times the path)")
+            r[key] = check_positive(f"reference.{key}", _number(r[key], f"reference.{key}"))
+    if kind == "path":
+        try:
+            PathLimits.from_limits(s.limits, **{k: r[k] for k in PATH_LIMIT_KEYS if k in r})
+        except ValueError as exc:
+            raise ValueError(f"reference.{exc}") from None
     c = _kind(s.controller, "controller", "constrained", CONTROLLER_KINDS)
     if "method" in c:
         _expect(c["method"] in METHODS, f"controller.method: expected one of {', '.join(METHODS)}, got {c['method']!r}")

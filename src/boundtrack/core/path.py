@@ -1,0 +1,424 @@
+"""Geometric paths to timed references: smoothing spline, curvature, and the time-optimal speed profile (issue 9).
+
+A planner or a recording gives points ``(x, y)`` without time. :func:`from_path` turns them into the fastest
+:class:`~boundtrack.core.reference.Reference` a differential-drive robot can follow within
+:class:`~boundtrack.core.params.PathLimits`, in four steps:
+
+1. **Smoothing** (:func:`smooth_path`). A cubic smoothing spline ``r(u) = (x(u), y(u))`` is fitted to the points
+   (:func:`scipy.interpolate.make_splprep`) with the smoothing condition ``sum_i |r(u_i) - p_i|^2 <= M sigma^2``
+   (M points p_i; sigma the standard deviation of the points about the path, m; the chord-length parameters
+   u_i follow the points along the path, so only the noise normal to it is left to absorb). Unless given,
+   sigma^2 is 1.5 times (``NOISE_MARGIN``) the noise variance estimated by :func:`estimate_noise` (the spread of
+   the point-to-point change of
+   each point's distance from the chord of its neighbours: a constant curvature cancels in it, a polyline's
+   few corners do not move it); noise-free points (sigma = 0) are interpolated. The spline is measured by arc
+   length s and resampled on a grid ``s_i``: coarse or noisy waypoints are followed as a smooth (C2) curve,
+   never as a polyline; the sharp corner of a polyline becomes a tight curve the robot slows down for (a
+   larger ``smoothing`` rounds it more).
+
+2. **Geometry.** Heading ``theta(s) = atan2(y', x')``, curvature and its derivative along the path::
+
+       kappa = (x' y'' - y' x'') / D^(3/2),   D = x'^2 + y'^2                       (derivatives in u)
+       dkappa/ds = [(x' y''' - y' x''') D - 3 (x' y'' - y' x'') (x' x'' + y' y'')] / D^3
+
+3. **Speed profile** (:func:`speed_profile`). With ``x = V^2`` and ``u = dV/dt = (1/2) dx/ds`` (forward motion,
+   V >= 0), and ``W = kappa V``, ``dW/dt = kappa' V^2 + kappa dV/dt``, every limit is linear in (x, u)::
+
+       x <= v_max^2,   x <= (w_max / |kappa|)^2,   x <= (wheel_speed_max / (1 + |kappa| b / 2))^2,
+       |u| <= a_max,   |kappa' x + kappa u| <= alpha_max.
+
+   On the grid, u is constant on each step ``[s_i, s_i+1]`` (``x_i+1 = x_i + 2 ds u_i``, constant acceleration
+   between nodes) and the limits hold at each node (collocation). The time-optimal profile is found by
+   reachability analysis (TOPP-RA, Pham & Pham, IEEE T-RO 2018) solved in closed form for these few linear
+   constraints: a backward pass computes the largest ``X_i`` from which the end can still be reached
+   (``x_N-1 <= end_speed^2``), ``X_i = max {x <= cap_i : exists u feasible at i with 0 <= x + 2 ds u <= X_i+1}``,
+   which without ``alpha_max`` is the classical ``X_i = min(cap_i, X_i+1 + 2 a_max ds)``; a forward pass from
+   ``x_0 = start_speed^2`` then takes the largest feasible u at every node, ``x_i+1 = min(X_i+1, x_i + 2 ds u_max)``
+   (the classical ``v_i+1^2 <= v_i^2 + 2 a ds``). The angular-acceleration limit is thereby held exactly at the
+   nodes, not by a conservative bound. Time follows from constant acceleration on each step,
+   ``t_i+1 - t_i = 2 ds / (V_i + V_i+1)`` (the integral of ds / V).
+
+4. **Sampling.** The profile is slowed uniformly by the smallest factor ``lambda >= 1`` that makes its duration a
+   whole number K of sample times (V and W scale by 1/lambda, accelerations by 1/lambda^2, so every limit still
+   holds), and ``s(t)`` is sampled at ``t = t_start + k T0``, k = 0..K. The sampled reference is then checked with
+   :meth:`Reference.first_violation` against the very same limits; if a finite difference between samples still
+   exceeds a limit (the limits hold exactly at the nodes, the check reads chords and averages between samples),
+   lambda is raised by the excess (``value / bound`` for speeds, its square root for accelerations) and the path
+   sampled again, so the returned reference always passes the check.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import BSpline, CubicHermiteSpline, make_splprep
+
+from boundtrack.core.params import PathLimits, check_finite, check_positive
+from boundtrack.core.reference import Reference, _make
+
+#: Points closer than this (m) to the previous one are dropped as duplicates.
+DUPLICATE_EPS = 1e-9
+# Grid of the speed profile: ds is at most this fraction of the point spacing and of v_max T0, and the
+# number of steps lies in [_MIN_STEPS, _MAX_STEPS].
+_GRID_PER_SPACING = 0.5
+_GRID_PER_SAMPLE = 0.25
+_MIN_STEPS = 200
+_MAX_STEPS = 200_000
+_MAX_RETIMES = 20
+#: The smoothing condition uses NOISE_MARGIN times the estimated noise variance. FITPACK makes the residual equal
+#: to s: an s below the points' true noise lets the spline follow the noise (tight curls at the ends of a noisy
+#: path), an s above it pulls the curve off by about sqrt(s / (M sigma^2) - 1) sigma. The estimate spreads by
+#: 10-25 % on a hundred points; 1.5 keeps clear of the first failure. Measured on Section 4.1's circle, 151
+#: points with 1 cm of noise, 12 seeds: the timed reference lies 0.24-0.7 cm (RMS) from the true circle.
+NOISE_MARGIN = 1.5
+# Largest heading change (rad) between two nodes of the grid: tight curves get a finer grid.
+_TURN_PER_STEP = 0.01
+# An estimated sigma below this fraction of the spacing is round-off of noise-free points: interpolate.
+_ROUND_OFF = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class SmoothPath:
+    """A smoothing spline of the user's points, measured by arc length.
+
+    ``spline`` maps the spline parameter u in [0, 1] to (x, y) (shape (2,) per u); ``length`` is the arc length (m);
+    ``sigma`` the point noise (m) the smoothing allowed; ``spacing`` the median spacing of the points (m).
+    :meth:`u_of_s` maps arc length to u.
+    """
+
+    spline: BSpline
+    length: float
+    sigma: float
+    spacing: float
+    _u_of_s: CubicHermiteSpline
+
+    def u_of_s(self, s: np.ndarray) -> np.ndarray:
+        """Spline parameter at arc length ``s`` (m), shape of ``s`` (cubic Hermite on the arc-length table)."""
+        return np.asarray(self._u_of_s(np.clip(s, 0.0, self.length)))
+
+    def geometry(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(xy (n, 2) m, theta (n,) rad unwrapped, kappa (n,) 1/m, dkappa/ds (n,) 1/m^2)`` at arc lengths ``s``."""
+        u = self.u_of_s(np.asarray(s, dtype=float))
+        xy = np.asarray(self.spline(u)).T
+        d1, d2, d3 = (np.asarray(self.spline(u, nu=k)) for k in (1, 2, 3))
+        xp, yp = d1
+        xpp, ypp = d2
+        xppp, yppp = d3
+        dd = xp * xp + yp * yp
+        cross = xp * ypp - yp * xpp
+        kappa = cross / dd**1.5
+        dkappa = ((xp * yppp - yp * xppp) * dd - 3.0 * cross * (xp * xpp + yp * ypp)) / dd**3
+        theta = np.unwrap(np.arctan2(yp, xp))
+        return xy, theta, kappa, dkappa
+
+
+def _clean_points(xy: np.ndarray) -> np.ndarray:
+    pts = np.asarray(xy, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"xy: expected shape (M, 2), got {pts.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(pts), axis=1))
+    if bad.size:
+        raise ValueError(f"xy: NaN or inf at row {bad[0]}")
+    keep = np.concatenate(([True], np.hypot(*np.diff(pts, axis=0).T) > DUPLICATE_EPS))
+    pts = pts[keep]
+    if pts.shape[0] < 2:
+        raise ValueError("xy: needs at least 2 distinct points")
+    return pts
+
+
+def estimate_noise(xy: np.ndarray) -> float:
+    """Robust standard deviation (m) of points about a smooth path: ``1.4826 MAD(d_i+1 - d_i) / sqrt(5)``.
+
+    ``d_i`` is the signed distance of point i from the chord of points i-1 and i+1, which removes the spacing of
+    the points along the path; for independent noise ``n`` of standard deviation sigma normal to the path,
+    ``d_i ~= n_i - (n_i-1 + n_i+1) / 2``, so ``d_i+1 - d_i`` has variance ``(2.25 + 2.25 + 0.25 + 0.25) sigma^2``,
+    while a smooth path's own share (its curvature's change over three spacings) is negligible and a constant
+    curvature cancels exactly. The median absolute deviation ignores the few large values a polyline's corners
+    give. Returns 0 for fewer than 4 points.
+    """
+    pts = np.asarray(xy, dtype=float)
+    if pts.shape[0] < 4:
+        return 0.0
+    chord = pts[2:] - pts[:-2]
+    rel = pts[1:-1] - pts[:-2]
+    norm = np.maximum(np.hypot(chord[:, 0], chord[:, 1]), DUPLICATE_EPS)
+    dd = np.diff((chord[:, 0] * rel[:, 1] - chord[:, 1] * rel[:, 0]) / norm)
+    mad = float(np.median(np.abs(dd - np.median(dd))))
+    return 1.4826 * mad / math.sqrt(5.0)
+
+
+def smooth_path(xy: np.ndarray, *, smoothing: float | None = None) -> SmoothPath:
+    """Fit the smoothing spline of step 1 (module docstring) to points ``xy (M, 2)`` (m).
+
+    ``smoothing`` is sigma (m), the standard deviation of the points about the path; None estimates it
+    (:func:`estimate_noise`, times ``sqrt(NOISE_MARGIN)``); 0 interpolates.
+    Consecutive duplicate points are dropped. Fewer than 4 distinct points give a spline of degree M-1.
+    """
+    pts = _clean_points(xy)
+    m = pts.shape[0]
+    spacing = float(np.median(np.hypot(*np.diff(pts, axis=0).T)))
+    if smoothing is None:
+        sigma = math.sqrt(NOISE_MARGIN) * estimate_noise(pts)
+    else:
+        sigma = check_finite("smoothing", smoothing)
+        if sigma < 0:
+            raise ValueError(f"smoothing: must be >= 0 m, got {sigma}")
+    k = min(3, m - 1)
+    target = m * sigma**2 if sigma > _ROUND_OFF * spacing else 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        try:
+            spline, _ = make_splprep([pts[:, 0], pts[:, 1]], k=k, s=target)
+        except RuntimeWarning:
+            # FITPACK could not meet sum = s for a tiny s: interpolation (sum = 0) meets the condition sum <= s.
+            spline, _ = make_splprep([pts[:, 0], pts[:, 1]], k=k, s=0.0)
+    u, arc, speed = _arc_length_table(spline, m)
+    return SmoothPath(spline=spline, length=float(arc[-1]), sigma=sigma, spacing=spacing,
+                      _u_of_s=CubicHermiteSpline(arc, u, 1.0 / speed))
+
+
+def _arc_length_table(spline: BSpline, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(u, s(u), |r'(u)|)`` on a grid of u fine enough that s -> u is accurate by cubic Hermite interpolation.
+
+    Starts with 16 steps per data interval (the knots lie at data points) and halves every step over which the
+    heading turns by more than _TURN_PER_STEP or the speed |r'| changes by more than 5 %, so tight turns of the
+    spline are resolved; each step's length is integrated by 4-point Gauss-Legendre quadrature.
+    """
+    u = np.linspace(0.0, 1.0, 16 * (m - 1) + 1)
+    for _ in range(30):
+        d1 = np.asarray(spline(u, nu=1))
+        speed = np.hypot(d1[0], d1[1])
+        if np.min(speed) <= 1e-9 * max(float(np.max(speed)), 1e-300):
+            raise ValueError("xy: the smoothed path has a cusp (it stops and turns back); split it at the reversal")
+        heading = np.unwrap(np.arctan2(d1[1], d1[0]))
+        coarse = (np.abs(np.diff(heading)) > _TURN_PER_STEP) | (
+            np.maximum(speed[1:], speed[:-1]) > 1.05 * np.minimum(speed[1:], speed[:-1]))
+        if not np.any(coarse) or u.size > _MAX_STEPS:
+            break
+        u = np.sort(np.concatenate((u, 0.5 * (u[:-1] + u[1:])[coarse])))
+    nodes, weights = np.polynomial.legendre.leggauss(4)
+    du = np.diff(u)
+    uq = 0.5 * (u[:-1] + u[1:])[:, None] + 0.5 * du[:, None] * nodes[None, :]
+    dq = np.asarray(spline(uq.ravel(), nu=1))
+    sq = np.hypot(dq[0], dq[1]).reshape(uq.shape)
+    arc = np.concatenate(([0.0], np.cumsum(0.5 * du * (sq @ weights))))
+    return u, arc, speed
+
+
+@dataclass(frozen=True, eq=False)
+class SpeedProfile:
+    """A time-optimal speed profile on the arc-length grid ``s (N,)`` (m).
+
+    ``v (N,)`` speed at the nodes (m/s), ``a (N-1,)`` constant acceleration on each step (m/s^2), ``t (N,)``
+    time at the nodes from 0 (s). ``cap (N,)`` the speed the static limits allow at each node (m/s).
+    """
+
+    s: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    t: np.ndarray
+    cap: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    def arc_length_at(self, time: np.ndarray) -> np.ndarray:
+        """``s(t)`` (m) at times ``time`` (s, from 0), exact for constant acceleration on each step."""
+        tq = np.clip(np.asarray(time, dtype=float), 0.0, self.t[-1])
+        j = np.clip(np.searchsorted(self.t, tq, side="right") - 1, 0, self.s.size - 2)
+        dt = tq - self.t[j]
+        s = self.s[j] + self.v[j] * dt + 0.5 * self.a[j] * dt * dt
+        return np.clip(s, self.s[j], self.s[j + 1])
+
+
+def _alpha_bounds(
+    c: np.ndarray, d: np.ndarray, alpha: float, cap: np.ndarray
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """``|d x + c u| <= alpha`` as bounds on u: ``(cap, (hi slope, hi intercept, lo slope, lo intercept))``.
+
+    Where ``c != 0``: ``-alpha/|c| - (d/c) x <= u <= alpha/|c| - (d/c) x``; where ``c = 0`` it bounds x alone,
+    ``x <= alpha / |d|`` (folded into ``cap``) and leaves u free.
+    """
+    free = np.abs(c) <= 1e-12
+    safe = np.where(free, 1.0, c)
+    with np.errstate(over="ignore"):
+        q = np.where(free, 0.0, -d / safe)
+        p = np.where(free, -np.inf, -alpha / np.abs(safe))
+    with np.errstate(divide="ignore", over="ignore"):
+        cap = np.minimum(cap, np.where(free & (d != 0), alpha / np.abs(np.where(d != 0, d, 1.0)), np.inf))
+    return cap, (q, -p, q, p)
+
+
+def speed_profile(
+    s: np.ndarray, kappa: np.ndarray, dkappa: np.ndarray, limits: PathLimits, *, start_speed: float = 0.0,
+    end_speed: float = 0.0,
+) -> SpeedProfile:
+    """Time-optimal forward speed along a path of curvature ``kappa(s)`` (1/m), ``dkappa/ds`` (1/m^2) (step 3).
+
+    ``s (N,)`` is a strictly increasing grid of arc lengths (m); the limits hold at its nodes, with constant
+    acceleration on each step. Starts at ``start_speed`` and ends at no more than ``end_speed`` (m/s; reached when
+    the limits and the path's length allow it). Raises ``ValueError`` if ``start_speed`` is above what the limits
+    allow at the start (or too fast to stop within the path).
+    """
+    s = np.asarray(s, dtype=float)
+    kappa = np.asarray(kappa, dtype=float)
+    dkappa = np.asarray(dkappa, dtype=float)
+    n = s.size
+    if n < 2 or kappa.shape != (n,) or dkappa.shape != (n,):
+        raise ValueError(f"s, kappa, dkappa: expected three arrays of the same length >= 2, got {s.shape}, "
+                         f"{kappa.shape}, {dkappa.shape}")
+    ds = np.diff(s)
+    if not np.all(ds > 0):
+        raise ValueError("s: must be strictly increasing")
+    v0 = check_finite("start_speed", start_speed)
+    v1 = check_finite("end_speed", end_speed)
+    if v0 < 0 or v1 < 0:
+        raise ValueError(f"start_speed, end_speed: must be >= 0 m/s (forward motion), got {v0}, {v1}")
+    acc = math.inf if limits.a_max is None else limits.a_max
+    ak = np.abs(kappa)
+    step = np.append(ds, ds[-1])  # the step that leaves each node (the last node's is a stand-in, unused)
+    # Static caps on x = V^2 at the nodes: speed, turn rate, wheel speeds.
+    cap = np.full(n, limits.v_max**2)
+    with np.errstate(divide="ignore", over="ignore"):  # a straight node: no cap (inf)
+        cap = np.minimum(cap, np.where(ak > 0, (limits.w_max / ak) ** 2, np.inf))
+        if limits.wheel_speed_max is not None and limits.track_width is not None:
+            cap = np.minimum(cap, (limits.wheel_speed_max / (1.0 + 0.5 * limits.track_width * ak)) ** 2)
+    # Bounds on u at node i, each ``slope * x + intercept``: upper ones ``hi``, lower ones ``lo``, columns
+    # |u| <= a_max, and (with alpha_max) |dW/dt| <= alpha_max at both ends of step i (see _alpha_bounds).
+    zero = np.zeros(n)
+    hi_s, hi_i = [zero], [np.full(n, acc)]
+    lo_s, lo_i = [zero, -0.5 / step], [np.full(n, -acc), zero]  # u >= -x / (2 ds): x stays >= 0
+    if limits.alpha_max is not None:
+        k1 = np.append(kappa[1:], 0.0)
+        dk1 = np.append(dkappa[1:], 0.0)
+        # Left end: kappa_i x_i, u; right end: x_i+1 = x_i + 2 ds u, so kappa'_i+1 x_i + (kappa_i+1 + 2 ds
+        # kappa'_i+1) u (the last node has no step: no right end).
+        for c, d in ((kappa, dkappa), (k1 + 2.0 * step * dk1, dk1)):
+            cap, (hs_, hc_, ls_, lc_) = _alpha_bounds(c, d, limits.alpha_max, cap)
+            hi_s.append(hs_)
+            hi_i.append(hc_)
+            lo_s.append(ls_)
+            lo_i.append(lc_)
+    hs, hc = np.column_stack(hi_s), np.column_stack(hi_i)
+    ls, lc = np.column_stack(lo_s), np.column_stack(lo_i)
+    # Pairs of an upper and a lower bound that cross: hi(x) >= lo(x) caps x where hi falls faster than lo.
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        fall = ls[:, None, :] - hs[:, :, None]
+        root = (hc[:, :, None] - lc[:, None, :]) / fall
+        root = np.where((fall > 0) & np.isfinite(root), root, np.inf)
+    cap = np.maximum(np.minimum(cap, root.reshape(n, -1).min(axis=1)), 0.0)
+    cap[-1] = min(cap[-1], v1 * v1)
+    # The step to the next node against each lower bound: x (1 + 2 ds slope) <= X_next - 2 ds intercept (the
+    # bound u >= -x / (2 ds), column 1, has 1 + 2 ds slope = 0: it never caps x).
+    back_gain = np.delete(1.0 + 2.0 * step[:, None] * ls, 1, axis=1)
+    back_off = np.delete(-2.0 * step[:, None] * lc, 1, axis=1)
+
+    # Backward pass: X_i, the largest x_i from which the end is still reachable.
+    big = cap.tolist()
+    gain_l, off_l = back_gain.tolist(), back_off.tolist()
+    for i in range(n - 2, -1, -1):
+        nxt = big[i + 1]
+        x = big[i]
+        for g, o in zip(gain_l[i], off_l[i], strict=True):
+            if g > 0.0:
+                x = min(x, (nxt + o) / g)
+        big[i] = max(x, 0.0)
+    if v0 * v0 > big[0] * (1.0 + 1e-12):
+        raise ValueError(f"start_speed: {v0} m/s is above the {math.sqrt(big[0]):.4g} m/s the limits allow at the "
+                         "start of the path")
+
+    # Forward pass: the largest feasible acceleration that keeps the end reachable.
+    x_l = [0.0] * n
+    x_l[0] = min(v0 * v0, big[0])
+    h_l = step.tolist()
+    hs_l, hc_l, ls_l, lc_l = hs.tolist(), hc.tolist(), ls.tolist(), lc.tolist()
+    for i in range(n - 1):
+        x, h = x_l[i], h_l[i]
+        u = (big[i + 1] - x) / (2.0 * h)
+        for sl, ic in zip(hs_l[i], hc_l[i], strict=True):
+            u = min(u, sl * x + ic)
+        lo = max(sl * x + ic for sl, ic in zip(ls_l[i], lc_l[i], strict=True))
+        u = max(u, lo)  # u >= lo up to round-off whenever x_i <= X_i, which the backward pass ensures
+        x_l[i + 1] = min(max(x + 2.0 * h * u, 0.0), big[i + 1])
+    xs = np.array(x_l)
+    v = np.sqrt(xs)
+    a = np.diff(xs) / (2.0 * ds)
+    vsum = v[:-1] + v[1:]
+    if np.any(vsum <= 0):
+        k = int(np.flatnonzero(vsum <= 0)[0])
+        raise ValueError(f"path: the limits allow no motion at s = {s[k]:.4g} m")
+    t = np.concatenate(([0.0], np.cumsum(2.0 * ds / vsum)))
+    return SpeedProfile(s=s, v=v, a=a, t=t, cap=np.sqrt(cap))
+
+
+def _grid(path: SmoothPath, ds: float) -> np.ndarray:
+    """Arc-length nodes every ``ds`` at most, split further until the heading turns by <= _TURN_PER_STEP per step."""
+    steps = int(min(max(math.ceil(path.length / ds), _MIN_STEPS), _MAX_STEPS))
+    s = np.linspace(0.0, path.length, steps + 1)
+    for _ in range(8):
+        _, theta, _, _ = path.geometry(s)
+        split = np.ceil(np.abs(np.diff(theta)) / _TURN_PER_STEP).astype(int)
+        if np.all(split <= 1) or s.size > _MAX_STEPS:
+            break
+        parts = [s[:-1]]
+        for j in range(2, int(split.max()) + 1):
+            sel = split >= j
+            # Step i is cut into split[i] equal parts; node j-1 of them lies at s_i + (j - 1) ds_i / split[i].
+            parts.append((s[:-1] + (j - 1) * np.diff(s) / np.maximum(split, 1))[sel])
+        s = np.unique(np.concatenate(parts + [s[-1:]]))
+    return s
+
+
+def from_path(
+    xy: np.ndarray, sample_time: float, limits: PathLimits, *, start_speed: float = 0.0, end_speed: float = 0.0,
+    smoothing: float | None = None, start_time: float = 0.0, end: str = "hold",
+) -> Reference:
+    """The fastest timed reference along the points ``xy (M, 2)`` (m) within ``limits`` (module docstring).
+
+    Parameters
+    ----------
+    xy : points of the path in order of travel, shape (M, 2), m; M >= 2 distinct points.
+    sample_time : T0, s.
+    limits : speed, turn-rate, and optionally acceleration and wheel-speed limits.
+    start_speed, end_speed : m/s along the path (default 0: start and end at rest). The end speed is reached when
+        the path is long enough, never exceeded; both are divided by the final slow-down factor lambda (>= 1,
+        typically within T0 / duration of 1).
+    smoothing : standard deviation of the points about the path, m (None: estimated; 0: interpolate).
+    start_time : absolute time of the first sample, s.
+    end : the reference's end policy (``"hold"`` or ``"error"``, see :class:`Reference`).
+
+    Returns
+    -------
+    Reference with one sample every T0 from ``start_time`` to the end of the path (the last sample is the path's
+    end, at ``end_speed`` / lambda); ``theta`` is the tangent heading of the smoothed path. It passes
+    ``reference.first_violation(limits)``.
+    """
+    t0 = check_positive("sample_time", sample_time)
+    tstart = check_finite("start_time", start_time)
+    path = smooth_path(xy, smoothing=smoothing)
+    s = _grid(path, min(_GRID_PER_SPACING * path.spacing, _GRID_PER_SAMPLE * limits.v_max * t0))
+    _, _, kappa, dkappa = path.geometry(s)
+    profile = speed_profile(s, kappa, dkappa, limits, start_speed=start_speed, end_speed=end_speed)
+    duration = profile.duration
+    slow = 1.0
+    for _ in range(_MAX_RETIMES):
+        k = max(1, math.ceil(slow * duration / t0 - 1e-9))
+        lam = k * t0 / duration
+        sk = profile.arc_length_at(np.arange(k + 1) * t0 / lam)
+        sk[-1] = path.length
+        rxy, theta, _, _ = path.geometry(sk)
+        ref = _make(rxy, theta, t0, tstart, end=end)
+        bad = ref.first_violation(limits)
+        if bad is None:
+            return ref
+        # Speeds scale with 1/lambda, accelerations with 1/lambda^2: slow down by the largest excess.
+        excess = max(float(np.max(values, initial=0.0)) / bound if shift == 0 else
+                     math.sqrt(float(np.max(values, initial=0.0)) / bound)
+                     for _, values, bound, shift in ref.demands(limits))
+        slow = lam * max(excess, 1.0 + 1e-6)
+    raise RuntimeError(f"from_path: the sampled reference still violates a limit after {_MAX_RETIMES} slow-downs "
+                       f"({bad}); please report this path")
