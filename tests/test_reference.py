@@ -1,4 +1,5 @@
-"""References of SPEC §5: Eq. 12 builders, the square, the figure-eight, resampling, extrapolation."""
+"""References of SPEC §5: Eq. 12 builders, the square, the figure-eight, resampling; and a reference a client can
+trust (issue 9, item 4): absolute time, the end-of-trajectory policy, the feasibility check of every limit."""
 
 from __future__ import annotations
 
@@ -7,7 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from boundtrack.core.params import Limits, PathLimits
 from boundtrack.core.reference import figure_eight, from_samples, from_segments, from_velocities
+from boundtrack.io.reference_csv import read_reference_csv
 
 
 def test_line_circle_eq12_and_feedforward(ref_41):
@@ -18,8 +21,9 @@ def test_line_circle_eq12_and_feedforward(ref_41):
     assert np.allclose(ref_41.v, 0.3, atol=1e-12)  # Eq. 13
     assert np.allclose(ref_41.w[:300], 0.0) and np.allclose(ref_41.w[300:-1], 0.25, atol=1e-9)  # Eq. 14
     assert np.allclose(ref_41.speeds(), 0.3, atol=1e-12)
-    assert ref_41.first_infeasible_time(0.5) is None
-    assert ref_41.first_infeasible_time(0.29) == 0.0
+    assert ref_41.first_violation(PathLimits(0.5, 0.45)) is None
+    bad = ref_41.first_violation(PathLimits(0.29, 0.45))
+    assert (bad.limit, bad.sample, bad.time) == ("v_max", 0, 0.0)
 
 
 def test_from_velocities_rejects_mismatched_shapes():
@@ -31,9 +35,49 @@ def test_from_velocities_rejects_mismatched_shapes():
         from_segments((0, 0), [(0.3, 0, -1)], 0.1)
 
 
-def test_first_infeasible_time_names_first_fast_sample():
+def test_first_violation_names_first_fast_sample():
     ref = from_segments((0, 0), [(0.3, 0, 2.0), (0.8, 0, 1.0)], 0.1)
-    assert ref.first_infeasible_time(0.5) == pytest.approx(2.0)
+    bad = ref.first_violation(PathLimits(0.5, 0.45))
+    assert bad.time == pytest.approx(2.0) and bad.limit == "v_max" and bad.value == pytest.approx(0.8)
+    assert str(bad) == "reference: needs |V| = 0.8 m/s at t = 2 s, above v_max = 0.5 m/s"
+
+
+# Source of the numbers below: the line-circle of SPEC §5, V = 0.3 m/s, W jumps 0 -> 0.25 rad/s at t = 30 s
+# (sample 300): dW/dt = 0.25 / 0.1 = 2.5 rad/s^2 there, wheels V + W b/2 = 0.3 + 0.25 * 0.2 = 0.35 m/s (b = 0.4).
+@pytest.mark.parametrize("limits, message", [
+    (PathLimits(0.5, 0.2), "reference: needs |W| = 0.25 rad/s at t = 30 s, above w_max = 0.2 rad/s"),
+    (PathLimits(0.5, 0.45, alpha_max=1.0),
+     "reference: needs |dW/dt| = 2.5 rad/s^2 at t = 30 s, above alpha_max = 1 rad/s^2"),
+    (PathLimits(0.5, 0.45, wheel_speed_max=0.33, track_width=0.4),
+     "reference: needs wheel speed |V| + |W| b/2 = 0.35 m/s at t = 30 s, above wheel_speed_max = 0.33 m/s"),
+])
+def test_first_violation_covers_w_wheels_and_accelerations(ref_41, limits, message):
+    bad = ref_41.first_violation(limits)
+    assert str(bad) == message
+    assert bad.sample == 300 and ref_41.t[bad.sample] == pytest.approx(30.0)
+    # A limit just above what the reference needs passes.
+    assert ref_41.first_violation(PathLimits(0.5, 0.26, alpha_max=2.6, wheel_speed_max=0.36, track_width=0.4)) is None
+
+
+def test_first_violation_linear_acceleration_and_earliest_limit():
+    # 0.3 -> 0.5 m/s at t = 2 s: dV/dt = 0.2 / 0.1 = 2 m/s^2 at sample 20; the W limit (0.25 rad/s from
+    # t = 3 s) fails later, so the acceleration is reported.
+    ref = from_segments((0, 0), [(0.3, 0, 2.0), (0.5, 0, 1.0), (0.5, 0.25, 1.0)], 0.1)
+    bad = ref.first_violation(PathLimits(0.5, 0.2, a_max=1.0))
+    assert str(bad) == "reference: needs |dV/dt| = 2 m/s^2 at t = 2 s, above a_max = 1 m/s^2"
+    assert ref.first_violation(PathLimits(0.5, 0.2)).limit == "w_max"
+    assert ref.first_violation(PathLimits(0.5, 0.45, a_max=2.0 + 1e-6)) is None
+
+
+def test_build_reference_refuses_with_the_first_failing_limit(tmp_path):
+    from boundtrack.io.scenarios import scenario_from_dict
+
+    scn = scenario_from_dict({"limits": {"v_max": 0.5, "w_max": 0.2},
+                              "reference": {"kind": "segments", "segments": [[0.3, 0.0, 3.0], [0.3, 0.25, 2.0]]}})
+    with pytest.raises(ValueError, match=r"^reference: needs \|W\| = 0.25 rad/s at t = 3 s, above w_max = 0.2 rad/s "
+                                         r"\(use --allow-infeasible-reference"):
+        scn.build_reference()
+    assert len(scn.replace(allow_infeasible_reference=True).build_reference()) == 51
 
 
 def test_square_on_its_sides_with_heading_jumps(ref_square):
@@ -67,10 +111,61 @@ def test_from_samples_resamples_and_validates():
         from_samples(t, np.array([[0.0, 0.0], [np.nan, 0.0], [1.0, 1.0]]), 0.5)
 
 
-def test_point_extrapolates_past_the_end(ref_41):
+def test_end_hold_keeps_the_last_point_with_zero_feed_forward(ref_41):
     last = len(ref_41) - 1
-    p1, p0 = np.array(ref_41.point(last)), np.array(ref_41.point(last - 1))
-    assert np.allclose(ref_41.point(last + 1), 2 * p1 - p0)  # pd(n+2) = 2 pd(n+1) - pd(n) (SPEC §2)
-    assert np.allclose(ref_41.point(last + 3), p1 + 3 * (p1 - p0))
+    assert ref_41.end == "hold"
+    p = ref_41.point(last)
+    for k in (1, 2, 10):
+        assert ref_41.point(last + k) == p
+    assert ref_41.window(last + 1) == (p, p, p)
+    # The law's look-ahead at the last samples continues the last step (SPEC §2): pd(N) = 2 pd(N-1) - pd(N-2).
+    p0, p1 = np.array(ref_41.point(last - 1)), np.array(p)
     w = ref_41.window(last)
-    assert w[0] == ref_41.point(last)
+    assert w[0] == p and np.allclose(w[1], 2 * p1 - p0) and np.allclose(w[2], 3 * p1 - 2 * p0)
+    assert ref_41.window(last - 1)[1] == p
+    st = ref_41.state(last + 3)
+    assert (st.x, st.y, st.theta, st.v, st.w) == (*p, ref_41.theta[last], 0.0, 0.0)
+    inside = ref_41.state(10)
+    assert (inside.v, inside.w) == (ref_41.v[10], ref_41.w[10])
+    with pytest.raises(ValueError, match="n: sample index must be >= 0"):
+        ref_41.point(-1)
+
+
+def test_end_error_raises_naming_the_sample(ref_41):
+    ref = ref_41.with_end("error")
+    last = len(ref) - 1
+    assert ref.window(last) == ref_41.window(last)  # every sample of a run, look-ahead included
+    with pytest.raises(ValueError, match=rf"reference: sample {last + 1} \(t = 83 s\) is past the last sample "
+                                         rf"{last} \(t = 82.9 s\) and the reference's end policy is 'error'"):
+        ref.window(last + 1)
+    with pytest.raises(ValueError, match=rf"reference: sample {last + 3} "):
+        ref.point(last + 3)
+    with pytest.raises(ValueError, match="end: expected one of hold, error"):
+        ref_41.with_end("extrapolate")
+
+
+def test_absolute_time_of_the_first_sample_is_kept(tmp_path):
+    # A CSV starting at t = 12.5 s: the reference, and a run on it, are logged from 12.5 s.
+    rows = ["t,x,y"] + [f"{12.5 + 0.5 * k},{0.1 * k},0" for k in range(11)]
+    (tmp_path / "late.csv").write_text("\n".join(rows) + "\n")
+    ref = read_reference_csv(tmp_path / "late.csv", 0.1)
+    assert ref.t[0] == 12.5 and ref.t[-1] == pytest.approx(17.5) and ref.duration == pytest.approx(5.0)
+    assert from_samples(np.array([-3.0, -1.0]), np.array([[0.0, 0.0], [0.2, 0.0]]), 0.5).t.tolist() == [
+        -3.0, -2.5, -2.0, -1.5, -1.0]
+    later = ref.shifted(20)
+    assert later.t[0] == pytest.approx(14.5) and np.allclose(later.xy, ref.xy[20:])
+
+    from boundtrack.control import ConstrainedController
+    from boundtrack.sim import make_plant, simulate
+
+    run = simulate(ConstrainedController(Limits(0.5, 0.45), 0.1), make_plant("arc", 0.1), ref, (0.0, 0.0, 0.0))
+    assert run["t"][0] == 12.5 and run["t"][-1] == pytest.approx(17.5)
+
+
+def test_reference_time_grid_is_checked(ref_41):
+    import dataclasses
+
+    t = ref_41.t.copy()
+    t[5] += 0.01
+    with pytest.raises(ValueError, match="t: expected one sample every sample_time"):
+        dataclasses.replace(ref_41, t=t)

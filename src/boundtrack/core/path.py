@@ -72,7 +72,7 @@ _MAX_RETIMES = 20
 #: to s: an s below the points' true noise lets the spline follow the noise (tight curls at the ends of a noisy
 #: path), an s above it pulls the curve off by about sqrt(s / (M sigma^2) - 1) sigma. The estimate spreads by
 #: 10-25 % on a hundred points; 1.5 keeps clear of the first failure. Measured on Section 4.1's circle, 151
-#: points with 1 cm of noise, 12 seeds: the timed reference lies 0.24-0.7 cm (RMS) from the true circle.
+#: points with 1 cm of noise, 12 seeds: the timed reference lies 0.39-0.69 cm (RMS) from the true circle.
 NOISE_MARGIN = 1.5
 # Largest heading change (rad) between two nodes of the grid: tight curves get a finer grid.
 _TURN_PER_STEP = 0.01

@@ -86,13 +86,16 @@ class Reference:
     at 12.5 s keeps ``t[0] = 12.5``). ``v`` and ``w`` are the velocities of Eqs. 13-14 at each sample (the last
     sample repeats the one before).
 
-    ``end`` says what the reference is past its last sample N-1 (the law's window reads ``pd(n+1)``,
-    ``pd(n+2)``, so the last two samples of a run always look past it):
+    ``end`` says what the reference is when a client steps past its last sample N-1 (:meth:`point`,
+    :meth:`state`, and :meth:`window` at n > N-1):
 
     - ``"hold"`` (default): the last point and heading are held with zero feed-forward, ``pd(n) = pd(N-1)``,
-      ``v = w = 0`` for n > N-1: the reference stops there and so does a robot that tracks it;
-    - ``"error"``: asking for a sample past N-1 raises ``ValueError`` naming the sample (a client that must
-      never run past its plan; with the law's window of three points the last usable sample is N-3).
+      ``v = w = 0``: the reference stops there and so does a robot that tracks it;
+    - ``"error"``: ``ValueError`` naming the sample (a client that must never run past its plan).
+
+    The law's look-ahead at the last two samples, ``pd(N)`` and ``pd(N+1)`` in ``window(N-2)`` and
+    ``window(N-1)``, is not a step past the end: it continues the last step (SPEC §2), as it always did, so a
+    run of N samples is the same under both policies.
     """
 
     sample_time: float
@@ -156,10 +159,27 @@ class Reference:
     def window(self, n: int) -> tuple[Point, Point, Point]:
         """``(pd(n), pd(n+1), pd(n+2))``, the three points the law of SPEC §2 needs at sample n.
 
-        Past the end the last point is held (zero feed-forward: ``pd(n+1) - pd(n) = 0``) or, with
-        ``end = "error"``, ``ValueError`` is raised.
+        For a sample n of the reference (n <= N-1) the look-ahead past the last sample follows the last step,
+        ``pd(N) = 2 pd(N-1) - pd(N-2)`` (SPEC §2: the law's prediction needs a direction at the last two samples).
+        Stepping past the end (n > N-1) follows the end policy: ``hold`` gives the last point three times (zero
+        feed-forward), ``error`` raises ``ValueError``.
         """
-        return self.point(n), self.point(n + 1), self.point(n + 2)
+        last = len(self) - 1
+        if int(n) > last:
+            p = self.point(n)
+            return p, p, p
+        return self.point(n), self._ahead(n + 1), self._ahead(n + 2)
+
+    def _ahead(self, k: int) -> Point:
+        """``pd(k)`` for the law's look-ahead: past the last sample, the last step extrapolated (SPEC §2)."""
+        last = len(self) - 1
+        if k <= last:
+            x, y = self.xy[k]
+            return float(x), float(y)
+        j = k - last
+        x1, y1 = self.xy[last]
+        x0, y0 = self.xy[last - 1]
+        return float(x1 + j * (x1 - x0)), float(y1 + j * (y1 - y0))
 
     def state(self, n: int) -> ReferenceState:
         """Position, heading and feed-forward (Eqs. 12-14) at sample n; past the end held with ``v = w = 0``."""
