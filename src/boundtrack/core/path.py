@@ -27,15 +27,17 @@ A planner or a recording gives points ``(x, y)`` without time. :func:`from_path`
        x <= v_max^2,   x <= (w_max / |kappa|)^2,   x <= (wheel_speed_max / (1 + |kappa| b / 2))^2,
        |u| <= a_max,   |kappa' x + kappa u| <= alpha_max.
 
-   On the grid, u is constant on each step ``[s_i, s_i+1]`` (``x_i+1 = x_i + 2 ds u_i``, constant acceleration
-   between nodes) and the limits hold at each node (collocation). The time-optimal profile is found by
+   On the grid (uniform, split where the heading turns by more than 0.01 rad per step), u is constant on each
+   step ``[s_i, s_i+1]`` (``x_i+1 = x_i + 2 ds u_i``, constant acceleration between nodes); the speed limits hold
+   at each node, and the angular acceleration at both ends of each step, ``kappa'_i x_i + kappa_i u_i`` and
+   ``kappa'_i+1 x_i + (kappa_i+1 + 2 ds kappa'_i+1) u_i`` (collocation). The time-optimal profile is found by
    reachability analysis (TOPP-RA, Pham & Pham, IEEE T-RO 2018) solved in closed form for these few linear
    constraints: a backward pass computes the largest ``X_i`` from which the end can still be reached
    (``x_N-1 <= end_speed^2``), ``X_i = max {x <= cap_i : exists u feasible at i with 0 <= x + 2 ds u <= X_i+1}``,
    which without ``alpha_max`` is the classical ``X_i = min(cap_i, X_i+1 + 2 a_max ds)``; a forward pass from
    ``x_0 = start_speed^2`` then takes the largest feasible u at every node, ``x_i+1 = min(X_i+1, x_i + 2 ds u_max)``
-   (the classical ``v_i+1^2 <= v_i^2 + 2 a ds``). The angular-acceleration limit is thereby held exactly at the
-   nodes, not by a conservative bound. Time follows from constant acceleration on each step,
+   (the classical ``v_i+1^2 <= v_i^2 + 2 a ds``). The angular-acceleration limit is thereby held exactly where
+   it is collocated, not by a conservative bound. Time follows from constant acceleration on each step,
    ``t_i+1 - t_i = 2 ds / (V_i + V_i+1)`` (the integral of ds / V).
 
 4. **Sampling.** The profile is slowed uniformly by the smallest factor ``lambda >= 1`` that makes its duration a
