@@ -37,7 +37,7 @@ def test_an_option_of_another_kind_is_an_error_naming_it(axis: str, kind: str, o
 def test_unknown_top_level_and_section_keys_are_named() -> None:
     with pytest.raises(ValueError, match=r"^s: wibble: unknown key \(known: name, "):
         spec_from_dict({**BASE, "wibble": 1}, source="s")
-    with pytest.raises(ValueError, match=r"^s: limits\.a: unknown key \(known: v_max, w_max\)"):
+    with pytest.raises(ValueError, match=r"^s: limits\.a: unknown key \(known: v_max, w_max, a_max"):
         spec_from_dict({**BASE, "limits": {"a": 1}}, source="s")
     with pytest.raises(ValueError, match=r"^s: controller\.kind: expected one of constrained, fixed, kanayama"):
         spec_from_dict({**BASE, "controller": {"kind": "lqr"}}, source="s")

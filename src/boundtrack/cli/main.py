@@ -62,6 +62,8 @@ RUN_OPTIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "--seed": (("seed",), "int"),
     "--v-max": (("limits", "v_max"), "float"),
     "--w-max": (("limits", "w_max"), "float"),
+    "--wheel-speed-max": (("limits", "wheel_speed_max"), "float"),
+    "--track-width": (("limits", "track_width"), "float"),
     "--controller": (("controller",), "kind"),
     "--method": (("controller", "method"), "str"),
     "--heading-lookahead": (("controller", "heading_lookahead"), "str"),
@@ -88,18 +90,27 @@ def _toml_value(text: str) -> object:
         return text
 
 
+def _one_source(args: argparse.Namespace) -> None:
+    """Refuse more than one of the run's sources (a scenario, a reference CSV or bag, a path)."""
+    given = [opt for opt, v in (("SCENARIO", args.scenario), ("--reference", args.reference),
+                                ("--reference-bag", args.reference_bag), ("--path", args.path)) if v is not None]
+    if len(given) > 1:
+        raise ValueError(f"run: give one of SCENARIO|FILE.toml, --reference FILE.csv, --reference-bag BAG or "
+                         f"--path FILE.csv, not {' and '.join(given)}")
+
+
 def _spec_from_args(args: argparse.Namespace):
     """The run specification: the scenario (or a CSV reference), then every option given, validated once."""
     from boundtrack.spec import load_spec, spec_from_dict, with_changes
 
+    _one_source(args)
     if args.topic is not None and args.reference_bag is None:
         raise ValueError("--topic: only with --reference-bag BAG")
-    if args.reference is not None or args.reference_bag is not None:
-        if args.scenario is not None:
-            raise ValueError("run: give either SCENARIO|FILE.toml or --reference FILE.csv / --reference-bag BAG, "
-                             "not both")
-        if args.reference is not None and args.reference_bag is not None:
-            raise ValueError("run: give either --reference FILE.csv or --reference-bag BAG, not both")
+    if args.path is not None:
+        path = Path(args.path).expanduser()
+        spec = spec_from_dict({"name": path.stem or "run", "start": "reference",
+                               "reference": {"kind": "path", "path": str(path.resolve())}}, source="--path")
+    elif args.reference is not None or args.reference_bag is not None:
         if args.reference_bag is not None:
             from boundtrack.io.bags import reference_bag_section
 
@@ -130,6 +141,10 @@ def _spec_from_args(args: argparse.Namespace):
             value = True
         changes[path_] = value
         options[path_] = opt
+    if args.accel_max is not None:
+        am, alm = _floats(args.accel_max, 2, "--accel-max")
+        changes[("limits", "a_max")], changes[("limits", "alpha_max")] = am, alm
+        options[("limits", "a_max")] = options[("limits", "alpha_max")] = "--accel-max"
     if args.actuator_limits is not None:
         av, aw = _floats(args.actuator_limits, 2, "--actuator-limits")
         changes[("plant", "actuator_v_max")], changes[("plant", "actuator_w_max")] = av, aw
@@ -156,8 +171,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from boundtrack.experiments.run import execute, write_run_files
     from boundtrack.io.atomic import staged_dir
 
+    _one_source(args)
     if args.reference is not None:
         check_input_file("--reference", args.reference)
+    elif args.path is not None:
+        check_input_file("--path", args.path)
     elif args.reference_bag is not None:
         pass  # a bag may be a folder: io.bags checks it, naming --reference-bag
     elif args.scenario is not None and _is_file_argument(args.scenario):
@@ -168,7 +186,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         check_bag(args.bag)  # before any work
     spec = _spec_from_args(args)
-    source = "--reference" if args.reference is not None else "--reference-bag" if args.reference_bag else None
+    source = next((opt for opt, v in (("--reference", args.reference), ("--reference-bag", args.reference_bag),
+                                      ("--path", args.path)) if v is not None), None)
     if source is not None:  # read the user's file before any work, and name the option in its errors
         try:
             spec.build_reference()
@@ -258,6 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--topic", metavar="TOPIC", help="the --reference-bag topic (default: its only reference topic)")
     sp.add_argument("--bag", metavar="FILE",
                     help="also write the run as a ROS 2 bag (FILE.mcap, FILE.db3 or a rosbag2 folder; docs/ros2.md)")
+    sp.add_argument("--path", metavar="FILE.csv",
+                    help="a geometric path: CSV with columns x,y (m), no time, timed as the fastest reference within "
+                         "the limits (smoothed by a spline)")
     sp.add_argument("--name", help="run name (folder under --out); default: the scenario's or the CSV's stem")
     sp.add_argument("--start", metavar="X,Y,THETA", help="robot start pose (m, m, rad); default: the scenario's, "
                     "or the CSV's first point and heading")
@@ -273,6 +295,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--sample-time", type=float, metavar="T0", help="sample time T0 in s")
     sp.add_argument("--v-max", type=float, help="bound on |V|, m/s")
     sp.add_argument("--w-max", type=float, help="bound on |W|, rad/s")
+    sp.add_argument("--accel-max", metavar="A,ALPHA",
+                    help="bounds on |dV/dt| (m/s^2) and |dW/dt| (rad/s^2), used to time --path")
+    sp.add_argument("--wheel-speed-max", type=float, metavar="U",
+                    help="bound on the wheel speeds |V +- W B/2| (m/s), with --track-width; used to time --path")
+    sp.add_argument("--track-width", type=float, metavar="B", help="distance between the wheels (m)")
     sp.add_argument("--kv-min", type=float, help=f"lower bound of kv (default {g.kv_min:g})")
     sp.add_argument("--kw-min", type=float, help=f"lower bound of kw (default {g.kw_min:g})")
     sp.add_argument("--kv-max", type=float, help=f"upper bound of kv (default {g.kv_max:g})")

@@ -47,10 +47,20 @@ def describe(exc: ValidationError, *, options: Mapping[Path, str] | None = None)
     err = exc.errors()[0]
     path, tag = _split_tag(err["loc"])
     where = ".".join(path).replace(".[", "[") or "spec"
+    msg0 = str(err["msg"]).removeprefix("Value error, ")
+    if not path and err["type"] == "value_error":  # a check across sections names its own field first
+        head = msg0.split(":", 1)[0]
+        for p, opt in (options or {}).items():
+            if head == ".".join(p):
+                return f"{opt}: {msg0.split(':', 1)[1].strip()}"
+        return msg0
     if options:
         for p, opt in options.items():
             if tuple(path[: len(p)]) == p:
                 where = opt if tuple(path) == p else f"{opt}: {where}"
+                break
+            if tuple(p[: len(path)]) == tuple(path):  # a check of a whole section an option is part of
+                where = opt
                 break
     kind = err["type"]
     if kind == "extra_forbidden":

@@ -39,7 +39,7 @@ def spec_from_dict(data: Mapping[str, Any], *, source: str = "spec", base_dir: P
         raise ValueError(f"{source}: expected a table, got {type(data).__name__}")
     data = dict(data)
     ref = data.get("reference")
-    if base_dir is not None and isinstance(ref, Mapping) and ref.get("kind") in ("csv", "bag") \
+    if base_dir is not None and isinstance(ref, Mapping) and ref.get("kind") in ("csv", "path", "bag") \
             and isinstance(ref.get("path"), str):
         p = Path(ref["path"]).expanduser()
         data["reference"] = {**ref, "path": str(p if p.is_absolute() else (base_dir / p).resolve())}
@@ -47,7 +47,8 @@ def spec_from_dict(data: Mapping[str, Any], *, source: str = "spec", base_dir: P
         return RunSpec.model_validate(data)
     except ValidationError as exc:
         msg = describe(exc, options=options)
-        raise ValueError(msg if options and msg.startswith("--") else f"{source}: {msg}") from None
+        raise ValueError(msg if options and msg.startswith("--") or msg.startswith(f"{source}:")
+                         else f"{source}: {msg}") from None
 
 
 def with_changes(spec: RunSpec, changes: Mapping[SpecPath, Any], *, options: Mapping[SpecPath, str] | None = None,

@@ -27,7 +27,7 @@ from boundtrack.control.base import Controller
 from boundtrack.control.tracker import PAPER_FIXED_GAIN
 from boundtrack.core import reference as refs
 from boundtrack.core.law import LOOKAHEADS
-from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits
+from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits, PathLimits
 from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance, GaussianNoise, ProportionalToReference, WheelSlip
 from boundtrack.sim.plants import ActuatorLimits, Plant, make_plant
@@ -66,14 +66,37 @@ class Kind(Model):
 
 # --- limits and metrics ----------------------------------------------------------------------------------
 class LimitsSpec(Model):
-    """The hard bounds of the commands: ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s) (Eqs. 23-25)."""
+    """The hard bounds of the commands: ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s) (Eqs. 23-25).
+
+    Optional robot limits: ``|dV/dt| <= a_max`` (m/s^2), ``|dW/dt| <= alpha_max`` (rad/s^2), wheel speeds
+    ``|V +- W track_width/2| <= wheel_speed_max`` (m/s, m). They time a ``path`` reference and are checked on
+    every reference; the controllers do not hold them yet, so they are refused with other references.
+    """
 
     v_max: Positive = 0.5
     w_max: Positive = 0.45
+    a_max: Positive | None = None
+    alpha_max: Positive | None = None
+    wheel_speed_max: Positive | None = None
+    track_width: Positive | None = None
+
+    @model_validator(mode="after")
+    def _pairs(self) -> LimitsSpec:
+        self.path_limits()  # raises ValueError naming the missing one of wheel_speed_max / track_width
+        return self
 
     def build(self) -> Limits:
         """The numeric :class:`~boundtrack.core.params.Limits`."""
         return Limits(self.v_max, self.w_max)
+
+    def path_limits(self) -> PathLimits:
+        """Every limit as :class:`~boundtrack.core.params.PathLimits` (what a reference is checked against)."""
+        return PathLimits(self.v_max, self.w_max, self.a_max, self.alpha_max, self.wheel_speed_max,
+                          self.track_width)
+
+    def robot_limits_given(self) -> list[str]:
+        """The optional robot limits that are set."""
+        return [k for k in ("a_max", "alpha_max", "wheel_speed_max", "track_width") if getattr(self, k) is not None]
 
 
 class MetricsSpec(Model):
@@ -155,6 +178,26 @@ class CsvReference(Kind):
         return read_reference_csv(Path(self.path), ctx.sample_time)
 
 
+class PathReference(Kind):
+    """A geometric path: CSV with columns ``x,y`` (m), no time. Smoothed by a spline and timed as the fastest
+    reference within every limit of ``[limits]`` (:func:`boundtrack.core.path.from_path`; docs/paths.md)."""
+
+    axis: ClassVar[str] = "reference"
+    kind: Literal["path"] = "path"
+    path: Annotated[str, Field(min_length=1)]
+
+    def build(self, ctx: BuildContext) -> Reference:
+        """The timed reference at ``ctx.sample_time``."""
+        from boundtrack.core.path import from_path
+        from boundtrack.io.reference_csv import read_path_csv
+
+        xy = read_path_csv(Path(self.path))
+        try:
+            return from_path(xy, ctx.sample_time, ctx.limits.path_limits())
+        except ValueError as exc:
+            raise ValueError(f"{self.path}: {exc}") from None
+
+
 class BagReference(Kind):
     """A reference recorded in a ROS 2 bag (extra ``bags``): ``topic`` of nav_msgs/Odometry or
     geometry_msgs/PoseStamped (timed by header.stamp, resampled at T0) or nav_msgs/Path (untimed; walked at a
@@ -198,7 +241,8 @@ class RandomReference(Kind):
 
 
 ReferenceSpec = Annotated[
-    SegmentsReference | SquareReference | FigureEightReference | CsvReference | BagReference | RandomReference,
+    SegmentsReference | SquareReference | FigureEightReference | CsvReference | PathReference | BagReference
+    | RandomReference,
     Field(discriminator="kind"),
 ]
 
@@ -435,6 +479,14 @@ class RunSpec(Model):
                     data[axis] = {"kind": kind, **sec}
         return data
 
+    @model_validator(mode="after")
+    def _robot_limits_time_paths_only(self) -> RunSpec:
+        given = self.limits.robot_limits_given()
+        if given and self.reference.kind != "path":
+            raise ValueError(f"limits.{given[0]}: times a path reference (kind = \"path\") only; the controller "
+                             "does not hold acceleration or wheel-speed limits yet")
+        return self
+
     @field_validator("name")
     @classmethod
     def _name(cls, v: str) -> str:
@@ -448,16 +500,13 @@ class RunSpec(Model):
         return BuildContext(sample_time=self.sample_time, limits=self.limits)
 
     def build_reference(self) -> Reference:
-        """The sampled reference, refused if faster than ``v_max`` unless ``allow_infeasible_reference``."""
+        """The sampled reference, refused if it asks more than the limits allow (speed, turn rate and the
+        optional robot limits: :meth:`Reference.first_violation`) unless ``allow_infeasible_reference``."""
         ref = self.reference.build(self.context())
         if not self.allow_infeasible_reference:
-            bad = ref.first_infeasible_time(self.limits.v_max)
+            bad = ref.first_violation(self.limits.path_limits())
             if bad is not None:
-                k = int(round((bad - float(ref.t[0])) / self.sample_time))
-                need = float(ref.speeds()[min(k, len(ref) - 1)])
-                raise ValueError(
-                    f"reference: needs {need:.4g} m/s at t = {bad:.4g} s, above v_max = {self.limits.v_max} m/s "
-                    "(use --allow-infeasible-reference to run it anyway)")
+                raise ValueError(f"{bad} (use --allow-infeasible-reference to run it anyway)")
         return ref
 
     def build_controller(self, name: str | None = None) -> Controller:
@@ -484,8 +533,8 @@ class RunSpec(Model):
 
 #: The axes whose sections are tagged unions, with their member models, in documentation order.
 AXES: dict[str, tuple[type[Kind], ...]] = {
-    "reference": (SegmentsReference, SquareReference, FigureEightReference, CsvReference, BagReference,
-                  RandomReference),
+    "reference": (SegmentsReference, SquareReference, FigureEightReference, CsvReference, PathReference,
+                  BagReference, RandomReference),
     "controller": (ConstrainedSpec, FixedSpec, KanayamaSpec, MPCSpec, PurePursuitSpec),
     "disturbance": (NoDisturbance, Eq26Disturbance, GaussianDisturbance, SlipDisturbance),
 }
