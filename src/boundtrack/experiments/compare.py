@@ -502,27 +502,28 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
 def _write_figures(folder: Path, rows: list[dict[str, Any]], scenarios: Sequence[CompareScenario],
                    paths: Mapping[str, Mapping[str, np.ndarray]], compute: Mapping[str, Mapping[str, float]],
                    settings: CompareSettings) -> None:
-    from boundtrack.plot.compare import bars_figure, compute_figure, paths_figure
+    from boundtrack.plot import save
+    from boundtrack.plot.compare import figure_bars, figure_compute, figure_paths
 
     folder.mkdir(parents=True, exist_ok=True)
     p0, d0 = settings.plants[0], settings.disturbances[0]
     for sc in scenarios:
-        fig = paths_figure(sc.reference.xy, paths[sc.name], start=sc.start,
+        fig = figure_paths(sc.reference.xy, paths[sc.name], start=sc.start,
                            title=f"{sc.name} ({p0} plant, disturbance {d0})")
-        fig.savefig(folder / f"paths-{sc.name}.png", dpi=110)
+        save(fig, folder / f"paths-{sc.name}.png")
     names = [s.name for s in scenarios]
     for plant in settings.plants:
         for dist in settings.disturbances:
             iae = {(r["scenario"], r["controller"]): r["iae"] for r in rows
                    if r["plant"] == plant and r["disturbance"] == dist}
             series = {c: [iae.get((s, c), math.nan) for s in names] for c in settings.controllers}
-            fig = bars_figure(names, series, ylabel="IAE (m s)", log=True,
+            fig = figure_bars(names, series, ylabel="IAE (m s)", log=True,
                               title=f"IAE, {plant} plant, disturbance {dist}")
-            fig.savefig(folder / f"iae-{plant}-{dist}.png", dpi=110)
+            save(fig, folder / f"iae-{plant}-{dist}.png")
     ctl = list(settings.controllers)
-    fig = compute_figure(ctl, [compute[c]["median_us"] for c in ctl], [compute[c]["p99_us"] for c in ctl],
+    fig = figure_compute(ctl, [compute[c]["median_us"] for c in ctl], [compute[c]["p99_us"] for c in ctl],
                          title="compute per sample, all runs pooled")
-    fig.savefig(folder / "compute.png", dpi=110)
+    save(fig, folder / "compute.png")
 
 
 # --- verdict and report ------------------------------------------------------------------------------------

@@ -61,25 +61,18 @@ def timeseries(res: EpisodeResult) -> dict[str, np.ndarray]:
 
 def _write_episode(folder: Path, res: EpisodeResult, seed: int, animate: bool) -> None:
     from boundtrack.plot import casestudy as plot  # plotting only where files are written
+    from boundtrack.plot import save
 
     write_columns(folder / "timeseries.csv", timeseries(res))
     summary = dict(res.summary, seed=int(seed), limits={"v_max": res.config.limits.v_max,
                                                           "w_max": res.config.limits.w_max},
                    sample_time=res.config.sample_time, reach_radius=res.config.reach_radius)
     write_json(folder / "summary.json", summary)
-    fig = plot.episode_figure(res)
-    fig.savefig(folder / "figure.png", dpi=130)
-    plot.close(fig)
-    for fname, draw in (("scene.png", plot.plot_scene), ("controls.png", plot.plot_controls)):
-        fig, ax = plot.single_axes()
-        draw(ax, res)
-        fig.tight_layout()
-        fig.savefig(folder / fname, dpi=130)
-        plot.close(fig)
+    save(plot.figure_episode(res), folder / "figure.png", dpi=130)
+    save(plot.figure_scene(res), folder / "scene.png", dpi=130)
+    save(plot.figure_controls(res), folder / "controls.png", dpi=130)
     if animate:
-        anim = plot.animation(res)
-        anim.save(str(folder / "run.gif"), writer=plot.gif_writer(5))
-        plot.close(anim)
+        save(plot.animation_episode(res), folder / "run.gif", fps=5)
 
 
 def run_reach(world: World, out: str | Path, *, seed: int = 0, name: str | None = None, use_slam: bool = True,
@@ -104,6 +97,7 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
     if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
     from boundtrack.plot import casestudy as plot
+    from boundtrack.plot import save
 
     cfg = make_config(use_slam=use_slam, faults=faults, time_limit=time_limit)
     result = cs_campaign.run_campaign(world, int(episodes), int(seed), cfg, wrap_iter=wrap_iter)
@@ -113,10 +107,8 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
     # The campaign folder may hold other results: each file is replaced atomically, the folder is kept.
     write_rows(final / "episodes.csv", result.episodes)
     write_json(final / "summary.json", agg)
-    fig = plot.distance_figure(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
-                                                    f"success {100 * agg['success_rate']:.0f} %")
+    fig = plot.figure_distances(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
+                                                     f"success {100 * agg['success_rate']:.0f} %")
     with staged_dir(final / ".distance-png") as tmp:  # savefig is not atomic: render aside, then rename
-        fig.savefig(tmp / "distance.png", dpi=130)
-        (tmp / "distance.png").replace(final / "distance.png")
-    plot.close(fig)
+        save(fig, tmp / "distance.png", dpi=130).replace(final / "distance.png")
     return final, dataclasses.replace(result, aggregate=agg)

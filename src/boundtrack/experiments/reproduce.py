@@ -148,17 +148,18 @@ def _claims(runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], plant
 
 def _comparison_figures(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]]) -> None:
     from boundtrack.plot import runs as plots
+    from boundtrack.plot import save
 
     fixed, nlp = runs[("paper-4.4-fixed", "arc")][0], runs[("paper-4.4-nlp", "arc")][0]
-    plots.save(plots.figure_paths_compared([fixed, nlp], ["fixed gains (kv = kw = 0.94)", "NLP gains"],
-                                           "Fig. 12: paths, fixed vs NLP gains"), str(out / "fig12_paths.png"))
-    plots.save(plots.figure_commands_compared([fixed, nlp], ["fixed gains", "NLP gains"], 0.5, 0.45,
-                                              "Fig. 13: control actions"), str(out / "fig13_commands.png"))
-    plots.save(plots.figure_gains(nlp, "Fig. 14: controller parameters (NLP)"), str(out / "fig14_gains.png"))
+    save(plots.figure_paths_compared([fixed, nlp], ["fixed gains (kv = kw = 0.94)", "NLP gains"],
+                                     "Fig. 12: paths, fixed vs NLP gains"), out / "fig12_paths.png")
+    save(plots.figure_commands_compared([fixed, nlp], ["fixed gains", "NLP gains"], 0.5, 0.45,
+                                        "Fig. 13: control actions"), out / "fig13_commands.png")
+    save(plots.figure_gains(nlp, "Fig. 14: controller parameters (NLP)"), out / "fig14_gains.png")
     d1, d2 = runs[("paper-4.2-disturbance", "arc")][0], runs[("paper-4.3-disturbance-T0-0.05", "arc")][0]
-    plots.save(plots.figure_errors_compared([d1, d2], ["T0 = 0.1 s", "T0 = 0.05 s"],
-                                            "Figs. 9 vs 11: error under the Eq. 26 disturbance"),
-               str(out / "fig9_11_T0_effect.png"))
+    save(plots.figure_errors_compared([d1, d2], ["T0 = 0.1 s", "T0 = 0.05 s"],
+                                      "Figs. 9 vs 11: error under the Eq. 26 disturbance"),
+         out / "fig9_11_T0_effect.png")
 
 
 def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], claims: list[Claim],

@@ -45,9 +45,10 @@ def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], scn:
         write_json(tmp / "summary.json", summary)
         if figures:
             from boundtrack.plot import runs as plots
+            from boundtrack.plot import save
 
-            plots.save(plots.figure_path(run, f"{run.name}: path"), str(tmp / "path.png"))
-            plots.save(plots.figure_errors(run), str(tmp / "errors.png"))
-            plots.save(plots.figure_commands(run, scn.limits.v_max, scn.limits.w_max), str(tmp / "commands.png"))
-            plots.save(plots.figure_gains(run), str(tmp / "gains.png"))
+            save(plots.figure_path(run, f"{run.name}: path"), tmp / "path.png")
+            save(plots.figure_errors(run), tmp / "errors.png")
+            save(plots.figure_commands(run, scn.limits.v_max, scn.limits.w_max), tmp / "commands.png")
+            save(plots.figure_gains(run), tmp / "gains.png")
     return final

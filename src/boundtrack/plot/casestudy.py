@@ -1,7 +1,9 @@
 """Figures of the case study in the style of the paper's Figs. 16-18, and the run animation.
 
-Every function draws on the Axes it is given and returns its artists; nothing here writes files (the
-experiment layer saves the figures). Colours follow the paper: raw laser points red, robot positions yellow
+``draw_*`` draw on the Axes they are given and return their artists; ``figure_*`` build a whole
+:class:`~matplotlib.figure.Figure` (object API, no pyplot); :func:`animation_episode` builds the run's animation
+on a Figure with its own Agg canvas. Nothing here writes files (the experiment layer saves with
+:func:`boundtrack.plot.save`). Colours follow the paper: raw laser points red, robot positions yellow
 squares (grey when SLAM estimates them, as Fig. 17), agent detections blue circles, sensed area grey, walls
 black; V blue and W green with their bounds dashed.
 """
@@ -11,18 +13,17 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.animation import FuncAnimation
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
 from boundtrack.casestudy.episode import EpisodeResult
 from boundtrack.casestudy.slam import LINE
+from boundtrack.plot._figure import new_figure
 
 
 def _scan_xy(res: EpisodeResult, n: int, valid_only: bool) -> np.ndarray:
@@ -35,7 +36,7 @@ def _scan_xy(res: EpisodeResult, n: int, valid_only: bool) -> np.ndarray:
     return np.column_stack((x + r[m] * np.cos(a[m]), y + r[m] * np.sin(a[m])))
 
 
-def draw_walls(ax: Any, walls: np.ndarray, **kw: Any) -> LineCollection:
+def draw_walls(ax: Axes, walls: np.ndarray, **kw: Any) -> LineCollection:
     """The world's walls as black segments."""
     lc = LineCollection(walls.reshape(-1, 2, 2), colors=kw.pop("color", "k"), linewidths=kw.pop("lw", 2.0),
                         label=kw.pop("label", "walls"), **kw)
@@ -43,7 +44,7 @@ def draw_walls(ax: Any, walls: np.ndarray, **kw: Any) -> LineCollection:
     return lc
 
 
-def draw_map(ax: Any, res: EpisodeResult) -> dict[str, Any]:
+def draw_map(ax: Axes, res: EpisodeResult) -> dict[str, Any]:
     """The SLAM map: line features over the extent they were seen, corner features as diamonds."""
     out: dict[str, Any] = {}
     segs = [res.line_extents[j] for j, k in enumerate(res.map_kinds)
@@ -58,7 +59,7 @@ def draw_map(ax: Any, res: EpisodeResult) -> dict[str, Any]:
     return out
 
 
-def plot_scene(ax: Any, res: EpisodeResult, *, every: int = 2, area_every: int = 3) -> dict[str, Any]:
+def draw_scene(ax: Axes, res: EpisodeResult, *, every: int = 2, area_every: int = 3) -> dict[str, Any]:
     """Figs. 16a / 17a: sensed area (grey), walls, raw laser points, robot positions, detections, map."""
     a = res.arrays
     n = a["t"].size
@@ -100,7 +101,7 @@ def plot_scene(ax: Any, res: EpisodeResult, *, every: int = 2, area_every: int =
     return art
 
 
-def plot_controls(ax: Any, res: EpisodeResult) -> dict[str, Any]:
+def draw_controls(ax: Axes, res: EpisodeResult) -> dict[str, Any]:
     """Figs. 16b / 17b: V (blue) and W (green) commanded at each sample, with ±Vmax, ±Wmax dashed."""
     a = res.arrays
     lim = res.config.limits
@@ -119,7 +120,7 @@ def plot_controls(ax: Any, res: EpisodeResult) -> dict[str, Any]:
     return art
 
 
-def plot_distances(ax: Any, traces: list[tuple[np.ndarray, np.ndarray]], reach_radius: float = 1.0
+def draw_distances(ax: Axes, traces: list[tuple[np.ndarray, np.ndarray]], reach_radius: float = 1.0
                    ) -> list[Any]:
     """Fig. 18: distance robot-agent against time, one line per episode, and the 1 m neighbourhood."""
     lines = [ax.plot(t, d, lw=0.8, alpha=0.7)[0] for t, d in traces]
@@ -132,29 +133,44 @@ def plot_distances(ax: Any, traces: list[tuple[np.ndarray, np.ndarray]], reach_r
     return lines
 
 
-def episode_figure(res: EpisodeResult) -> Any:
-    """A figure with the scene (left) and the control signals (right)."""
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1.4, 1.0]})
-    plot_scene(a1, res)
-    plot_controls(a2, res)
-    fig.tight_layout()
+def figure_episode(res: EpisodeResult) -> Figure:
+    """Two Axes: the scene (left, :func:`draw_scene`) and the control signals (right, :func:`draw_controls`)."""
+    fig, (a1, a2) = new_figure((12.0, 5.0), 1, 2, gridspec_kw={"width_ratios": [1.4, 1.0]}, wspace=0.2)
+    draw_scene(a1, res)
+    draw_controls(a2, res)
     return fig
 
 
-def distance_figure(traces: list[tuple[np.ndarray, np.ndarray]], title: str = "") -> Any:
-    fig, ax = plt.subplots(figsize=(7, 4))
-    plot_distances(ax, traces)
+def figure_scene(res: EpisodeResult) -> Figure:
+    """One Axes: the scene of Figs. 16a / 17a (:func:`draw_scene`)."""
+    fig, ax = new_figure((7.0, 5.0))
+    draw_scene(ax, res)
+    return fig
+
+
+def figure_controls(res: EpisodeResult) -> Figure:
+    """One Axes: V and W of Figs. 16b / 17b (:func:`draw_controls`)."""
+    fig, ax = new_figure((7.0, 5.0), top=0.2)
+    draw_controls(ax, res)
+    return fig
+
+
+def figure_distances(traces: list[tuple[np.ndarray, np.ndarray]], title: str = "") -> Figure:
+    """One Axes: distance to the agent of every episode of a campaign (Fig. 18, :func:`draw_distances`)."""
+    fig, ax = new_figure((7.0, 4.0))
+    draw_distances(ax, traces)
     ax.set_title(title)
-    fig.tight_layout()
     return fig
 
 
-def animation(res: EpisodeResult, *, max_frames: int = 150) -> Any:
-    """An animation of the run (robot footprint, scan, plan, agent): a ``FuncAnimation``."""
+def animation_episode(res: EpisodeResult, *, max_frames: int = 150) -> FuncAnimation:
+    """An animation of the run (robot footprint, scan, plan, agent): a ``FuncAnimation`` on a Figure with its
+    own Agg canvas (no pyplot), at most ``max_frames`` frames; save it with :func:`boundtrack.plot.save`."""
     a = res.arrays
     n = a["t"].size
     frames = np.unique(np.linspace(0, n - 1, min(n, max_frames)).astype(int))
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = new_figure((7.0, 5.0), bottom=0.4, top=0.2)
+    FigureCanvasAgg(fig)  # the canvas the animation writer grabs frames from
     if res.world.walls.shape[0]:
         draw_walls(ax, res.world.walls)
     allxy = np.vstack((a["pose"][:, :2], a["agent"]))
@@ -192,18 +208,3 @@ def animation(res: EpisodeResult, *, max_frames: int = 150) -> Any:
         return body, scan_pts, path, plan_ln, agent_pt, det_pt, txt
 
     return FuncAnimation(fig, draw, frames=frames, blit=False)
-
-
-def gif_writer(fps: int = 5) -> Any:
-    """The Pillow GIF writer (pillow ships with matplotlib)."""
-    return PillowWriter(fps=fps)
-
-
-def single_axes(figsize: tuple[float, float] = (7.0, 5.0)) -> tuple[Any, Any]:
-    """A new figure with one Axes."""
-    return plt.subplots(figsize=figsize)
-
-
-def close(obj: Any) -> None:
-    """Release a figure (or the figure of an animation)."""
-    plt.close(getattr(obj, "_fig", obj))

@@ -1,8 +1,9 @@
 """Figures of the controller comparison (``boundtrack compare``): paths, IAE bars, compute bars.
 
 The ``draw_*`` functions draw on a given :class:`~matplotlib.axes.Axes` and return their artists; the
-``*_figure`` functions build a stand-alone :class:`~matplotlib.figure.Figure` (no pyplot state, no backend
-needed) for the experiment layer to save. Nothing here writes files or shows windows.
+``figure_*`` functions build a stand-alone :class:`~matplotlib.figure.Figure` (object API: no pyplot state, no
+backend needed) for the experiment layer to save with :func:`boundtrack.plot.save`. Paths are decimated for
+drawing (:func:`boundtrack.plot.decimate`). Nothing here writes files or shows windows.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+
+from boundtrack.plot._figure import decimate, new_figure
 
 #: One colour per controller name, stable across figures (others cycle through the default palette).
 COLORS: dict[str, str] = {
@@ -40,9 +43,11 @@ def draw_paths(
     """
     artists: list[Artist] = []
     ref = np.asarray(reference_xy, dtype=float)
+    ref = ref[decimate(len(ref), ref[:, 0], ref[:, 1])]
     artists += ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, label="reference")
     for i, (name, xy) in enumerate(paths.items()):
         xy = np.asarray(xy, dtype=float)
+        xy = xy[decimate(len(xy), xy[:, 0], xy[:, 1])]
         lw = 1.8 if name == "boundtrack" else 1.0
         artists += ax.plot(xy[:, 0], xy[:, 1], color=_color(name, i), lw=lw, label=name,
                            zorder=3 if name == "boundtrack" else 2)
@@ -105,25 +110,27 @@ def draw_compute_bars(
     return [bars, err]
 
 
-def paths_figure(reference_xy: np.ndarray, paths: Mapping[str, np.ndarray], *,
+def figure_paths(reference_xy: np.ndarray, paths: Mapping[str, np.ndarray], *,
                  start: tuple[float, float, float] | None = None, title: str | None = None) -> Figure:
-    """A stand-alone figure of :func:`draw_paths`."""
-    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
-    draw_paths(fig.add_subplot(), reference_xy, paths, start=start, title=title)
+    """A stand-alone figure of :func:`draw_paths`, one Axes."""
+    fig, ax = new_figure((6.4, 5.2))
+    draw_paths(ax, reference_xy, paths, start=start, title=title)
     return fig
 
 
-def bars_figure(groups: Sequence[str], series: Mapping[str, Sequence[float]], *, ylabel: str,
+def figure_bars(groups: Sequence[str], series: Mapping[str, Sequence[float]], *, ylabel: str,
                 log: bool = False, title: str | None = None) -> Figure:
-    """A stand-alone figure of :func:`draw_grouped_bars`, wide enough for many groups."""
-    fig = Figure(figsize=(max(6.4, 0.45 * len(groups) * max(1, len(series)) / 3 + 3), 4.8), layout="constrained")
-    draw_grouped_bars(fig.add_subplot(), groups, series, ylabel=ylabel, log=log, title=title)
+    """A stand-alone figure of :func:`draw_grouped_bars`, one Axes wide enough for many groups, room below
+    for the rotated group names."""
+    width = max(6.4, 0.45 * len(groups) * max(1, len(series)) / 3 + 3)
+    fig, ax = new_figure((width, 4.8), bottom=1.5)
+    draw_grouped_bars(ax, groups, series, ylabel=ylabel, log=log, title=title)
     return fig
 
 
-def compute_figure(names: Sequence[str], median_us: Sequence[float], p99_us: Sequence[float], *,
+def figure_compute(names: Sequence[str], median_us: Sequence[float], p99_us: Sequence[float], *,
                    title: str | None = None) -> Figure:
-    """A stand-alone figure of :func:`draw_compute_bars`."""
-    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
-    draw_compute_bars(fig.add_subplot(), names, median_us, p99_us, title=title)
+    """A stand-alone figure of :func:`draw_compute_bars`, one Axes."""
+    fig, ax = new_figure((6.4, 4.4), bottom=1.0)
+    draw_compute_bars(ax, names, median_us, p99_us, title=title)
     return fig
