@@ -1,41 +1,144 @@
-"""CSV tables whose floats round-trip exactly (``repr`` of a Python float is the shortest exact form)."""
+"""Tables as CSV, with every float written so that it reads back to the same float64, or as Parquet.
+
+CSV (RFC 4180, ``\\n`` line ends, UTF-8): a header of column names, then one row per index. Floats are
+written with the fewest significant digits that parse back to the identical float64 (the digits of Python's
+``repr``, printed by orjson; only the notation may differ: ``0.00006103515625`` where ``repr`` writes
+``6.103515625e-05``, ``1.5e-7`` for ``1.5e-07``), ``-0.0`` keeps its sign, non-finite values are ``nan``,
+``inf``, ``-inf``; integers in decimal; booleans ``true``/``false``; ``None`` empty; text quoted only when
+it holds a comma, a quote or a line break. Numeric columns are formatted a block of rows at a time by one
+orjson call, never a cell at a time, and the file is written in pieces through an atomic rename.
+
+Parquet (:func:`write_parquet`): the same columns in their binary types (exact by construction), through
+``pyarrow``, an optional extra (``pip install 'boundtrack[parquet]'``) imported only when used.
+"""
 
 from __future__ import annotations
 
-import csv
-import io
-from collections.abc import Mapping, Sequence
+import math
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import orjson
 
-from boundtrack.io.atomic import write_text
+from boundtrack.io.atomic import open_atomic
+
+#: Formats of :func:`write_table` (``boundtrack run --format``).
+TABLE_FORMATS: tuple[str, ...] = ("csv", "parquet")
+
+#: Rows formatted at once: bounds the memory of a write (about 30 MB for 18 columns) whatever the length.
+CHUNK_ROWS = 50_000
+
+_NUMERIC = "fiub"  # numpy kinds formatted by blocks: float, signed, unsigned, bool
+_SPECIAL = ',"\n\r'
+
+
+def _quote(text: str) -> str:
+    """A CSV cell: ``text`` quoted (quotes doubled) only if it holds a comma, a quote or a line break."""
+    if any(c in text for c in _SPECIAL):
+        return '"' + text.replace('"', '""') + '"'
+    return text
 
 
 def format_value(v: object) -> str:
-    """Text for one cell: floats by ``repr`` (exact round trip), NaN as ``nan``, bools as true/false."""
+    """Text of one cell: floats shortest round-trip (``nan``, ``inf``, ``-inf`` when not finite), ints in
+    decimal, bools ``true``/``false``, ``None`` empty, anything else ``str``. Not quoted."""
     if isinstance(v, (bool, np.bool_)):
         return "true" if v else "false"
     if isinstance(v, (float, np.floating)):
-        return repr(float(v))
+        f = float(v)
+        return orjson.dumps(f).decode() if math.isfinite(f) else repr(f)
     if isinstance(v, (int, np.integer)):
         return str(int(v))
     return "" if v is None else str(v)
 
 
-def write_columns(path: str | Path, columns: Mapping[str, Sequence[object] | np.ndarray]) -> None:
-    """Write a column-major table (every column the same length) as CSV, atomically."""
-    names = list(columns)
-    cols = [columns[n].tolist() if isinstance(columns[n], np.ndarray) else list(columns[n]) for n in names]
+def _as_column(name: str, values: Sequence[object] | np.ndarray) -> np.ndarray:
+    """A 1-D array for one column; a list of mixed Python types stays an object array (cell by cell)."""
+    if isinstance(values, np.ndarray):
+        arr = values
+    else:
+        vals = list(values)
+        if len({type(v) for v in vals}) == 1 and type(vals[0]) in (float, int, bool, str):
+            arr = np.asarray(vals)
+        else:
+            arr = np.empty(len(vals), dtype=object)
+            arr[:] = vals
+    if arr.ndim != 1:
+        raise ValueError(f"column {name!r}: expected one value per row (1-D), got shape {arr.shape}")
+    if arr.dtype.kind == "f" and arr.dtype != np.float64:
+        arr = arr.astype(np.float64)
+    elif arr.dtype.kind not in _NUMERIC + "U":
+        arr = arr.astype(object)
+    return arr
+
+
+def _prepare(columns: Mapping[str, Sequence[object] | np.ndarray]) -> tuple[list[str], list[np.ndarray], int]:
+    names = [str(n) for n in columns]
+    if not names:
+        raise ValueError("columns: a table needs at least one column")
+    cols = [_as_column(n, columns[n]) for n in columns]
     lengths = {len(c) for c in cols}
     if len(lengths) > 1:
         raise ValueError(f"columns have different lengths: {dict(zip(names, map(len, cols), strict=True))}")
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(names)
-    for row in zip(*cols, strict=True):
-        w.writerow([format_value(v) for v in row])
-    write_text(path, buf.getvalue())
+    return names, cols, lengths.pop()
+
+
+def _numeric_rows(block: list[np.ndarray]) -> list[bytes]:
+    """Row texts (``b"1.5,-0.0,3"``) of same-kind numeric columns, formatted by orjson in one call."""
+    arr = np.ascontiguousarray(np.column_stack(block))
+    bad = ~np.isfinite(arr) if arr.dtype.kind == "f" else None
+    if bad is not None and bad.any():
+        arr = np.where(bad, 0.0, arr)
+    else:
+        bad = None
+    rows = orjson.dumps(arr, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2].split(b"],[")
+    if bad is not None:  # patch the few non-finite cells (orjson has no text for them)
+        for r in np.flatnonzero(bad.any(axis=1)).tolist():
+            cells = rows[r].split(b",")
+            for j in np.flatnonzero(bad[r]).tolist():
+                cells[j] = repr(float(block[j][r])).encode()
+            rows[r] = b",".join(cells)
+    return rows
+
+
+def _text_rows(col: np.ndarray) -> list[bytes]:
+    """Cells of a text or object column."""
+    if col.dtype.kind == "U":
+        uniq, inv = np.unique(col, return_inverse=True)
+        enc = np.array([_quote(str(u)).encode() for u in uniq.tolist()], dtype=object)
+        return enc[inv.ravel()].tolist()
+    return [_quote(format_value(v)).encode() for v in col.tolist()]
+
+
+def _csv_chunks(names: list[str], cols: list[np.ndarray], n: int) -> Iterator[bytes]:
+    yield (",".join(_quote(c) for c in names) + "\n").encode()
+    for lo in range(0, n, CHUNK_ROWS):
+        part = [c[lo: lo + CHUNK_ROWS] for c in cols]
+        pieces: list[list[bytes]] = []
+        i = 0
+        while i < len(part):
+            kind = part[i].dtype.kind
+            if kind in _NUMERIC:
+                j = i + 1
+                while j < len(part) and part[j].dtype.kind == kind:
+                    j += 1
+                pieces.append(_numeric_rows(part[i:j]))
+                i = j
+            else:
+                pieces.append(_text_rows(part[i]))
+                i += 1
+        rows = pieces[0] if len(pieces) == 1 else list(map(b",".join, zip(*pieces, strict=True)))
+        yield b"\n".join(rows) + b"\n"
+
+
+def write_columns(path: str | Path, columns: Mapping[str, Sequence[object] | np.ndarray]) -> None:
+    """Write a column-major table (every column the same length) as CSV, atomically (see the module doc)."""
+    names, cols, n = _prepare(columns)
+    with open_atomic(path, "wb") as fh:
+        for chunk in _csv_chunks(names, cols, n):
+            fh.write(chunk)
 
 
 def write_rows(path: str | Path, rows: Sequence[Mapping[str, object]]) -> None:
@@ -44,3 +147,38 @@ def write_rows(path: str | Path, rows: Sequence[Mapping[str, object]]) -> None:
         raise ValueError("write_rows: no rows")
     names = list(rows[0])
     write_columns(path, {n: [r.get(n) for r in rows] for n in names})
+
+
+def require_pyarrow() -> Any:
+    """``pyarrow.parquet``, or ImportError saying how to install it (the ``parquet`` extra)."""
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ImportError("Parquet output needs pyarrow: pip install 'boundtrack[parquet]'") from None
+    return pq
+
+
+def write_parquet(path: str | Path, columns: Mapping[str, Sequence[object] | np.ndarray]) -> None:
+    """Write the columns as one Parquet file (float64, int64, bool and string columns), atomically."""
+    pq = require_pyarrow()
+    import pyarrow as pa
+
+    names, cols, _ = _prepare(columns)
+    arrays = []
+    for name, c in zip(names, cols, strict=True):
+        try:
+            arrays.append(pa.array(c.tolist() if c.dtype == object else c))
+        except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+            raise ValueError(f"column {name!r}: cannot be stored in Parquet: {exc}") from None
+    table = pa.Table.from_arrays(arrays, names=names)
+    with open_atomic(path, "wb") as fh:
+        pq.write_table(table, fh)
+
+
+def write_table(path: str | Path, columns: Mapping[str, Sequence[object] | np.ndarray], fmt: str = "csv") -> Path:
+    """Write ``columns`` as ``path`` with the suffix of ``fmt`` (one of :data:`TABLE_FORMATS`); return the path."""
+    if fmt not in TABLE_FORMATS:
+        raise ValueError(f"format: expected one of {', '.join(TABLE_FORMATS)}, got {fmt!r}")
+    path = Path(path).with_suffix(f".{fmt}")
+    (write_parquet if fmt == "parquet" else write_columns)(path, columns)
+    return path
