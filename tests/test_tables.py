@@ -127,14 +127,16 @@ def test_bad_tables_are_one_line_errors(tmp_path: Path) -> None:
     assert not (tmp_path / "x.csv").exists()
 
 
-@given(data=st.data(), n=st.integers(0, 30))
-def test_parquet_round_trips_every_column_exactly(tmp_path_factory, data, n) -> None:
+@given(data=st.data(), n=st.integers(0, 30), group=st.integers(1, 8))
+def test_parquet_round_trips_every_column_exactly(tmp_path_factory, data, n, group) -> None:
     pq = pytest.importorskip("pyarrow.parquet")
     cols = {"x": np.array(data.draw(st.lists(FLOATS, min_size=n, max_size=n)), dtype=np.float64),
             "status": np.array(data.draw(st.lists(st.sampled_from(["interior", "w_bound"]), min_size=n,
                                                   max_size=n)), dtype=str),
             "k": np.arange(n), "flag": np.arange(n) % 2 == 0}
-    path = write_table(tmp_path_factory.mktemp("pq") / "t", cols, "parquet")
+    cols["note"] = [None if k % 3 else f"n{k}" for k in range(n)]  # an object column: one type for all groups
+    with mock.patch.object(tables, "PARQUET_ROWS", group):  # several row groups
+        path = write_table(tmp_path_factory.mktemp("pq") / "t", cols, "parquet")
     assert path.suffix == ".parquet"
     back = pq.read_table(path)
     assert back.column_names == list(cols)
@@ -142,6 +144,8 @@ def test_parquet_round_trips_every_column_exactly(tmp_path_factory, data, n) -> 
     assert back.column("status").to_pylist() == cols["status"].tolist()
     assert back.column("k").to_pylist() == list(range(n))
     assert back.column("flag").to_pylist() == (np.arange(n) % 2 == 0).tolist()
+    assert back.column("note").to_pylist() == cols["note"]
+    assert pq.ParquetFile(path).metadata.num_row_groups == max(1, -(-n // group))
 
 
 def test_parquet_without_pyarrow_says_how_to_install(tmp_path: Path) -> None:

@@ -13,9 +13,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from boundtrack._version import __version__
-from boundtrack.cli.progress import progress
+from boundtrack.cli.progress import progress, progress_callback
 
 EPILOG = "Documentation: README.md. Every command writes its results atomically under --out."
+
+#: Runs with more samples than this show a progress bar.
+LONG_RUN = 10_000
 
 
 def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
@@ -88,9 +91,13 @@ def _scenario_from_args(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from boundtrack.experiments.run import execute, write_run
 
+    if args.format == "parquet":
+        from boundtrack.io.tables import require_pyarrow
+
+        require_pyarrow()  # before any work
     scn = _scenario_from_args(args)
-    run, summary = execute(scn)
-    folder = write_run(args.out, run, summary, scn, figures=not args.no_figures)
+    run, summary = execute(scn, progress=progress_callback(f"run {scn.name}", min_total=LONG_RUN))
+    folder = write_run(args.out, run, summary, scn, figures=not args.no_figures, fmt=args.format)
     print(f"{folder}: {summary['samples']} samples, cost {summary['cost']:.3f}, "
           f"max |V| {summary['max_abs_v']:.3f} m/s, "
           f"max |W| {summary['max_abs_w']:.3f} rad/s, "
@@ -161,6 +168,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--allow-infeasible-reference", action="store_true",
                     help="run a reference faster than v_max anyway (samples get status infeasible_v)")
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    from boundtrack.io.tables import TABLE_FORMATS
+
+    sp.add_argument("--format", choices=TABLE_FORMATS, default="csv",
+                    help="time series as timeseries.csv (default) or timeseries.parquet (needs pyarrow: "
+                         "pip install 'boundtrack[parquet]')")
     sp.set_defaults(func=_cmd_run)
 
     sp = sub.add_parser("reproduce", help="reproduce every experiment of Sections 4.1-4.4 with figures and a report",

@@ -2,22 +2,29 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from boundtrack._version import __version__
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.io.scenarios import Scenario
-from boundtrack.io.tables import write_columns
+from boundtrack.io.tables import write_table
 from boundtrack.sim.loop import COLUMNS, RunResult, simulate
 from boundtrack.sim.metrics import summarize
 
 
-def execute(scn: Scenario) -> tuple[RunResult, dict[str, Any]]:
-    """Simulate ``scn``; return the run and its summary (SPEC §4 metrics plus the settings used)."""
+def execute(scn: Scenario, *, progress: Callable[[int, int], None] | None = None
+            ) -> tuple[RunResult, dict[str, Any]]:
+    """Simulate ``scn``; return the run and its summary (SPEC §4 metrics plus the settings used).
+
+    ``progress(done, total)`` is passed to :func:`boundtrack.sim.loop.simulate` (called every ~1 % of the
+    samples).
+    """
     reference = scn.build_reference()
     run = simulate(scn.build_controller(), scn.build_plant(), reference, scn.start,
-                   disturbance=scn.build_disturbance(), actuator=scn.build_actuator(), name=scn.name)
+                   disturbance=scn.build_disturbance(), actuator=scn.build_actuator(), name=scn.name,
+                   progress=progress)
     m = scn.metrics
     summary = summarize(run, v_max=scn.limits.v_max, w_max=scn.limits.w_max,
                         threshold=m.get("convergence_threshold", 0.05), steady_after=m.get("steady_after"))
@@ -37,11 +44,16 @@ def execute(scn: Scenario) -> tuple[RunResult, dict[str, Any]]:
 
 
 def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], scn: Scenario, *,
-              figures: bool = True) -> Path:
-    """Write ``out_dir/<run name>/`` whole or not at all; return its path."""
+              figures: bool = True, fmt: str = "csv") -> Path:
+    """Write ``out_dir/<run name>/`` whole or not at all; return its path.
+
+    The time series is ``timeseries.csv`` or, with ``fmt="parquet"``, ``timeseries.parquet`` (docs/outputs.md).
+    Figures of long runs draw at most :data:`boundtrack.plot.MAX_POINTS` points per line; the table has every
+    sample.
+    """
     final = Path(out_dir) / run.name
     with staged_dir(final) as tmp:
-        write_columns(tmp / "timeseries.csv", {c: run[c] for c in COLUMNS})
+        write_table(tmp / "timeseries", {c: run[c] for c in COLUMNS}, fmt)
         write_json(tmp / "summary.json", summary)
         if figures:
             from boundtrack.plot import runs as plots

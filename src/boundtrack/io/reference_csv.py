@@ -2,16 +2,17 @@
 
 The file is parsed once per content: the samples are cached by (resolved path, modification time, size), so
 the CLI, which builds the reference for its default start and again for the run, reads a 10^6-row file once.
-Numbers are parsed by numpy's C reader; any file it refuses is read again cell by cell to name the row and
-column of the first problem.
+Numbers are parsed by numpy's C reader straight from the file (the text is never held whole); any file it
+refuses is read again cell by cell to name the row and column of the first problem.
 """
 
 from __future__ import annotations
 
+import codecs
 import csv
 import functools
-import io
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -51,47 +52,53 @@ def _samples(resolved: str, mtime_ns: int, size: int) -> Samples:
 
 
 def _parse(path: Path) -> Samples:
-    raw = path.read_bytes()
-    if b"\x00" in raw:
-        raise ValueError(f"{path}: binary file, expected CSV text with columns t,x,y[,theta]")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise ValueError(f"{path}: not UTF-8 text, expected CSV with columns t,x,y[,theta]") from None
-    del raw
-    # The header is the first line that is neither blank nor a comment.
-    pos = 0
-    while pos < len(text):
-        end = text.find("\n", pos)
-        end = len(text) if end < 0 else end + 1
-        line = text[pos:end]
-        if line.strip() and not line.lstrip().startswith("#"):
-            break
-        pos = end
-    else:
+    _check_text(path)
+    header_row, header = -1, []
+    with open(path, encoding="utf-8-sig") as fh:  # universal newlines, as numpy's reader below
+        for row, line in enumerate(fh):
+            if line.strip() and not line.lstrip().startswith("#"):
+                header_row, header = row, [h.strip().lower() for h in next(csv.reader([line]))]
+                break
+    if header_row < 0:
         raise ValueError(f"{path}: empty file, expected a header t,x,y[,theta] and rows")
-    header = [h.strip().lower() for h in next(csv.reader([text[pos:end]]))]
     missing = [c for c in REQUIRED if c not in header]
     if missing:
         raise ValueError(f"{path}: missing column(s) {', '.join(missing)}; header is {','.join(header)}")
     cols = {c: header.index(c) for c in (*REQUIRED, "theta") if c in header}
-    fast = _parse_numbers(text[end:], len(header))
+    fast = _parse_numbers(path, header_row + 1, len(header))
     if fast is not None:
         data = {c: fast[:, i] for c, i in cols.items()}
         if len(data["t"]) >= 2 and all(np.isfinite(v).all() for v in data.values()) \
                 and np.all(np.diff(data["t"]) > 0):
             return _result(data)
-    return _result(_parse_cells(path, text, header, cols))
+        del fast, data
+    return _result(_parse_cells(path, path.read_text(encoding="utf-8-sig"), header, cols))
 
 
-def _parse_numbers(body: str, width: int) -> np.ndarray | None:
-    """Every row of ``body`` as floats, shape (M, width), by numpy's C reader; None if it refuses the text
-    (then the cell-by-cell reader finds and names the problem)."""
-    if not body.strip():
-        return None  # no rows: the cell-by-cell reader says so
+def _check_text(path: Path) -> None:
+    """Check that ``path`` is UTF-8 text without NUL bytes, reading it in 1 MB pieces (never whole)."""
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    with open(path, "rb") as fh:
+        while True:
+            chunk = fh.read(1 << 20)
+            if b"\x00" in chunk:
+                raise ValueError(f"{path}: binary file, expected CSV text with columns t,x,y[,theta]")
+            try:
+                decoder.decode(chunk, final=not chunk)
+            except UnicodeDecodeError:
+                raise ValueError(f"{path}: not UTF-8 text, expected CSV with columns t,x,y[,theta]") from None
+            if not chunk:
+                return
+
+
+def _parse_numbers(path: Path, skip: int, width: int) -> np.ndarray | None:
+    """Every row after the first ``skip`` lines as floats, shape (M, width), by numpy's C reader straight from
+    the file; None if it refuses the text (then the cell-by-cell reader finds and names the problem)."""
     try:
-        arr = np.loadtxt(io.StringIO(body), delimiter=",", comments=None, dtype=np.float64, ndmin=2,
-                         quotechar='"')
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data": the cell-by-cell reader says so
+            arr = np.loadtxt(path, delimiter=",", comments=None, skiprows=skip, dtype=np.float64, ndmin=2,
+                             quotechar='"', encoding="utf-8-sig")
     except ValueError:
         return None
     if arr.shape[0] == 0 or arr.shape[1] != width:

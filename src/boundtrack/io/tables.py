@@ -30,6 +30,9 @@ TABLE_FORMATS: tuple[str, ...] = ("csv", "parquet")
 #: Rows formatted at once: bounds the memory of a write (about 30 MB for 18 columns) whatever the length.
 CHUNK_ROWS = 50_000
 
+#: Rows per Parquet row group.
+PARQUET_ROWS = 1 << 17
+
 _NUMERIC = "fiub"  # numpy kinds formatted by blocks: float, signed, unsigned, bool
 _SPECIAL = ',"\n\r'
 
@@ -159,20 +162,31 @@ def require_pyarrow() -> Any:
 
 
 def write_parquet(path: str | Path, columns: Mapping[str, Sequence[object] | np.ndarray]) -> None:
-    """Write the columns as one Parquet file (float64, int64, bool and string columns), atomically."""
+    """Write the columns as one Parquet file (float64, int64, bool and string columns), atomically, one row
+    group of at most :data:`PARQUET_ROWS` rows at a time (bounded memory whatever the length)."""
     pq = require_pyarrow()
     import pyarrow as pa
 
-    names, cols, _ = _prepare(columns)
-    arrays = []
-    for name, c in zip(names, cols, strict=True):
+    names, cols, n = _prepare(columns)
+
+    def arrow(name: str, values: Any) -> Any:
         try:
-            arrays.append(pa.array(c.tolist() if c.dtype == object else c))
+            return pa.array(values)
         except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
             raise ValueError(f"column {name!r}: cannot be stored in Parquet: {exc}") from None
-    table = pa.Table.from_arrays(arrays, names=names)
+
+    # Object columns get one type from all their values; the others have it from their dtype.
+    whole = {i: arrow(names[i], c.tolist()) for i, c in enumerate(cols) if c.dtype == object}
     with open_atomic(path, "wb") as fh:
-        pq.write_table(table, fh)
+        writer = None
+        for lo in range(0, max(n, 1), PARQUET_ROWS):
+            batch = pa.record_batch(
+                [whole[i].slice(lo, PARQUET_ROWS) if i in whole else arrow(names[i], c[lo: lo + PARQUET_ROWS])
+                 for i, c in enumerate(cols)], names=names)
+            if writer is None:
+                writer = pq.ParquetWriter(fh, batch.schema)
+            writer.write_batch(batch)
+        writer.close()
 
 
 def write_table(path: str | Path, columns: Mapping[str, Sequence[object] | np.ndarray], fmt: str = "csv") -> Path:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,12 +44,14 @@ class RunResult:
 def simulate(
     controller: Controller, plant: Plant, reference: Reference, start: tuple[float, float, float], *,
     disturbance: Disturbance | None = None, actuator: ActuatorLimits | None = None, name: str = "run",
-    steps: int | None = None,
+    steps: int | None = None, progress: Callable[[int, int], None] | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``plant`` along ``reference`` from pose ``start``, for ``steps`` samples.
 
     ``steps`` defaults to the reference's length. The controller's and plant's sample time must match the
     reference's. Deterministic: the only randomness is that of a disturbance's own generator.
+    ``progress(done, total)``, if given, is called after every ~1 % of the samples and after the last one
+    (the loop itself never prints).
     """
     t0 = reference.sample_time
     for who, obj in (("controller", controller), ("plant", plant)):
@@ -74,6 +77,7 @@ def simulate(
     status: list[str] = []
     clock = time.perf_counter
     step = plant.step
+    every = max(1, n_steps // 100)
     for n in range(n_steps):
         x, y, th = state[0], state[1], state[2]
         p0, p1, p2 = point(n), point(n + 1), point(n + 2)
@@ -92,6 +96,8 @@ def simulate(
                    (toc - tic) * 1e6)
         status.append(cmd.status)
         state = step(state, va, wa)
+        if progress is not None and ((n + 1) % every == 0 or n + 1 == n_steps):
+            progress(n + 1, n_steps)
     st = np.array(status, dtype=str)
     k_ref = np.minimum(np.arange(n_steps), last)
     cols = {
