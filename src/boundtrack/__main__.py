@@ -2,4 +2,5 @@
 
 from boundtrack.cli.main import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # not when a worker process imports this module as its ``__mp_main__``
+    raise SystemExit(main())

@@ -6,7 +6,11 @@ The report (``report.md``) puts each claim of the paper beside the number measur
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import signal
 from collections.abc import Callable, Iterable
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
@@ -44,27 +48,85 @@ def _plain(items: Iterable[T], label: str) -> Iterable[T]:
 
 
 def reproduce(out: str | Path, *, progress: Progress = _plain, figures: bool = True,
-              plants: tuple[str, ...] = ("arc", "pioneer")) -> tuple[Path, list[Claim]]:
+              plants: tuple[str, ...] = ("arc", "pioneer"), workers: int | None = None) -> tuple[Path, list[Claim]]:
     """Run the six paper scenarios on each plant of ``plants`` into ``out``; write figures and ``report.md``.
 
-    ``arc`` runs keep the scenario names; other plants' runs get a ``-<plant>`` suffix.
+    ``arc`` runs keep the scenario names; other plants' runs get a ``-<plant>`` suffix. The runs are simulated
+    here, one after the other (about 0.1 s each); with ``figures`` their folders and figures, which take most
+    of the time, are written by ``workers`` processes (default: one per available core; 1 writes them here)
+    while the next runs are simulated. The files are the same whatever the number of workers.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(name, plant) for plant in plants for name in PAPER_SCENARIOS]
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    pool = _pool(min(workers, len(jobs))) if figures and workers > 1 else None
     runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]] = {}
-    for name, plant in progress(jobs, "reproduce"):
-        scn = load_scenario(name)
-        if plant != scn.plant["kind"]:
-            scn = scn.with_section("plant", kind=plant).replace(name=f"{name}-{plant}")
-        run, summary = execute(scn)
-        write_run(out, run, summary, scn, figures=figures)
-        runs[(name, plant)] = (run, summary)
+    restore = _exit_on_sigterm() if pool is not None else None
+    try:
+        pending: list[Future[Any]] = []
+        for name, plant in (jobs if pool is not None else progress(jobs, "reproduce")):
+            scn = load_scenario(name)
+            if plant != scn.plant["kind"]:
+                scn = scn.with_section("plant", kind=plant).replace(name=f"{name}-{plant}")
+            run, summary = execute(scn)
+            runs[(name, plant)] = (run, summary)
+            if pool is None:
+                write_run(out, run, summary, scn, figures=figures)
+            else:
+                pending.append(pool.submit(write_run, out, run, summary, scn, figures=figures))
+        if figures:
+            pending += _comparison_figures(out, runs, pool)
+        for fut in progress(pending, "reproduce") if pending else ():
+            fut.result()
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)  # the workers finish their figure and exit
+        if restore is not None:
+            restore()
     claims = _claims(runs, plants)
-    if figures:
-        _comparison_figures(out, runs)
     _write_report(out, runs, claims, plants, figures)
     return out / "report.md", claims
+
+
+def _exit_on_sigterm() -> Callable[[], None] | None:
+    """While the workers run, SIGTERM (if it still has its default action) raises SystemExit(143), so that
+    the pool is shut down rather than orphaned; returns the function that restores the default."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        return None
+
+    def stop(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, stop)
+    return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which cancels what is left and stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    """Worker processes for the figures: forked from a fresh server that has imported the plotting modules
+    once (``forkserver``; ``spawn`` where there is none), never from this possibly multi-threaded process."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["boundtrack.experiments.run", "boundtrack.plot.runs"])
+    else:
+        ctx = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_ignore_sigint)
+
+
+def _draw(figure: Callable[..., Any], args: tuple[Any, ...], path: Path) -> None:
+    """Build ``figure(*args)`` and save it as ``path`` (a task of the figure workers)."""
+    from boundtrack.plot import save
+
+    save(figure(*args), path)
 
 
 def _fmt(x: float | None, nd: int = 3) -> str:
@@ -146,20 +208,28 @@ def _claims(runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], plant
     return cl
 
 
-def _comparison_figures(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]]) -> None:
+def _comparison_figures(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]],
+                        pool: ProcessPoolExecutor | None) -> list[Future[Any]]:
+    """Figs. 12, 13, 14 and 9 vs 11: drawn here, or submitted to ``pool`` (then their futures are returned)."""
     from boundtrack.plot import runs as plots
-    from boundtrack.plot import save
 
     fixed, nlp = runs[("paper-4.4-fixed", "arc")][0], runs[("paper-4.4-nlp", "arc")][0]
-    save(plots.figure_paths_compared([fixed, nlp], ["fixed gains (kv = kw = 0.94)", "NLP gains"],
-                                     "Fig. 12: paths, fixed vs NLP gains"), out / "fig12_paths.png")
-    save(plots.figure_commands_compared([fixed, nlp], ["fixed gains", "NLP gains"], 0.5, 0.45,
-                                        "Fig. 13: control actions"), out / "fig13_commands.png")
-    save(plots.figure_gains(nlp, "Fig. 14: controller parameters (NLP)"), out / "fig14_gains.png")
     d1, d2 = runs[("paper-4.2-disturbance", "arc")][0], runs[("paper-4.3-disturbance-T0-0.05", "arc")][0]
-    save(plots.figure_errors_compared([d1, d2], ["T0 = 0.1 s", "T0 = 0.05 s"],
-                                      "Figs. 9 vs 11: error under the Eq. 26 disturbance"),
-         out / "fig9_11_T0_effect.png")
+    tasks = [
+        (plots.figure_paths_compared, ([fixed, nlp], ["fixed gains (kv = kw = 0.94)", "NLP gains"],
+                                       "Fig. 12: paths, fixed vs NLP gains"), out / "fig12_paths.png"),
+        (plots.figure_commands_compared, ([fixed, nlp], ["fixed gains", "NLP gains"], 0.5, 0.45,
+                                          "Fig. 13: control actions"), out / "fig13_commands.png"),
+        (plots.figure_gains, (nlp, "Fig. 14: controller parameters (NLP)"), out / "fig14_gains.png"),
+        (plots.figure_errors_compared, ([d1, d2], ["T0 = 0.1 s", "T0 = 0.05 s"],
+                                        "Figs. 9 vs 11: error under the Eq. 26 disturbance"),
+         out / "fig9_11_T0_effect.png"),
+    ]
+    if pool is None:
+        for task in tasks:
+            _draw(*task)
+        return []
+    return [pool.submit(_draw, *task) for task in tasks]
 
 
 def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], claims: list[Claim],
