@@ -46,7 +46,8 @@ def run_cli(args: list[str], logs: Path) -> dict[str, object]:
         wall = time.perf_counter() - tic
         proc.returncode = os.waitstatus_to_exitcode(status)
         err.seek(0)
-        return {"wall_s": wall, "peak_mb": usage.ru_maxrss / 1024.0, "rc": proc.returncode, "stderr": err.read()}
+        return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "peak_mb": usage.ru_maxrss / 1024.0,
+                "rc": proc.returncode, "stderr": err.read()}
 
 
 def measure(rows: int = ROWS) -> list[dict[str, object]]:
@@ -78,13 +79,14 @@ def main(rows: int = ROWS) -> str:
         f"{platform.machine()}, {os.cpu_count()} cores, load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} "
         f"(1 / 5 / 15 min) at the end; {rows} rows; each run a fresh process, its peak RSS from os.wait4.",
         "",
-        "| run | wall (s) | peak RSS (MB) | input CSV (MB) | time series (MB) | progress bar | exit |",
-        "|---|---|---|---|---|---|---|",
+        "| run | wall (s) | CPU (s) | peak RSS (MB) | input CSV (MB) | time series (MB) | progress bar | exit |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in res:
-        lines.append(f"| {r['label']} | {r['wall_s']:.1f} | {r['peak_mb']:.0f} | {r['input_mb']:.0f} "
-                     f"| {r['table_mb']:.0f} | {'yes' if r['progress'] else 'no'} | {r['rc']} |")
-    lines += ["", f"Targets: <= {TARGET_S:g} s and <= {TARGET_MB:g} MB per run (issue 8)."]
+        lines.append(f"| {r['label']} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['peak_mb']:.0f} "
+                     f"| {r['input_mb']:.0f} | {r['table_mb']:.0f} | {'yes' if r['progress'] else 'no'} | {r['rc']} |")
+    lines += ["", f"Targets: <= {TARGET_S:g} s and <= {TARGET_MB:g} MB per run (issue 8). CPU is the child's user + "
+              "system time: on a loaded machine it is the better guide to what an idle one would take."]
     text = "\n".join(lines) + "\n"
     sys.stdout.write(text)
     for r in res:
