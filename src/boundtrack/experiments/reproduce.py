@@ -102,8 +102,11 @@ def _exit_on_sigterm() -> Callable[[], None] | None:
     def stop(signum: int, frame: Any) -> None:
         raise SystemExit(128 + signum)
 
+    def restore() -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
     signal.signal(signal.SIGTERM, stop)
-    return lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    return restore
 
 
 def _ignore_sigint() -> None:
@@ -114,6 +117,7 @@ def _ignore_sigint() -> None:
 def _pool(workers: int) -> ProcessPoolExecutor:
     """Worker processes for the figures: forked from a fresh server that has imported the plotting modules
     once (``forkserver``; ``spawn`` where there is none), never from this possibly multi-threaded process."""
+    ctx: Any
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["boundtrack.experiments.run", "boundtrack.plot.runs"])
@@ -215,7 +219,7 @@ def _comparison_figures(out: Path, runs: dict[tuple[str, str], tuple[RunResult, 
 
     fixed, nlp = runs[("paper-4.4-fixed", "arc")][0], runs[("paper-4.4-nlp", "arc")][0]
     d1, d2 = runs[("paper-4.2-disturbance", "arc")][0], runs[("paper-4.3-disturbance-T0-0.05", "arc")][0]
-    tasks = [
+    tasks: list[tuple[Callable[..., Any], tuple[Any, ...], Path]] = [
         (plots.figure_paths_compared, ([fixed, nlp], ["fixed gains (kv = kw = 0.94)", "NLP gains"],
                                        "Fig. 12: paths, fixed vs NLP gains"), out / "fig12_paths.png"),
         (plots.figure_commands_compared, ([fixed, nlp], ["fixed gains", "NLP gains"], 0.5, 0.45,

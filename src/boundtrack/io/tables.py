@@ -178,7 +178,7 @@ def write_parquet(path: str | Path, columns: Mapping[str, Sequence[object] | np.
     # Object columns get one type from all their values; the others have it from their dtype.
     whole = {i: arrow(names[i], c.tolist()) for i, c in enumerate(cols) if c.dtype == object}
     with open_atomic(path, "wb") as fh:
-        writer = None
+        writer: Any = None
         for lo in range(0, max(n, 1), PARQUET_ROWS):
             batch = pa.record_batch(
                 [whole[i].slice(lo, PARQUET_ROWS) if i in whole else arrow(names[i], c[lo: lo + PARQUET_ROWS])

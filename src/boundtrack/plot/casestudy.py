@@ -38,7 +38,7 @@ def _scan_xy(res: EpisodeResult, n: int, valid_only: bool) -> np.ndarray:
 
 def draw_walls(ax: Axes, walls: np.ndarray, **kw: Any) -> LineCollection:
     """The world's walls as black segments."""
-    lc = LineCollection(walls.reshape(-1, 2, 2), colors=kw.pop("color", "k"), linewidths=kw.pop("lw", 2.0),
+    lc = LineCollection(list(walls.reshape(-1, 2, 2)), colors=kw.pop("color", "k"), linewidths=kw.pop("lw", 2.0),
                         label=kw.pop("label", "walls"), **kw)
     ax.add_collection(lc)
     return lc
@@ -50,7 +50,7 @@ def draw_map(ax: Axes, res: EpisodeResult) -> dict[str, Any]:
     segs = [res.line_extents[j] for j, k in enumerate(res.map_kinds)
             if k == LINE and np.all(np.isfinite(res.line_extents[j]))]
     if segs:
-        out["lines"] = ax.add_collection(LineCollection(np.array(segs), colors="tab:orange", linewidths=3.0,
+        out["lines"] = ax.add_collection(LineCollection(segs, colors="tab:orange", linewidths=3.0,
                                                         alpha=0.8, label="SLAM walls"))
     pts = np.array([res.map_mu[2 * j: 2 * j + 2] for j, k in enumerate(res.map_kinds) if k != LINE])
     if pts.size:

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.container import Container
 from matplotlib.figure import Figure
 
 from boundtrack.plot._figure import decimate, new_figure
@@ -68,9 +69,10 @@ def draw_paths(
 def draw_grouped_bars(
     ax: Axes, groups: Sequence[str], series: Mapping[str, Sequence[float]], *, ylabel: str,
     log: bool = False, title: str | None = None,
-) -> list[Artist]:
-    """One cluster of bars per group, one bar per series (controller); NaN values are left empty."""
-    artists: list[Artist] = []
+) -> list[Container]:
+    """One cluster of bars per group, one bar per series (controller); NaN values are left empty. Returns the
+    bar containers, one per series."""
+    artists: list[Container] = []
     k = max(1, len(series))
     width = 0.8 / k
     x = np.arange(len(groups))
@@ -91,7 +93,7 @@ def draw_grouped_bars(
 def draw_compute_bars(
     ax: Axes, names: Sequence[str], median_us: Sequence[float], p99_us: Sequence[float], *,
     title: str | None = None,
-) -> list[Artist]:
+) -> list[Container]:
     """Compute per sample (microseconds, log scale): bar = median, whisker up to the 99th percentile."""
     med = np.asarray(median_us, dtype=float)
     p99 = np.asarray(p99_us, dtype=float)
@@ -100,7 +102,7 @@ def draw_compute_bars(
     err = ax.errorbar(x, med, yerr=[np.zeros_like(med), np.maximum(p99 - med, 0.0)], fmt="none", ecolor="k",
                       capsize=3)
     for xi, m in zip(x, med, strict=True):
-        ax.text(xi, m, f"{m:.3g}", ha="center", va="bottom", fontsize=7)
+        ax.text(float(xi), m, f"{m:.3g}", ha="center", va="bottom", fontsize=7)
     ax.set_xticks(x, list(names), rotation=30, ha="right", fontsize=8)
     ax.set_yscale("log")
     ax.set_ylabel("compute per sample (us): median, whisker p99")

@@ -9,17 +9,19 @@ each, min and max of every bucket kept). Nothing here writes files: :func:`bound
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
 from boundtrack.plot._figure import decimate, new_figure
 from boundtrack.sim.loop import RunResult
 
-REF_STYLE = {"color": "tab:red", "linestyle": ":", "linewidth": 1.6, "label": "reference"}
+REF_STYLE: dict[str, Any] = {"color": "tab:red", "linestyle": ":", "linewidth": 1.6, "label": "reference"}
 COLORS = ("tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink")
 
 
@@ -30,7 +32,7 @@ def _glyph(x: float, y: float, th: float, size: float) -> np.ndarray:
     return pts @ np.array([[c, s], [-s, c]]) + (x, y)
 
 
-def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kw) -> list[Artist]:
+def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **kw: Any) -> list[Line2D]:
     """``ax.plot(t, y)`` of the decimated samples (all of them up to MAX_POINTS)."""
     k = decimate(len(t), y)
     return ax.plot(t[k], y[k], **kw)
@@ -97,7 +99,7 @@ def draw_commands(ax_v: Axes, ax_w: Axes, run: RunResult, v_max: float, w_max: f
 
 def draw_gains(ax: Axes, run: RunResult) -> list[Artist]:
     """kv and kw chosen at each sample (Figs. 5b, 8b, 14)."""
-    art = _line(ax, run["t"], run["kv"], color="tab:blue", label="kv")
+    art: list[Artist] = [*_line(ax, run["t"], run["kv"], color="tab:blue", label="kv")]
     art += _line(ax, run["t"], run["kw"], color="tab:green", label="kw")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("gain")
