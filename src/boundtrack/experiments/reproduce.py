@@ -54,7 +54,9 @@ def reproduce(out: str | Path, *, progress: Progress = _plain, figures: bool = T
     ``arc`` runs keep the scenario names; other plants' runs get a ``-<plant>`` suffix. The runs are simulated
     here, one after the other (about 0.1 s each); with ``figures`` their folders and figures, which take most
     of the time, are written by ``workers`` processes (default: one per available core; 1 writes them here)
-    while the next runs are simulated. The files are the same whatever the number of workers.
+    while the next runs are simulated. The files are the same whatever the number of workers. The workers are
+    started by ``multiprocessing`` (forkserver or spawn), so a script that calls this with ``workers > 1`` needs
+    the usual ``if __name__ == "__main__":`` guard; ``workers=1`` needs none.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
