@@ -17,7 +17,7 @@ from boundtrack.cli.progress import progress, progress_callback
 
 EPILOG = "Documentation: README.md. Every command writes its results atomically under --out."
 
-#: Runs with more samples than this show a progress bar.
+#: Runs of at least this many samples show a progress bar (simulate reports, the CLI draws).
 LONG_RUN = 10_000
 
 
