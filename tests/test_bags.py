@@ -458,11 +458,12 @@ def test_path_is_walked_at_constant_speed(tmp_path, capsys):
     want = np.where(s[:, None] <= 2.0, np.column_stack((s, 0 * s)), np.column_stack((2 + 0 * s, s - 2)))
     np.testing.assert_allclose(ref.xy, want, rtol=0, atol=1e-12)
     assert np.all(np.hypot(*np.diff(ref.xy, axis=0).T) <= 0.04 + 1e-12)
+    # A run times the path within its limits (from_path: it slows for the corner), not at constant speed.
     assert main(["run", "--reference-bag", str(bag), "--out", str(tmp_path / "o"), "--no-figures"]) == 0
     s = json.loads((tmp_path / "o" / "plan" / "summary.json").read_text())
-    assert "walked at a constant 0.8 v_max" in s["description"] and "last message" in s["description"]
+    assert "timed by from_path" in s["description"] and "last message" in s["description"]
     assert s["spec"]["reference"]["topic"] == "/plan"  # the only reference topic, found
-    assert s["samples"] == 76
+    assert s["samples"] > 76 and s["violations"] == 0
 
 
 def test_pose_with_covariance_and_zero_stamps_use_log_time(tmp_path):

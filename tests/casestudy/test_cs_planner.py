@@ -103,3 +103,10 @@ def test_planner_backs_off_when_already_inside_the_margin():
     assert q.kind == "arc"
     d = np.min(np.hypot(q.xy[:, None, 0] - wall[None, :, 0], q.xy[:, None, 1] - wall[None, :, 1]), axis=1)
     assert np.all(d >= 0.4 - 0.011)
+
+
+def test_arc_of_a_tiny_curvature_is_the_straight_line():
+    # Regression (found by hypothesis): kappa below the straight-line threshold but kappa * s above it.
+    kappa, _, length = arc_geometry(np.array([2.0]), np.array([1e-9]))
+    x, y, _ = arc_points(kappa[0], np.array([length[0]]))
+    assert x[-1] == pytest.approx(2.0, abs=1e-12) and y[-1] == pytest.approx(1e-9, abs=1e-12)

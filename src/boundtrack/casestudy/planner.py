@@ -117,10 +117,12 @@ def arc_geometry(gx: np.ndarray, gy: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 def arc_points(kappa: float | np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points ``(x, y)`` and tangent heading at arc lengths ``s`` along arcs of curvature ``kappa`` (robot
-    frame; broadcasting). Straight-line limit (second-order) for ``|kappa s| < 1e-9``."""
+    frame; broadcasting). Straight-line limit (second-order) for ``|kappa s| < 1e-9`` or ``|kappa| < 1e-9``
+    (both: the division by kappa is only taken where neither holds)."""
     ks = kappa * s
-    small = np.abs(ks) < KAPPA_EPS
-    kk = np.where(np.abs(kappa) < KAPPA_EPS, 1.0, kappa)
+    flat = np.abs(kappa) < KAPPA_EPS
+    small = (np.abs(ks) < KAPPA_EPS) | flat
+    kk = np.where(flat, 1.0, kappa)
     x = np.where(small, s, np.sin(ks) / kk)
     y = np.where(small, 0.5 * kappa * s * s, (1.0 - np.cos(ks)) / kk)
     return x, y, ks

@@ -15,11 +15,14 @@ from pathlib import Path
 from boundtrack._version import __version__
 from boundtrack.cli.interrupt import Terminated, stop_on_signals
 from boundtrack.cli.paths import check_input_file, check_out_dir
-from boundtrack.cli.progress import progress
+from boundtrack.cli.progress import progress, progress_callback
 
 EPILOG = ("Documentation: README.md and docs/ (make docs builds the site). Every command stages its output beside "
           "--out and renames it into place when complete (docs/claims.md). Exit codes: 0 done, 1 a paper claim not "
           "reproduced, 2 bad input, 130 interrupted (SIGINT), 143 terminated (SIGTERM).")
+
+#: Runs of at least this many samples show a progress bar (simulate reports, the CLI draws).
+LONG_RUN = 10_000
 
 
 def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
@@ -181,6 +184,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     elif args.scenario is not None and _is_file_argument(args.scenario):
         check_input_file("SCENARIO", args.scenario)
     check_out_dir("--out", args.out)
+    if args.format == "parquet":
+        from boundtrack.io.tables import require_pyarrow
+
+        require_pyarrow()  # before any work
     if args.bag is not None:
         from boundtrack.cli.export import check_bag, write_bag
 
@@ -196,8 +203,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
     folder = check_out_dir("--out", Path(args.out) / spec.name, marker="summary.json")
     with staged_dir(folder) as tmp:
-        run, summary = execute(spec)
-        write_run_files(tmp, run, summary, figures=not args.no_figures)
+        run, summary = execute(spec, progress=progress_callback(f"run {spec.name}", min_total=LONG_RUN))
+        write_run_files(tmp, run, summary, figures=not args.no_figures, fmt=args.format)
     print(f"{folder}: {summary['samples']} samples, cost {summary['cost']:.3f}, "
           f"max |V| {summary['max_abs_v']:.3f} m/s, "
           f"max |W| {summary['max_abs_w']:.3f} rad/s, "
@@ -316,6 +323,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="set any field of the run specification by its dotted name, value in TOML syntax "
                          "(repeatable; e.g. --set controller.kv_min=0.9 --set metrics.steady_after=20)")
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    from boundtrack.io.tables import TABLE_FORMATS
+
+    sp.add_argument("--format", choices=TABLE_FORMATS, default="csv",
+                    help="time series as timeseries.csv (default) or timeseries.parquet (needs pyarrow: "
+                         "pip install 'boundtrack[parquet]')")
     sp.set_defaults(func=_cmd_run)
 
     sp = sub.add_parser("reproduce", help="reproduce every experiment of Sections 4.1-4.4 with figures and a report",

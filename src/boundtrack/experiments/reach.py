@@ -103,21 +103,14 @@ def write_episode_data(folder: Path, res: EpisodeResult, seed: int) -> None:
 
 def _write_episode(folder: Path, res: EpisodeResult, seed: int, animate: bool) -> None:
     from boundtrack.plot import casestudy as plot  # plotting only where files are written
+    from boundtrack.plot import save
 
     write_episode_data(folder, res, seed)
-    fig = plot.episode_figure(res)
-    fig.savefig(folder / "figure.png", dpi=130)
-    plot.close(fig)
-    for fname, draw in (("scene.png", plot.plot_scene), ("controls.png", plot.plot_controls)):
-        fig, ax = plot.single_axes()
-        draw(ax, res)
-        fig.tight_layout()
-        fig.savefig(folder / fname, dpi=130)
-        plot.close(fig)
+    save(plot.figure_episode(res), folder / "figure.png", dpi=130)
+    save(plot.figure_scene(res), folder / "scene.png", dpi=130)
+    save(plot.figure_controls(res), folder / "controls.png", dpi=130)
     if animate:
-        anim = plot.animation(res)
-        anim.save(str(folder / "run.gif"), writer=plot.gif_writer(5))
-        plot.close(anim)
+        save(plot.animation_episode(res), folder / "run.gif", fps=5)
 
 
 def run_reach(world: World, out: str | Path, *, seed: int = 0, name: str | None = None, use_slam: bool = True,
@@ -146,6 +139,7 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
     if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
     from boundtrack.plot import casestudy as plot
+    from boundtrack.plot import save
 
     cfg = make_config(use_slam=use_slam, faults=faults, time_limit=time_limit)
     final = Path(out)
@@ -155,10 +149,9 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
                    limits={"v_max": cfg.limits.v_max, "w_max": cfg.limits.w_max})
         write_rows(tmp / "episodes.csv", result.episodes)
         write_json(tmp / "summary.json", agg)
-        fig = plot.distance_figure(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
-                                                        f"success {100 * agg['success_rate']:.0f} %")
-        fig.savefig(tmp / "distance.png", dpi=130)
-        plot.close(fig)
+        fig = plot.figure_distances(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
+                                                         f"success {100 * agg['success_rate']:.0f} %")
+        save(fig, tmp / "distance.png", dpi=130)
         write_html_report(tmp / "report.html", f"boundtrack reach-campaign: {world.name}, {int(episodes)} episodes",
                           campaign_sections(tmp, result.episodes, agg, result.traces))
     return final, dataclasses.replace(result, aggregate=agg)

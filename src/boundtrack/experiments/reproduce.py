@@ -44,16 +44,16 @@ def reproduce(out: str | Path, *, progress: Progress = _plain, figures: bool = T
     interrupted). Returns the report's path and the claims measured (:func:`boundtrack.experiments.claims.evaluate`).
     """
     final = Path(out)
+    jobs = [(name, plant) for plant in plants for name in PAPER_SCENARIOS]
     with staged_dir(final) as out:
-        jobs = [(name, plant) for plant in plants for name in PAPER_SCENARIOS]
         runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]] = {}
         for name, plant in progress(jobs, "reproduce"):
             run, summary = execute(paper_scenario(name, plant))
-            write_run(out, run, summary, figures=figures)
             runs[(name, plant)] = (run, summary)
-        claims = evaluate({k: v[0] for k, v in runs.items()})
+            write_run(out, run, summary, figures=figures)
         if figures:
             _comparison_figures(out, runs)
+        claims = evaluate({k: v[0] for k, v in runs.items()})
         _write_report(out, runs, claims, plants, figures)
     return final / "report.md", claims
 
@@ -63,18 +63,24 @@ def _fmt(x: float | None, nd: int = 3) -> str:
 
 
 def _comparison_figures(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]]) -> None:
+    """Figs. 12, 13, 14 and 9 vs 11."""
     from boundtrack.plot import runs as plots
+    from boundtrack.plot import save
 
     fixed, nlp = runs[("paper-4.4-fixed", "arc")][0], runs[("paper-4.4-nlp", "arc")][0]
-    plots.save(plots.figure_paths_compared([fixed, nlp], ["fixed gains (kv = kw = 0.94)", "NLP gains"],
-                                           "Fig. 12: paths, fixed vs NLP gains"), str(out / "fig12_paths.png"))
-    plots.save(plots.figure_commands_compared([fixed, nlp], ["fixed gains", "NLP gains"], 0.5, 0.45,
-                                              "Fig. 13: control actions"), str(out / "fig13_commands.png"))
-    plots.save(plots.figure_gains(nlp, "Fig. 14: controller parameters (NLP)"), str(out / "fig14_gains.png"))
     d1, d2 = runs[("paper-4.2-disturbance", "arc")][0], runs[("paper-4.3-disturbance-T0-0.05", "arc")][0]
-    plots.save(plots.figure_errors_compared([d1, d2], ["T0 = 0.1 s", "T0 = 0.05 s"],
-                                            "Figs. 9 vs 11: error under the Eq. 26 disturbance"),
-               str(out / "fig9_11_T0_effect.png"))
+    tasks: list[tuple[Callable[..., Any], tuple[Any, ...], Path]] = [
+        (plots.figure_paths_compared, ([fixed, nlp], ["fixed gains (kv = kw = 0.94)", "NLP gains"],
+                                       "Fig. 12: paths, fixed vs NLP gains"), out / "fig12_paths.png"),
+        (plots.figure_commands_compared, ([fixed, nlp], ["fixed gains", "NLP gains"], 0.5, 0.45,
+                                          "Fig. 13: control actions"), out / "fig13_commands.png"),
+        (plots.figure_gains, (nlp, "Fig. 14: controller parameters (NLP)"), out / "fig14_gains.png"),
+        (plots.figure_errors_compared, ([d1, d2], ["T0 = 0.1 s", "T0 = 0.05 s"],
+                                        "Figs. 9 vs 11: error under the Eq. 26 disturbance"),
+         out / "fig9_11_T0_effect.png"),
+    ]
+    for figure, args, path in tasks:
+        save(figure(*args), path)
 
 
 def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], claims: list[Outcome],

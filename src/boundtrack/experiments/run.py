@@ -3,26 +3,30 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from boundtrack._version import __version__
 from boundtrack.io.atomic import staged_dir, write_json
-from boundtrack.io.tables import write_columns
+from boundtrack.io.tables import write_table
 from boundtrack.sim.loop import COLUMNS, RunResult, simulate
 from boundtrack.sim.metrics import summarize
 from boundtrack.spec import RunSpec, spec_to_json
 
 
-def execute(spec: RunSpec) -> tuple[RunResult, dict[str, Any]]:
+def execute(spec: RunSpec, *, progress: Callable[[int, int], None] | None = None
+            ) -> tuple[RunResult, dict[str, Any]]:
     """Simulate ``spec``; return the run and its summary (SPEC §4 metrics, and the full resolved spec).
 
     Deterministic: the only randomness is the run's generator, ``default_rng(spec.seed)``.
+    ``progress(done, total)`` is passed to :func:`boundtrack.sim.loop.simulate` (called every ~1 % of the
+    samples).
     """
     reference = spec.build_reference()
     run = simulate(spec.build_controller(), spec.build_plant(), reference, spec.resolved_start(reference),
                    disturbance=spec.disturbance.build(spec.rng()), actuator=spec.plant.actuator(), name=spec.name,
-                   limits=spec.limits.build(), spec=spec)
+                   limits=spec.limits.build(), spec=spec, progress=progress)
     m = spec.metrics
     metrics = summarize(run, threshold=m.convergence_threshold, steady_after=m.steady_after)
     summary = {"name": spec.name, "description": spec.description, "boundtrack_version": __version__,
@@ -30,24 +34,32 @@ def execute(spec: RunSpec) -> tuple[RunResult, dict[str, Any]]:
     return run, summary
 
 
-def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], *, figures: bool = True) -> Path:
+def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], *, figures: bool = True,
+              fmt: str = "csv") -> Path:
     """Write ``out_dir/<run name>/`` whole or not at all (it replaces an earlier one whole); return its path."""
     final = Path(out_dir) / run.name
     with staged_dir(final) as tmp:
-        write_run_files(tmp, run, summary, figures=figures)
+        write_run_files(tmp, run, summary, figures=figures, fmt=fmt)
     return final
 
 
-def write_run_files(folder: Path, run: RunResult, summary: dict[str, Any], *, figures: bool = True) -> None:
-    """Write a run's files into ``folder`` (a staging folder of :func:`boundtrack.io.atomic.staged_dir`)."""
-    write_columns(folder / "timeseries.csv", {c: run[c] for c in COLUMNS})
+def write_run_files(folder: Path, run: RunResult, summary: dict[str, Any], *, figures: bool = True,
+                    fmt: str = "csv") -> None:
+    """Write a run's files into ``folder`` (a staging folder of :func:`boundtrack.io.atomic.staged_dir`).
+
+    The time series is ``timeseries.csv`` or, with ``fmt="parquet"``, ``timeseries.parquet`` (docs/outputs.md).
+    Figures of long runs draw at most :data:`boundtrack.plot.MAX_POINTS` points per line; the table has every
+    sample.
+    """
+    write_table(folder / "timeseries", {c: run[c] for c in COLUMNS}, fmt)
     write_json(folder / "summary.json", summary)
     if figures:
         from boundtrack.plot import runs as plots
+        from boundtrack.plot import save
 
         lim = run.limits
-        plots.save(plots.figure_path(run, f"{run.name}: path"), str(folder / "path.png"))
-        plots.save(plots.figure_errors(run), str(folder / "errors.png"))
+        save(plots.figure_path(run, f"{run.name}: path"), folder / "path.png")
+        save(plots.figure_errors(run), folder / "errors.png")
         if lim is not None:
-            plots.save(plots.figure_commands(run, lim.v_max, lim.w_max), str(folder / "commands.png"))
-        plots.save(plots.figure_gains(run), str(folder / "gains.png"))
+            save(plots.figure_commands(run, lim.v_max, lim.w_max), folder / "commands.png")
+        save(plots.figure_gains(run), folder / "gains.png")

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack._version import __version__
+from boundtrack.core.params import PathLimits
 from boundtrack.core.reference import Reference, from_samples
 from boundtrack.io.atomic import staged_dir
 from boundtrack.io.tables import read_columns
@@ -542,8 +543,8 @@ def reference_bag_section(path: str | Path, topic: str | None = None, *, option:
     if count == 0:
         raise ValueError(f"{option}: {p}: topic {topic} has no messages")
     if msgtype == PATH_TYPE:
-        how = (f"{PATH_TYPE} has no time: {'its last message' if count > 1 else 'the path'} walked at a constant "
-               f"{PATH_SPEED_FRACTION} v_max (|W| of the timed reference not limited)")
+        how = (f"{PATH_TYPE} has no time: {'its last message' if count > 1 else 'the path'} timed by from_path "
+               "within the run's limits")
     else:
         how = f"{msgtype} timed by header.stamp, resampled at T0"
     return {"kind": "bag", "path": str(p), "topic": topic}, f"reference: {topic} of {p} ({how})"
@@ -551,6 +552,12 @@ def reference_bag_section(path: str | Path, topic: str | None = None, *, option:
 
 def _yaw(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _distinct(xy: np.ndarray) -> np.ndarray:
+    """``xy (M, 2)`` without consecutive repeated points."""
+    keep = np.concatenate(([True], np.any(np.diff(xy, axis=0) != 0.0, axis=1)))
+    return xy[keep]
 
 
 def time_path(xy: np.ndarray, sample_time: float, speed: float) -> Reference:
@@ -573,13 +580,16 @@ def time_path(xy: np.ndarray, sample_time: float, speed: float) -> Reference:
 
 
 def read_reference_bag(path: str | Path, topic: str | None, sample_time: float, *, v_max: float | None = None,
-                       speed: float | None = None, option: str = "--reference-bag") -> Reference:
+                       speed: float | None = None, limits: PathLimits | None = None,
+                       option: str = "--reference-bag") -> Reference:
     """Read a reference from ``topic`` of a ROS 2 bag (a rosbag2 folder, or one ``.mcap`` / ``.db3`` file).
 
     Timed types (:data:`TIMED_TYPES`): position and yaw of each message at its ``header.stamp`` (the log time
     if every stamp is zero), time re-based to 0, resampled at ``sample_time`` s by linear interpolation
     (:func:`~boundtrack.core.reference.from_samples`). ``nav_msgs/msg/Path`` (untimed; the last message if
-    there are several): walked at ``speed`` m/s, default ``PATH_SPEED_FRACTION * v_max`` (:func:`time_path`).
+    there are several): with ``limits``, timed by :func:`boundtrack.core.path.from_path` (the fastest
+    reference within every limit: what a run does); else walked at ``speed`` m/s, default
+    ``PATH_SPEED_FRACTION * v_max`` (:func:`time_path`).
 
     Raises ``ValueError`` with one line naming ``option``, the bag and the problem: missing, not a bag,
     damaged or truncated, missing topic (the topics present are listed), wrong message type, too few
@@ -614,6 +624,10 @@ def read_reference_bag(path: str | Path, topic: str | None, sample_time: float, 
         k = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0])
         raise ValueError(f"{where}: NaN or inf in {'pose' if msgtype != PATH_TYPE else 'path point'} {k}")
     try:
+        if msgtype == PATH_TYPE and limits is not None:
+            from boundtrack.core.path import from_path
+
+            return from_path(_distinct(data[:, :2]), sample_time, limits)
         if msgtype == PATH_TYPE:
             if v_max is None and speed is None:
                 raise ValueError("an untimed nav_msgs/Path needs v_max or a speed")

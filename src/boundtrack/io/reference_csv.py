@@ -1,9 +1,18 @@
-"""Users' paths from CSV: a timed reference (``t,x,y[,theta]``: s, m, m, rad) or a geometric path (``x,y``: m)."""
+"""Users' paths from CSV: a timed reference (``t,x,y[,theta]``: s, m, m, rad) or a geometric path (``x,y``: m).
+
+A reference file is parsed once per content: its samples are cached by (resolved path, modification time,
+size), so a 10^6-row file read for the default start and again for the run is parsed once. Numbers are parsed
+by numpy's C reader straight from the file; a file it refuses is read again cell by cell (:func:`_read_columns`,
+the reader of record) to name the row and column of the first problem.
+"""
 
 from __future__ import annotations
 
+import codecs
 import csv
+import functools
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -69,18 +78,79 @@ def read_reference_csv(path: str | Path, sample_time: float) -> Reference:
     time.
     """
     path = Path(path)
-    data = _read_columns(path, REQUIRED, ("theta",), "t,x,y[,theta]")
+    if path.is_dir():
+        raise ValueError(f"{path} is a directory, expected a CSV file")
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
+    st = path.stat()
+    t, xy, theta = _samples(str(path.resolve()), st.st_mtime_ns, st.st_size)
+    try:
+        return from_samples(t, xy, sample_time, theta=theta)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+Samples = tuple[np.ndarray, np.ndarray, "np.ndarray | None"]  # t (M,), xy (M, 2), theta (M,) or None
+
+
+@functools.lru_cache(maxsize=2)
+def _samples(resolved: str, mtime_ns: int, size: int) -> Samples:
+    """The file's samples (read-only arrays), parsed once per (path, mtime, size); errors are not cached."""
+    out = _parse(Path(resolved))
+    for a in out:
+        if a is not None:
+            a.setflags(write=False)
+    return out
+
+
+def _parse(path: Path) -> Samples:
+    """``(t, xy, theta or None)`` of a reference file: numpy's reader, else the cell-by-cell one; time checked."""
+    data = _fast_columns(path) or _read_columns(path, REQUIRED, ("theta",), "t,x,y[,theta]")
     t = data["t"]
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         k = int(bad[0])
         raise ValueError(f"{path}: column t must be strictly increasing: row {k + 3} has t = {t[k + 1]} "
                          f"after t = {t[k]}")
-    xy = np.column_stack((data["x"], data["y"]))
+    return _result(data)
+
+
+def _result(data: dict[str, np.ndarray]) -> Samples:
+    return (np.ascontiguousarray(data["t"], dtype=np.float64),
+            np.column_stack((data["x"], data["y"])).astype(np.float64),
+            np.ascontiguousarray(data["theta"], dtype=np.float64) if "theta" in data else None)
+
+
+def _fast_columns(path: Path) -> dict[str, np.ndarray] | None:
+    """The columns by numpy's C reader straight from the file, or None if anything is off (the cell-by-cell
+    reader then finds and names the problem). Checks for text first, reading 1 MB at a time."""
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    with open(path, "rb") as fh:
+        while chunk := fh.read(1 << 20):
+            if b"\x00" in chunk:
+                return None
+            try:
+                decoder.decode(chunk)
+            except UnicodeDecodeError:
+                return None
+    header_row, header = -1, []
+    with open(path, encoding="utf-8-sig") as fh:
+        for row, line in enumerate(fh):
+            if line.strip() and not line.lstrip().startswith("#"):
+                header_row, header = row, [h.strip().lower() for h in next(csv.reader([line]))]
+                break
+    if header_row < 0 or any(c not in header for c in REQUIRED):
+        return None
     try:
-        return from_samples(t, xy, sample_time, theta=data.get("theta"))
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data": the cell-by-cell reader says so
+            arr = np.loadtxt(path, delimiter=",", comments=None, skiprows=header_row + 1, dtype=np.float64,
+                             ndmin=2, quotechar='"', encoding="utf-8-sig")
+    except ValueError:
+        return None
+    if arr.shape[0] < 2 or arr.shape[1] != len(header) or not np.isfinite(arr).all():
+        return None
+    return {c: arr[:, header.index(c)] for c in (*REQUIRED, "theta") if c in header}
 
 
 def read_path_csv(path: str | Path) -> np.ndarray:

@@ -200,8 +200,9 @@ class PathReference(Kind):
 
 class BagReference(Kind):
     """A reference recorded in a ROS 2 bag (extra ``bags``): ``topic`` of nav_msgs/Odometry or
-    geometry_msgs/PoseStamped (timed by header.stamp, resampled at T0) or nav_msgs/Path (untimed; walked at a
-    constant speed inside ``v_max``). ``topic`` None: the bag's only reference topic. See docs/ros2.md."""
+    geometry_msgs/PoseStamped (timed by header.stamp, resampled at T0) or nav_msgs/Path (untimed; timed by
+    :func:`boundtrack.core.path.from_path` within ``[limits]``). ``topic`` None: the bag's only reference
+    topic. See docs/ros2.md."""
 
     axis: ClassVar[str] = "reference"
     kind: Literal["bag"] = "bag"
@@ -212,7 +213,7 @@ class BagReference(Kind):
         """The sampled reference at ``ctx.sample_time``."""
         from boundtrack.io.bags import read_reference_bag  # optional extra: imported when used
 
-        return read_reference_bag(Path(self.path), self.topic, ctx.sample_time, v_max=ctx.limits.v_max)
+        return read_reference_bag(Path(self.path), self.topic, ctx.sample_time, limits=ctx.limits.path_limits())
 
 
 class RandomReference(Kind):
