@@ -1,56 +1,102 @@
-"""A small progress bar on stderr (no dependency): ``for x in progress(items, "running"): ...``."""
+"""A small progress bar on stderr (no dependency): ``for x in progress(items, "running"): ...``, or
+:class:`TaskBars` as the executor's progress callback (one bar per label, over all workers)."""
 
 from __future__ import annotations
 
 import sys
 import time
 from collections.abc import Iterable, Iterator, Sized
-from typing import TypeVar
+from typing import Any, TextIO, TypeVar
 
 T = TypeVar("T")
 
 _WIDTH = 28
 
 
-def progress(items: Iterable[T], label: str, *, total: int | None = None, enabled: bool = True) -> Iterator[T]:
-    """Yield ``items`` while drawing ``label [#####.....] k/N elapsed, eta`` on stderr.
+class ProgressBar:
+    """``label [#####.....] k/N elapsed, eta`` on ``stream`` (default stderr).
 
     On a terminal the bar is redrawn in place; elsewhere (CI, a pipe) a line is printed at every tenth of the
-    work so logs stay short.
+    work so logs stay short. ``start``: items already done before this session (e.g. resumed tasks); the ETA
+    is from the rate of the others.
     """
+
+    def __init__(self, label: str, total: int | None = None, *, start: int = 0, enabled: bool = True,
+                 stream: TextIO | None = None) -> None:
+        self.label, self.total, self.start, self.enabled = label, total, start, enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.step = max(1, total // 10) if total else 10
+        self.k = start
+        if enabled and self.tty:
+            self._write("\r" + self.line(start))
+
+    def _write(self, text: str) -> None:
+        self.stream.write(text)
+        self.stream.flush()
+
+    def line(self, k: int) -> str:
+        el = time.perf_counter() - self.t0
+        if not self.total:
+            return f"{self.label} {k} done {el:5.1f}s"
+        fill = int(_WIDTH * k / self.total)
+        new = k - self.start
+        eta = el / new * (self.total - k) if new > 0 else 0.0
+        return f"{self.label} [{'#' * fill}{'.' * (_WIDTH - fill)}] {k}/{self.total} {el:5.1f}s eta {eta:5.1f}s"
+
+    def update(self, k: int) -> None:
+        """``k`` items are done."""
+        self.k = k
+        if not self.enabled:
+            return
+        if self.tty:
+            self._write("\r" + self.line(k))
+        elif k == self.total or (k != self.start and k % self.step == 0):
+            self._write(self.line(k) + "\n")
+
+    def close(self) -> None:
+        if not self.enabled:
+            return
+        if self.tty:
+            self._write("\n")
+        elif self.total is None or self.k != self.total:
+            self._write(self.line(self.k) + "\n")
+
+
+def progress(items: Iterable[T], label: str, *, total: int | None = None, enabled: bool = True) -> Iterator[T]:
+    """Yield ``items`` while drawing a :class:`ProgressBar` on stderr."""
     if total is None and isinstance(items, Sized):
         total = len(items)
-    stream = sys.stderr
-    tty = stream.isatty()
-    start = time.perf_counter()
-    step = max(1, total // 10) if total else 10
-
-    def line(k: int) -> str:
-        el = time.perf_counter() - start
-        if not total:
-            return f"{label} {k} done {el:5.1f}s"
-        fill = int(_WIDTH * k / total)
-        eta = el / k * (total - k) if k else 0.0
-        return f"{label} [{'#' * fill}{'.' * (_WIDTH - fill)}] {k}/{total} {el:5.1f}s eta {eta:5.1f}s"
-
+    bar = ProgressBar(label, total, enabled=enabled)
     k = 0
-    if enabled and tty:
-        stream.write("\r" + line(0))
-        stream.flush()
     for item in items:
         yield item
         k += 1
-        if not enabled:
-            continue
-        if tty:
-            stream.write("\r" + line(k))
-            stream.flush()
-        elif k % step == 0 or k == total:
-            stream.write(line(k) + "\n")
-            stream.flush()
-    if enabled:
-        if tty:
-            stream.write("\n")
-        elif total is None or k != total:
-            stream.write(line(k) + "\n")
-        stream.flush()
+        bar.update(k)
+    bar.close()
+
+
+class TaskBars:
+    """The executor's progress callback (:class:`boundtrack.experiments.executor.TaskProgress`): one
+    :class:`ProgressBar` per label, aggregated over all workers; a new label closes the previous bar."""
+
+    def __init__(self, *, enabled: bool = True) -> None:
+        self.enabled = enabled
+        self._bar: ProgressBar | None = None
+        self._label: str | None = None
+
+    def __call__(self, p: Any) -> None:
+        if p.label != self._label or self._bar is None:
+            self.close()
+            self._label = p.label
+            self._bar = ProgressBar(p.label, p.total, start=p.resumed, enabled=self.enabled)
+        self._bar.update(p.done)
+        if p.done == p.total:
+            self.close()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+            self._label = None

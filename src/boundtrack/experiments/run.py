@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from boundtrack._version import __version__
+from boundtrack.core.reference import Reference
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.io.tables import write_columns
 from boundtrack.sim.loop import COLUMNS, RunResult, simulate
@@ -14,12 +15,14 @@ from boundtrack.sim.metrics import summarize
 from boundtrack.spec import RunSpec, spec_to_json
 
 
-def execute(spec: RunSpec) -> tuple[RunResult, dict[str, Any]]:
+def execute(spec: RunSpec, *, reference: Reference | None = None) -> tuple[RunResult, dict[str, Any]]:
     """Simulate ``spec``; return the run and its summary (SPEC §4 metrics, and the full resolved spec).
 
+    ``reference``: ``spec.build_reference()`` built already (a sweep builds each distinct one once).
     Deterministic: the only randomness is the run's generator, ``default_rng(spec.seed)``.
     """
-    reference = spec.build_reference()
+    if reference is None:
+        reference = spec.build_reference()
     run = simulate(spec.build_controller(), spec.build_plant(), reference, spec.resolved_start(reference),
                    disturbance=spec.disturbance.build(spec.rng()), actuator=spec.plant.actuator(), name=spec.name,
                    limits=spec.limits.build(), spec=spec)
