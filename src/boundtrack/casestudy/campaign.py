@@ -1,7 +1,7 @@
 """N seeded episodes and their aggregate statistics (issue 3 item 8, ``reach-campaign``).
 
 Episode ``i`` runs on ``numpy.random.default_rng(SeedSequence(seed).spawn(N)[i])``, so any episode can be
-re-run alone from ``(seed, i)`` and the campaign is identical run to run.
+re-run alone from ``(seed, i)`` and the campaign is identical run to run, and whatever runs the episodes.
 """
 
 from __future__ import annotations
@@ -27,11 +27,25 @@ class CampaignResult:
     aggregate: dict[str, Any]
 
 
-def episode_rngs(seed: int, n: int) -> list[np.random.Generator]:
-    """The ``n`` independent generators of a campaign with ``seed``."""
+def episode_seeds(seed: int, n: int) -> list[np.random.SeedSequence]:
+    """The ``n`` seed sequences of a campaign with ``seed``: child ``i`` of ``SeedSequence(seed)`` is
+    episode ``i``'s (the same child whatever ``n``)."""
     if int(n) < 1:
         raise ValueError(f"episodes: must be >= 1, got {n}")
-    return [np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(int(n))]
+    return np.random.SeedSequence(int(seed)).spawn(int(n))
+
+
+def episode_rngs(seed: int, n: int) -> list[np.random.Generator]:
+    """The ``n`` independent generators of a campaign with ``seed``."""
+    return [np.random.default_rng(s) for s in episode_seeds(seed, n)]
+
+
+def episode_record(index: int, seed: int, res: EpisodeResult) -> tuple[dict[str, Any], tuple[np.ndarray, np.ndarray]]:
+    """Episode ``index``'s row (``episode``, ``seed`` and its scalar summary) and its distance trace
+    ``(t (N,) s, d (N,) m)``."""
+    row = {"episode": int(index), "seed": int(seed),
+           **{k: v for k, v in res.summary.items() if not isinstance(v, dict)}}
+    return row, (res.arrays["t"], res.arrays["distance"])
 
 
 def iter_episodes(world: World, n: int, seed: int, config: EpisodeConfig = EpisodeConfig()
@@ -44,15 +58,16 @@ def iter_episodes(world: World, n: int, seed: int, config: EpisodeConfig = Episo
 def run_campaign(world: World, n: int, seed: int = 0, config: EpisodeConfig = EpisodeConfig(), *,
                  wrap_iter: Callable[[Iterable[EpisodeResult]], Iterable[EpisodeResult]] | None = None
                  ) -> CampaignResult:
-    """Run ``n`` episodes; ``wrap_iter`` may wrap the episode iterator (e.g. a progress bar)."""
+    """Run ``n`` episodes one after another; ``wrap_iter`` may wrap the episode iterator (e.g. a progress
+    bar). (``boundtrack.experiments.reach.run_campaign`` runs them on worker processes or a cluster.)"""
     it: Iterable[EpisodeResult] = iter_episodes(world, n, seed, config)
     if wrap_iter is not None:
         it = wrap_iter(it)
     eps, traces = [], []
     for i, res in enumerate(it):
-        eps.append({"episode": i, "seed": int(seed), **{k: v for k, v in res.summary.items()
-                                                       if not isinstance(v, dict)}})
-        traces.append((res.arrays["t"], res.arrays["distance"]))
+        row, trace = episode_record(i, seed, res)
+        eps.append(row)
+        traces.append(trace)
     return CampaignResult(eps, traces, aggregate(eps))
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from boundtrack.cli.progress import progress
+from boundtrack.cli.parallel import add_options, executor_from_args, print_throughput
 
 
 def _split(values: list[str] | None) -> tuple[str, ...] | None:
@@ -25,7 +25,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "compare", help="compare boundtrack with Kanayama, MPC, pure pursuit and the clipped original",
         description="Tune the baselines on a separate tuning set, then run every controller on every scenario "
                     "x plant x disturbance and write DIR/comparison.csv, comparison.md (tables and verdict), "
-                    "tuning.json and figures/. DIR is replaced whole when the run completes.",
+                    "tuning.json and figures/. Every run is a task on local worker processes (or a Dask "
+                    "cluster), kept in DIR/tasks/ as it finishes: the same command resumes.",
         epilog="Examples: boundtrack compare --quick | boundtrack compare --scenarios paper far "
                "--controllers boundtrack mpc --plant arc --disturbance none")
     sp.add_argument("--scenarios", nargs="+", metavar="NAME",
@@ -44,7 +45,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     sp.add_argument("--seed", type=int, metavar="SEED", help="root seed of the evaluation's random references")
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sp.add_argument("--out", default="results/compare", metavar="DIR",
-                    help="output folder, replaced whole (default: results/compare)")
+                    help="output folder (default: results/compare)")
+    add_options(sp)
     sp.set_defaults(func=handle)
     return sp
 
@@ -88,13 +90,22 @@ def settings_from_args(args: argparse.Namespace) -> Any:
 
 def handle(args: argparse.Namespace) -> int:
     """Run the comparison; print where the outputs are and the verdict of each target. Exit code 0."""
+    from boundtrack.cli.progress import TaskBars
     from boundtrack.experiments.compare import run_compare
 
     settings = settings_from_args(args)
-    out = run_compare(args.out, settings, progress=progress)
+    executor = executor_from_args(args)
+    bars = TaskBars()
+    try:
+        with executor:
+            out = run_compare(args.out, settings, executor=executor, progress=bars, restart=args.restart)
+    finally:
+        bars.close()
     v = out.verdict
     print(f"{out.out_dir}: {len(out.rows)} runs -> comparison.csv, comparison.md, tuning.json"
           + ("" if args.no_figures else ", figures/"))
+    for tp in out.throughput:
+        print_throughput(tp)
     if "violations" in v:
         print(f"  boundtrack out-of-bound commands: {v['violations']['boundtrack_total']} "
               f"[{'ok' if v['violations']['met'] else 'NO'}]")

@@ -46,6 +46,9 @@ def register(subparsers: Any) -> None:
     c.add_argument("--faults", action="store_true",
                    help="inject faults: 5%% beam dropouts, the person hidden for 2 s, odometry slip")
     c.add_argument("--time-limit", type=float, default=60.0, metavar="S", help="episode time limit, s (60)")
+    from boundtrack.cli.parallel import add_options
+
+    add_options(c)
     c.set_defaults(func=cmd_campaign)
 
 
@@ -74,18 +77,24 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """Handler of ``reach-campaign``."""
     if args.episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
-    from boundtrack.cli.progress import progress
+    from boundtrack.cli.parallel import executor_from_args
+    from boundtrack.cli.progress import TaskBars
     from boundtrack.experiments.reach import run_campaign
     from boundtrack.io.worlds import load_world
 
     world = load_world(args.world)
-    n = args.episodes
-    folder, result = run_campaign(
-        world, args.out, episodes=n, seed=args.seed, use_slam=not args.no_slam, faults=args.faults,
-        time_limit=_positive_time(args.time_limit),
-        wrap_iter=lambda it: progress(it, f"reach {world.name}", total=n))
+    time_limit = _positive_time(args.time_limit)
+    executor = executor_from_args(args)
+    bars = TaskBars()
+    try:
+        with executor:
+            folder, result, throughput = run_campaign(
+                world, args.out, episodes=args.episodes, seed=args.seed, use_slam=not args.no_slam,
+                faults=args.faults, time_limit=time_limit, executor=executor, progress=bars, restart=args.restart)
+    finally:
+        bars.close()
     a = result.aggregate
     brief = {k: a[k] for k in ("success_rate", "time_to_reach_median", "time_to_reach_p90", "worst_clearance",
                                "max_abs_v", "max_abs_w", "precision", "recall")}
-    sys.stdout.write(f"{folder}\n{json.dumps(brief)}\n")
+    sys.stdout.write(f"{folder}\n{json.dumps(brief)}\n  {throughput.text()}\n")
     return 0

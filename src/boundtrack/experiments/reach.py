@@ -2,7 +2,8 @@
 
 ``run_reach`` writes ``DIR/<name>/timeseries.csv``, ``summary.json``, ``scene.png`` (Figs. 16a/17a),
 ``controls.png`` (Figs. 16b/17b), ``figure.png`` (both) and, with ``animate``, ``run.gif``; ``run_campaign``
-writes ``DIR/episodes.csv``, ``DIR/summary.json`` and ``DIR/distance.png`` (Fig. 18). An episode folder is
+runs its episodes as tasks of the executor (local workers or Dask, kept in ``DIR/tasks/``) and writes
+``DIR/episodes.csv``, ``DIR/summary.json`` and ``DIR/distance.png`` (Fig. 18). An episode folder is
 built in a staging folder and moved into place whole, so a failed run leaves no half-written folder; the
 campaign's files are each written atomically (its folder may hold other things).
 """
@@ -10,14 +11,15 @@ campaign's files are each written atomically (its folder may hold other things).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from boundtrack.casestudy import campaign as cs_campaign
 from boundtrack.casestudy.episode import EpisodeConfig, EpisodeResult, FaultConfig, run_episode
 from boundtrack.casestudy.world import World
+from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.io.tables import write_columns, write_rows
 from boundtrack.spec import ConstrainedSpec
@@ -99,18 +101,51 @@ def run_reach(world: World, out: str | Path, *, seed: int = 0, name: str | None 
     return final, res
 
 
+def _episode_task(world: World, seq: np.random.SeedSequence, index: int, seed: int,
+                  config: EpisodeConfig) -> dict[str, Any]:
+    """One episode of a campaign, the executor's task: its row and distance trace, JSON-ready."""
+    row, (t, d) = cs_campaign.episode_record(index, seed, run_episode(world, np.random.default_rng(seq), config))
+    return {"row": row, "t": t, "distance": d}
+
+
+def world_json(world: World) -> dict[str, Any]:
+    """The world's content (what a campaign's results depend on)."""
+    return {"name": world.name, "walls": world.walls.tolist(), "robot_start": list(world.robot_start),
+            "agent_start": None if world.agent_start is None else list(world.agent_start),
+            "arena": list(world.arena or ())}
+
+
 def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0, use_slam: bool = True,
-                 faults: bool = False, time_limit: float = 60.0,
-                 wrap_iter: Callable[[Iterable[EpisodeResult]], Iterable[EpisodeResult]] | None = None
-                 ) -> tuple[Path, cs_campaign.CampaignResult]:
-    """Run ``episodes`` seeded episodes and write ``out/episodes.csv``, ``summary.json``, ``distance.png``."""
+                 faults: bool = False, time_limit: float = 60.0, executor: Executor | None = None,
+                 progress: ProgressCallback | None = None, restart: bool = False
+                 ) -> tuple[Path, cs_campaign.CampaignResult, Throughput]:
+    """Run ``episodes`` seeded episodes and write ``out/episodes.csv``, ``summary.json``, ``distance.png``.
+
+    Episode ``i`` is a task on ``default_rng(SeedSequence(seed).spawn(episodes)[i])``, as in
+    :func:`boundtrack.casestudy.campaign.run_campaign`; finished episodes are kept in ``out/tasks/`` (a rerun
+    resumes; ``restart`` discards them). ``executor``: default a local pool of ``os.cpu_count()`` workers.
+    """
     if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
     from boundtrack.plot import casestudy as plot
 
     cfg = make_config(use_slam=use_slam, faults=faults, time_limit=time_limit)
-    result = cs_campaign.run_campaign(world, int(episodes), int(seed), cfg, wrap_iter=wrap_iter)
     final = Path(out)
+    definition = {"kind": "reach-campaign", "world": world_json(world), "episodes": int(episodes),
+                  "seed": int(seed), "slam": use_slam, "faults": faults, "time_limit": float(time_limit)}
+    store = TaskStore(final / "tasks", definition, restart=restart)
+    seqs = cs_campaign.episode_seeds(int(seed), int(episodes))
+    tasks = [Task(f"episode-{i:05d}", _episode_task, (world, seqs[i], i, int(seed), cfg)) for i in range(len(seqs))]
+    ex = executor if executor is not None else Executor()
+    try:
+        res = ex.run(tasks, store=store, label=f"reach {world.name}", progress=progress,
+                     weigh=lambda r: (1, r["row"]["samples"]))
+    finally:
+        if executor is None:
+            ex.close()
+    eps = [r["row"] for r in res.results]
+    traces = [(np.asarray(r["t"], dtype=float), np.asarray(r["distance"], dtype=float)) for r in res.results]
+    result = cs_campaign.CampaignResult(eps, traces, cs_campaign.aggregate(eps))
     agg = dict(result.aggregate, world=world.name, seed=int(seed), slam=use_slam, faults=faults,
                limits={"v_max": cfg.limits.v_max, "w_max": cfg.limits.w_max})
     # The campaign folder may hold other results: each file is replaced atomically, the folder is kept.
@@ -122,4 +157,4 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
         fig.savefig(tmp / "distance.png", dpi=130)
         (tmp / "distance.png").replace(final / "distance.png")
     plot.close(fig)
-    return final, dataclasses.replace(result, aggregate=agg)
+    return final, dataclasses.replace(result, aggregate=agg), res.throughput

@@ -325,7 +325,9 @@ def plan_sweep(settings: SweepSettings) -> SweepPlan:
     references: list[Reference] = []
     ref_index: dict[str, int] = {}
     # describe() adds ".kind" to errors about a section's kind: name the section, not the kind field
-    options = {change(v.path, None)[0]: f"--vary {'.'.join(change(v.path, None)[0])}" for v in vary}
+    # (longest paths first: describe() names the first option whose path starts the error's)
+    options = {change(v.path, None)[0]: f"--vary {'.'.join(change(v.path, None)[0])}"
+               for v in sorted(vary, key=lambda v: -len(change(v.path, None)[0]))}
     for spec in kept:
         for p, point in enumerate(points):
             changes = dict(change(v.path, x) for v, x in zip(vary, point, strict=True))

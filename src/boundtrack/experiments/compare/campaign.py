@@ -1,6 +1,9 @@
 """The comparison campaign: tune, run every controller on every scenario x plant x disturbance, write it all.
 
-Outputs in ``DIR`` (written in a staging folder that replaces ``DIR`` whole when complete):
+Every run (and every tuning candidate) is a task of the :mod:`~boundtrack.experiments.executor`: local
+worker processes or a Dask cluster, each finished one kept in ``DIR/tasks/`` as it finishes, so the same
+command run again resumes (and refuses a folder holding tasks of other settings). Outputs in ``DIR``, each
+file replaced atomically once everything has run:
 
 * ``comparison.csv`` - one row per scenario x controller x plant x disturbance (:data:`ROW_COLUMNS`);
 * ``comparison.md`` - the tables and a plain-words verdict on each target;
@@ -14,10 +17,10 @@ from __future__ import annotations
 import math
 import platform
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +34,7 @@ from boundtrack.experiments.compare.catalogue import (
     tuning_scenarios,
 )
 from boundtrack.experiments.compare.report import evaluate_targets, render_markdown
-from boundtrack.experiments.compare.runs import DISTURBANCES, ROW_COLUMNS, run_one
+from boundtrack.experiments.compare.runs import DISTURBANCES, ROW_COLUMNS, run_task
 from boundtrack.experiments.compare.tuning import (
     QUICK_TUNING_BUDGET,
     SEARCH_SPACES,
@@ -39,14 +42,13 @@ from boundtrack.experiments.compare.tuning import (
     TUNING_PLANTS,
     TUNING_PROCEDURE,
     VIOLATION_PENALTY,
-    tune,
+    choose,
+    tuning_tasks,
 )
+from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
-from boundtrack.spec import kinds
-
-T = TypeVar("T")
-Progress = Callable[[Iterable[T], str], Iterable[T]]
+from boundtrack.spec import kinds, spec_to_json
 
 DEFAULT_PLANTS: tuple[str, ...] = ("arc", "pioneer")
 
@@ -92,12 +94,14 @@ class CompareSettings:
 
 @dataclass(frozen=True, eq=False)
 class CompareOutcome:
-    """What :func:`run_compare` wrote: the rows of comparison.csv, tuning.json's content, the verdict."""
+    """What :func:`run_compare` wrote: the rows of comparison.csv, tuning.json's content, the verdict, and
+    the executor's throughput of each stage (tuning, if any; the comparison)."""
 
     out_dir: Path
     rows: list[dict[str, Any]]
     tuning: dict[str, Any]
     verdict: dict[str, Any]
+    throughput: list[Throughput] = field(default_factory=list)
 
 
 def _machine() -> dict[str, Any]:
@@ -117,19 +121,35 @@ def _machine() -> dict[str, Any]:
     return info
 
 
-def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings(), *,
-                progress: Progress | None = None) -> CompareOutcome:
-    """Tune, run every combination, write the outputs into ``out_dir`` (replaced whole). See the module doc.
+def definition(settings: CompareSettings, scenarios: Sequence[Scenario], tuning_set: Sequence[Scenario],
+               budget: int) -> dict[str, Any]:
+    """What the comparison's results depend on (the task store's key): everything but ``figures``."""
+    return {
+        "kind": "compare", "controllers": list(settings.controllers), "plants": list(settings.plants),
+        "disturbances": list(settings.disturbances), "budget": budget, "seed": settings.seed,
+        "tuning_seed": settings.tuning_seed, "tuned": {k: dict(v) for k, v in settings.tuned.items()},
+        "scenarios": [{"group": s.group, "spec": spec_to_json(s.spec)} for s in scenarios],
+        "tuning_scenarios": [spec_to_json(s.spec) for s in tuning_set],
+    }
 
-    ``progress(iterable, label)`` may wrap the loops (a progress bar); it must yield the same items.
+
+def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings(), *,
+                executor: Executor | None = None, progress: ProgressCallback | None = None,
+                restart: bool = False) -> CompareOutcome:
+    """Tune, run every combination, write the outputs into ``out_dir``. See the module doc.
+
+    ``executor``: where the tasks run (default: a local pool of ``os.cpu_count()`` workers, closed at the
+    end); ``progress``: the executor's progress callback; ``restart``: discard the tasks kept in
+    ``out_dir/tasks`` first.
     """
-    wrap: Progress = progress or (lambda it, label: it)
     catalogue = scenario_catalogue(quick=settings.quick, seed=settings.seed)
     scenarios, skipped = select_scenarios(settings.scenarios, catalogue)
     budget = settings.tuning_budget
     if budget is None:
         budget = QUICK_TUNING_BUDGET if settings.quick else TUNING_BUDGET
     tuning_set = tuning_scenarios(quick=settings.quick, seed=settings.tuning_seed)
+    for sc in (*scenarios, *tuning_set):
+        _ = sc.reference  # built here and shipped with the tasks: a cluster's workers need no reference file
 
     tuning: dict[str, Any] = {
         "procedure": TUNING_PROCEDURE, "tuning_seed": settings.tuning_seed, "evaluation_seed": settings.seed,
@@ -139,32 +159,57 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                           for k, v in SEARCH_SPACES.items()},
         "controllers": {},
     }
-    params: dict[str, dict[str, Any]] = {}
-    for name in settings.controllers:
-        if name in settings.tuned:
-            params[name] = dict(settings.tuned[name])
-            tuning["controllers"][name] = {"tuned": False, "source": "given", "params": params[name]}
-        elif name in SEARCH_SPACES and budget > 1:
-            res = tune(name, tuning_set, budget=budget, seed=settings.tuning_seed, progress=wrap)
-            params[name] = dict(res["params"])
-            tuning["controllers"][name] = {"tuned": True, "source": "random search", **res}
-        else:
-            params[name] = {}
-            why = "paper's values (not tuned)" if name not in SEARCH_SPACES else "defaults (search disabled)"
-            tuning["controllers"][name] = {"tuned": False, "source": why, "params": {}}
+    store = TaskStore(Path(out_dir) / "tasks", definition(settings, scenarios, tuning_set, budget), restart=restart)
+    ex = executor if executor is not None else Executor()
+    throughput: list[Throughput] = []
+    try:
+        searched = {name: tuning_tasks(name, tuning_set, budget=budget, seed=settings.tuning_seed)
+                    for name in settings.controllers
+                    if name not in settings.tuned and name in SEARCH_SPACES and budget > 1}
+        chosen: dict[str, dict[str, Any]] = {}
+        if searched:
+            flat = [t for ts in searched.values() for t in ts]
+            per_candidate = len(tuning_set) * len(TUNING_PLANTS)
+            res = ex.run(flat, store=store, label="tuning", progress=progress,
+                         weigh=lambda r: (per_candidate, r["samples"]))
+            throughput.append(res.throughput)
+            objectives = iter(r["objective"] for r in res.results)
+            chosen = {name: choose([t.args[3] for t in ts], [next(objectives) for _ in ts])
+                      for name, ts in searched.items()}
+        params: dict[str, dict[str, Any]] = {}
+        for name in settings.controllers:
+            if name in settings.tuned:
+                params[name] = dict(settings.tuned[name])
+                tuning["controllers"][name] = {"tuned": False, "source": "given", "params": params[name]}
+            elif name in chosen:
+                params[name] = dict(chosen[name]["params"])
+                tuning["controllers"][name] = {"tuned": True, "source": "random search", **chosen[name]}
+            else:
+                params[name] = {}
+                why = "paper's values (not tuned)" if name not in SEARCH_SPACES else "defaults (search disabled)"
+                tuning["controllers"][name] = {"tuned": False, "source": why, "params": {}}
 
-    tasks = [(sc, plant, dist, ctl) for sc in scenarios for plant in settings.plants
-             for dist in settings.disturbances for ctl in settings.controllers]
+        first_plant, first_dist = settings.plants[0], settings.disturbances[0]
+        combos = [(sc, plant, dist, ctl) for sc in scenarios for plant in settings.plants
+                  for dist in settings.disturbances for ctl in settings.controllers]
+        tasks = [Task(f"run-{i:05d}", run_task, (sc, ctl, plant, dist, params[ctl],
+                                                 plant == first_plant and dist == first_dist))
+                 for i, (sc, plant, dist, ctl) in enumerate(combos)]
+        res = ex.run(tasks, store=store, label="compare", progress=progress,
+                     weigh=lambda r: (1, r["row"]["samples"]))
+        throughput.append(res.throughput)
+    finally:
+        if executor is None:
+            ex.close()
+
     rows: list[dict[str, Any]] = []
     paths: dict[str, dict[str, np.ndarray]] = defaultdict(dict)
     times: dict[str, list[np.ndarray]] = defaultdict(list)
-    first_plant, first_dist = settings.plants[0], settings.disturbances[0]
-    for sc, plant, dist, ctl in wrap(tasks, "compare"):
-        one = run_one(sc, ctl, plant, dist, params[ctl])
-        rows.append(one.row)
-        times[ctl].append(one.compute_us)
-        if plant == first_plant and dist == first_dist:
-            paths[sc.name][ctl] = one.path
+    for (sc, _plant, _dist, ctl), one in zip(combos, res.results, strict=True):
+        rows.append(one["row"])
+        times[ctl].append(np.asarray(one["compute_us"], dtype=float))
+        if one["path"] is not None:
+            paths[sc.name][ctl] = np.asarray(one["path"], dtype=float).reshape(-1, 2)
 
     pooled = {c: np.concatenate(times[c]) for c in settings.controllers}
     compute = {c: {"median_us": float(np.median(v)), "p99_us": float(np.percentile(v, 99))}
@@ -174,13 +219,14 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     tuning["machine"] = machine
     md = render_markdown(rows, verdict, tuning, settings, scenarios, skipped, compute, machine)
 
-    with staged_dir(out_dir) as tmp:
-        write_rows(tmp / "comparison.csv", [{k: r[k] for k in ROW_COLUMNS} for r in rows])
-        write_text(tmp / "comparison.md", md)
-        write_json(tmp / "tuning.json", tuning)
-        if settings.figures:
-            _write_figures(tmp / "figures", rows, scenarios, paths, compute, settings)
-    return CompareOutcome(Path(out_dir), rows, tuning, verdict)
+    out = Path(out_dir)
+    write_rows(out / "comparison.csv", [{k: r[k] for k in ROW_COLUMNS} for r in rows])
+    write_text(out / "comparison.md", md)
+    write_json(out / "tuning.json", tuning)
+    if settings.figures:
+        with staged_dir(out / "figures") as tmp:
+            _write_figures(tmp, rows, scenarios, paths, compute, settings)
+    return CompareOutcome(out, rows, tuning, verdict, throughput)
 
 
 def _write_figures(folder: Path, rows: list[dict[str, Any]], scenarios: Sequence[Scenario],
@@ -188,7 +234,6 @@ def _write_figures(folder: Path, rows: list[dict[str, Any]], scenarios: Sequence
                    settings: CompareSettings) -> None:
     from boundtrack.plot.compare import bars_figure, compute_figure, paths_figure
 
-    folder.mkdir(parents=True, exist_ok=True)
     p0, d0 = settings.plants[0], settings.disturbances[0]
     for sc in scenarios:
         fig = paths_figure(sc.reference.xy, paths[sc.name], start=sc.start,

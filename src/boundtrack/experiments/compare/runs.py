@@ -74,3 +74,11 @@ def run_one(scenario: Scenario, controller: str, plant: str, disturbance: str,
         "compute_median_us": s["solve_time_us_median"], "compute_p99_us": s["solve_time_us_p99"],
     }
     return CompareRun(row, np.column_stack((run["x"], run["y"])), run["solve_time_us"], spec)
+
+
+def run_task(scenario: Scenario, controller: str, plant: str, disturbance: str,
+             params: Mapping[str, Any] | None = None, keep_path: bool = False) -> dict[str, Any]:
+    """:func:`run_one` as a task of the executor: ``{"row", "path" ((N, 2) m, or None unless ``keep_path``),
+    "compute_us" (N,)}``, JSON-ready."""
+    one = run_one(scenario, controller, plant, disturbance, params)
+    return {"row": one.row, "path": one.path if keep_path else None, "compute_us": one.compute_us}

@@ -8,17 +8,15 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
 from boundtrack.experiments.compare.catalogue import TUNING_SEED, Scenario
 from boundtrack.experiments.compare.runs import run_one
-
-T = TypeVar("T")
-Progress = Callable[[Iterable[T], str], Iterable[T]]
+from boundtrack.experiments.executor import Executor, ProgressCallback, Task
 
 #: Candidates per tuned controller (the default point included); ``--quick`` uses QUICK_TUNING_BUDGET.
 TUNING_BUDGET = 40
@@ -87,24 +85,48 @@ def candidates(controller: str, budget: int, seed: int = TUNING_SEED) -> list[di
     return out
 
 
-def tune(controller: str, scenarios: Sequence[Scenario], *, budget: int, seed: int = TUNING_SEED,
-         plants: Sequence[str] = TUNING_PLANTS, progress: Progress | None = None) -> dict[str, Any]:
-    """Random search of :data:`SEARCH_SPACES` [``controller``] (see :data:`TUNING_PROCEDURE`).
+def evaluate(controller: str, scenarios: Sequence[Scenario], plants: Sequence[str],
+             candidate: Mapping[str, float]) -> dict[str, Any]:
+    """One candidate's objective (:data:`TUNING_PROCEDURE`): the task of the search. Returns
+    ``{"objective": float or None (not finite), "samples": int}``."""
+    terms = []
+    samples = 0
+    for sc in scenarios:
+        for plant in plants:
+            row = run_one(sc, controller, plant, "none", candidate).row
+            mean_err = row["iae"] / (row["samples"] * sc.reference.sample_time)
+            terms.append(mean_err + VIOLATION_PENALTY * row["violations"] / row["samples"])
+            samples += int(row["samples"])
+    obj = float(np.mean(terms))
+    return {"objective": obj if math.isfinite(obj) else None, "samples": samples}
+
+
+def tuning_tasks(controller: str, scenarios: Sequence[Scenario], *, budget: int, seed: int = TUNING_SEED,
+                 plants: Sequence[str] = TUNING_PLANTS) -> list[Task]:
+    """One :class:`~boundtrack.experiments.executor.Task` of :func:`evaluate` per candidate, keyed
+    ``tune-<controller>-<j>``; the candidate is the task's last argument."""
+    return [Task(f"tune-{controller}-{j:03d}", evaluate, (controller, tuple(scenarios), tuple(plants), cand))
+            for j, cand in enumerate(candidates(controller, budget, seed))]
+
+
+def choose(cands: Sequence[Mapping[str, float]], objectives: Sequence[float | None]) -> dict[str, Any]:
+    """The candidate with the lowest objective (candidate 0 if none is finite).
 
     Returns ``{"params", "objective", "default_objective", "candidates": [{"params", "objective"}...]}``.
     """
-    wrap = progress or (lambda it, label: it)
-    results = []
-    for cand in wrap(candidates(controller, budget, seed), f"tuning {controller}"):
-        terms = []
-        for sc in scenarios:
-            for plant in plants:
-                row = run_one(sc, controller, plant, "none", cand).row
-                mean_err = row["iae"] / (row["samples"] * sc.reference.sample_time)
-                terms.append(mean_err + VIOLATION_PENALTY * row["violations"] / row["samples"])
-        obj = float(np.mean(terms))
-        results.append({"params": cand, "objective": obj if math.isfinite(obj) else None})
+    results = [{"params": dict(c), "objective": o} for c, o in zip(cands, objectives, strict=True)]
     finite = [r for r in results if r["objective"] is not None]
     best = min(finite, key=lambda r: r["objective"]) if finite else results[0]
     return {"params": best["params"], "objective": best["objective"],
             "default_objective": results[0]["objective"], "candidates": results}
+
+
+def tune(controller: str, scenarios: Sequence[Scenario], *, budget: int, seed: int = TUNING_SEED,
+         plants: Sequence[str] = TUNING_PLANTS, executor: Executor | None = None,
+         progress: ProgressCallback | None = None) -> dict[str, Any]:
+    """Random search of :data:`SEARCH_SPACES` [``controller``] (see :data:`TUNING_PROCEDURE`), its candidates
+    run by ``executor`` (default: in this process); see :func:`choose` for the result."""
+    tasks = tuning_tasks(controller, scenarios, budget=budget, seed=seed, plants=plants)
+    ex = executor if executor is not None else Executor(workers=0)
+    res = ex.run(tasks, label=f"tuning {controller}", progress=progress)
+    return choose([t.args[3] for t in tasks], [r["objective"] for r in res.results])
