@@ -29,6 +29,7 @@ class ProgressBar:
         self.t0 = time.perf_counter()
         self.step = max(1, total // 10) if total else 10
         self.k = start
+        self._first: tuple[float, int] | None = None  # (elapsed s, k) at the first item done here
         if enabled and self.tty:
             self._write("\r" + self.line(start))
 
@@ -41,12 +42,18 @@ class ProgressBar:
         if not self.total:
             return f"{self.label} {k} done {el:5.1f}s"
         fill = int(_WIDTH * k / self.total)
-        new = k - self.start
-        eta = el / new * (self.total - k) if new > 0 else 0.0
+        if self._first is not None and k > self._first[1]:  # the rate since the first item: start-up excluded
+            t1, k1 = self._first
+            eta = (el - t1) / (k - k1) * (self.total - k)
+        else:
+            new = k - self.start
+            eta = el / new * (self.total - k) if new > 0 else 0.0
         return f"{self.label} [{'#' * fill}{'.' * (_WIDTH - fill)}] {k}/{self.total} {el:5.1f}s eta {eta:5.1f}s"
 
     def update(self, k: int) -> None:
         """``k`` items are done."""
+        if self._first is None and k > self.start:
+            self._first = (time.perf_counter() - self.t0, k)
         self.k = k
         if not self.enabled:
             return

@@ -454,7 +454,7 @@ class Executor:
         futures = {client.submit(_call, tasks[i].fn, tasks[i].args, key=f"{tasks[i].key}-{token}", pure=False): i
                    for i in todo}
         try:
-            for fut in dask_completed(list(futures)):
+            for fut in dask_completed(list(futures), loop=client.loop):
                 i = futures[fut]
                 try:
                     text = fut.result()

@@ -1,0 +1,169 @@
+"""The executor (issue 10): the same results whatever runs the tasks, nothing lost, killed workers retried.
+
+The tasks are real: chunks of a sweep of closed-loop runs with a Gaussian disturbance, so every run's
+result depends on its seed (a run on the wrong seed would be caught).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from boundtrack.experiments.executor import (
+    Executor,
+    Task,
+    TaskStore,
+    definition_hash,
+    seed_value,
+    spawn_seeds,
+)
+from boundtrack.experiments.sweep import WALL_CLOCK, SweepSettings, Vary, plan_sweep
+
+
+def _plan():
+    # 2 scenarios x 2 settings x 3 seeds = 12 runs, 2 runs per task: 6 tasks of ~10-40 ms each
+    return plan_sweep(SweepSettings(scenarios=("paper-4.4-nlp", "paper-4.1-square"),
+                                    vary=(Vary.parse("controller.kv_min=0.6,0.9"),),
+                                    fixed=((("disturbance", "kind"), "gaussian"),), seeds=3, chunk=2))
+
+
+def _values(results):
+    """Every metric of every run, wall-clock ones left out (the only ones allowed to differ)."""
+    return [{k: v for k, v in m.items() if k not in WALL_CLOCK} for chunk in results for m in chunk]
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return _plan()
+
+
+@pytest.fixture(scope="module")
+def reference(plan):
+    """The results of one local worker: what every other way of running must reproduce."""
+    with Executor(workers=1) as ex:
+        return _values(ex.run(plan.tasks()).results)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as c:
+        yield c
+
+
+def test_the_seeds_matter_so_identity_is_not_trivial(reference):
+    iae = [m["iae"] for m in reference]
+    assert len(iae) == 12
+    # the three seeds of one scenario x setting give three different runs (Gaussian disturbance)
+    assert len({iae[0], iae[1], iae[2]}) == 3
+
+
+def test_in_process_and_two_local_workers_match_one_worker(plan, reference):
+    with Executor(workers=0) as ex:
+        assert _values(ex.run(plan.tasks()).results) == reference
+    with Executor(workers=2) as ex:
+        res = ex.run(plan.tasks())
+    assert _values(res.results) == reference
+    tp = res.throughput
+    assert (tp.tasks, tp.computed, tp.resumed, tp.restarts) == (6, 6, 0, 0)
+    assert "2 local worker processes" in tp.text()
+
+
+def test_a_killed_local_worker_is_replaced_and_the_result_is_the_same(plan, reference):
+    before = set(multiprocessing.active_children())
+    killed = []
+
+    def kill_one(p):
+        if p.done == 2 and not killed:
+            victim = next(iter(set(multiprocessing.active_children()) - before))
+            os.kill(victim.pid, signal.SIGKILL)
+            killed.append(victim.pid)
+
+    with Executor(workers=2) as ex:
+        res = ex.run(plan.tasks(), progress=kill_one)
+    assert killed and res.throughput.restarts >= 1
+    assert _values(res.results) == reference
+
+
+def test_a_dask_cluster_gives_the_same_results_even_after_a_killed_worker(plan, reference, cluster):
+    with Executor(scheduler=cluster.scheduler_address) as ex:
+        res = ex.run(plan.tasks())
+        assert _values(res.results) == reference
+        assert "Dask scheduler" in res.throughput.where
+
+    import distributed
+
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        pids = list(client.run(os.getpid).values())
+    assert len(pids) == 2
+    killed = []
+
+    def kill_one(p):
+        if p.done == 2 and not killed:
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(pids[0])
+
+    with Executor(scheduler=cluster.scheduler_address) as ex:
+        res = ex.run(plan.tasks(), progress=kill_one)
+    assert killed
+    assert _values(res.results) == reference
+
+
+def test_the_environment_variable_names_the_scheduler(monkeypatch):
+    monkeypatch.setenv("BOUNDTRACK_SCHEDULER", "tcp://127.0.0.1:8786")
+    assert Executor().scheduler == "tcp://127.0.0.1:8786"
+    assert Executor(scheduler="local").scheduler is None
+
+
+def test_the_store_resumes_and_refuses_other_settings(tmp_path, plan):
+    tasks = plan.tasks()
+    store = TaskStore(tmp_path / "tasks", plan.definition)
+    with Executor(workers=0) as ex:
+        first = ex.run(tasks[:4], store=store)
+        assert first.throughput.computed == 4
+        again = ex.run(tasks, store=TaskStore(tmp_path / "tasks", plan.definition))
+    assert (again.throughput.resumed, again.throughput.computed) == (4, 2)
+    assert again.results[:4] == first.results  # loaded from disk, bit for bit
+    assert sorted(p.name for p in (tmp_path / "tasks").iterdir()) == \
+        sorted(["definition.json"] + [f"{t.key}.json" for t in tasks])
+    other = dict(plan.definition, seed=1)
+    with pytest.raises(ValueError, match="other settings.*--restart"):
+        TaskStore(tmp_path / "tasks", other)
+    TaskStore(tmp_path / "tasks", other, restart=True)
+    assert [p.name for p in (tmp_path / "tasks").iterdir()] == ["definition.json"]
+
+
+def test_a_stale_temporary_file_is_cleaned_and_a_failing_task_names_its_key(tmp_path):
+    (tmp_path / "tasks").mkdir()
+    (tmp_path / "tasks" / ".chunk-00000.json.abc.tmp").write_text("half")
+    TaskStore(tmp_path / "tasks", {"kind": "x"})
+    assert not list((tmp_path / "tasks").glob("*.tmp"))
+    with Executor(workers=0) as ex, pytest.raises(ValueError) as info:
+        ex.run([Task("bad-spec", plan_sweep, (SweepSettings(scenarios=("nowhere",)),))])
+    assert "in task bad-spec" in info.value.__notes__
+
+
+def test_task_keys_and_workers_are_checked():
+    with pytest.raises(ValueError, match="task key"):
+        Task("../x", print)
+    with pytest.raises(ValueError, match="task key"):
+        Task("definition", print)
+    with pytest.raises(ValueError, match="workers"):
+        Executor(workers=-1)
+    with Executor(workers=0) as ex, pytest.raises(ValueError, match="given twice"):
+        ex.run([Task("a", print), Task("a", print)])
+
+
+def test_spawned_seeds_depend_on_the_index_only():
+    # SeedSequence(root).spawn(n)[i] is SeedSequence(root, spawn_key=(i,)): the same child whatever n
+    a, b = spawn_seeds(7, 3), spawn_seeds(7, 10)
+    for i in range(3):
+        ref = np.random.SeedSequence(7, spawn_key=(i,))
+        assert a[i].generate_state(4).tolist() == b[i].generate_state(4).tolist() == ref.generate_state(4).tolist()
+    seeds = [seed_value(s) for s in b]
+    assert len(set(seeds)) == 10 and all(0 <= s < 2**63 for s in seeds)
+    assert definition_hash({"a": 1, "b": [0.1]}) == definition_hash({"b": [0.1], "a": 1})
