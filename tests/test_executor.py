@@ -167,3 +167,40 @@ def test_spawned_seeds_depend_on_the_index_only():
     seeds = [seed_value(s) for s in b]
     assert len(set(seeds)) == 10 and all(0 <= s < 2**63 for s in seeds)
     assert definition_hash({"a": 1, "b": [0.1]}) == definition_hash({"b": [0.1], "a": 1})
+
+
+def test_compare_and_reach_campaign_run_on_the_executor_and_resume(tmp_path):
+    from boundtrack.casestudy import builtin
+    from boundtrack.casestudy import run_campaign as serial_campaign
+    from boundtrack.experiments.compare import CompareSettings, run_compare
+    from boundtrack.experiments.reach import make_config, run_campaign
+
+    s = CompareSettings(scenarios=("random-01",), controllers=("boundtrack", "kanayama-clip"), plants=("arc",),
+                        disturbances=("none", "eq26"), quick=True, tuning_budget=2, figures=False)
+    drop = {"compute_median_us", "compute_p99_us"}  # wall-clock
+
+    def rows(outcome):
+        return [{k: v for k, v in r.items() if k not in drop} for r in outcome.rows]
+
+    with Executor(workers=2) as ex:
+        two = run_compare(tmp_path / "c2", s, executor=ex)
+        again = run_compare(tmp_path / "c2", s, executor=ex)
+    with Executor(workers=0) as ex:
+        one = run_compare(tmp_path / "c0", s, executor=ex)
+    assert rows(two) == rows(one) == rows(again)
+    assert [t.label for t in two.throughput] == ["tuning", "compare"]
+    assert [(t.resumed, t.computed) for t in again.throughput] == [(2, 0), (4, 0)]
+    assert two.tuning["controllers"] == one.tuning["controllers"]
+
+    world = builtin("free")
+    with Executor(workers=0) as ex:
+        _, res, tp = run_campaign(world, tmp_path / "r", episodes=2, seed=3, use_slam=False, time_limit=8.0,
+                                  executor=ex)
+        _, res2, tp2 = run_campaign(world, tmp_path / "r", episodes=2, seed=3, use_slam=False, time_limit=8.0,
+                                    executor=ex)
+    assert (tp.computed, tp2.resumed, tp2.computed) == (2, 2, 0)
+    serial = serial_campaign(world, 2, 3, make_config(use_slam=False, time_limit=8.0))  # today's seeds
+    timing = {"step_ms_median", "step_ms_p99"}
+    for got in (res.episodes, res2.episodes):
+        assert [{k: v for k, v in e.items() if k not in timing} for e in got] == \
+            [{k: v for k, v in e.items() if k not in timing} for e in serial.episodes]
