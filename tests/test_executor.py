@@ -204,3 +204,20 @@ def test_compare_and_reach_campaign_run_on_the_executor_and_resume(tmp_path):
     for got in (res.episodes, res2.episodes):
         assert [{k: v for k, v in e.items() if k not in timing} for e in got] == \
             [{k: v for k, v in e.items() if k not in timing} for e in serial.episodes]
+
+
+def test_sigterm_stops_the_run_keeps_what_finished_and_leaves_no_worker(tmp_path, plan):
+    before = set(multiprocessing.active_children())
+    handler = signal.getsignal(signal.SIGTERM)
+
+    def terminate(p):
+        if p.done == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    store = TaskStore(tmp_path / "tasks", plan.definition)
+    with Executor(workers=2) as ex, pytest.raises(KeyboardInterrupt):
+        ex.run(plan.tasks(), store=store, progress=terminate)
+    assert signal.getsignal(signal.SIGTERM) == handler  # restored
+    assert 2 <= len(store.finished()) < 6
+    assert not [p for p in (tmp_path / "tasks").iterdir() if p.name.endswith(".tmp")]
+    assert set(multiprocessing.active_children()) - before == set()  # the pool's workers are gone

@@ -300,8 +300,10 @@ class Executor:
     def where(self) -> str:
         """Where tasks run, in words."""
         if self.scheduler is not None:
-            n = len(self._client.scheduler_info().get("workers", {})) if self._client is not None else "?"
-            return f"Dask scheduler {self.scheduler} ({n} workers)"
+            if self._client is None:
+                return f"Dask scheduler {self.scheduler}"
+            threads = self._client.nthreads()  # worker address -> threads, every worker
+            return f"Dask scheduler {self.scheduler} ({len(threads)} workers, {sum(threads.values())} threads)"
         if self.workers == 0:
             return "this process"
         return f"{self.workers} local worker process{'es' if self.workers != 1 else ''}"

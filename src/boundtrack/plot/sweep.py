@@ -95,14 +95,18 @@ def draw_map(ax: Axes, x: Sequence[Any], y: Sequence[Any], z: Sequence[float], *
                     dark = float(norm(v)) < 0.6  # viridis is dark below ~0.6: white text there, black above
                     artists.append(ax.text(i, j, f"{v:.3g}", ha="center", va="center", fontsize=6,
                                            color="w" if dark else "k"))
-        fmt = [_short(v) for v in xv], [_short(v) for v in yv]
-        ax.set_xticks(range(len(xv)), fmt[0], rotation=45, ha="right", fontsize=7)
-        ax.set_yticks(range(len(yv)), fmt[1], fontsize=7)
+        xt, yt = _ticks(len(xv)), _ticks(len(yv))  # at most ~12 labels an axis
+        ax.set_xticks(xt, [_short(xv[i]) for i in xt], rotation=45, ha="right", fontsize=7)
+        ax.set_yticks(yt, [_short(yv[i]) for i in yt], fontsize=7)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title, fontsize=9)
     return artists
+
+
+def _ticks(n: int, most: int = 12) -> list[int]:
+    return list(range(0, n, max(1, math.ceil(n / most))))
 
 
 def _short(text: str) -> str:
