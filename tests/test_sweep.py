@@ -223,3 +223,20 @@ def test_run_sweep_from_python_matches_execute(tmp_path):
                                                                          row["controller.kw_min"]}))
         assert {k: row[k] for k in METRICS if k not in WALL_CLOCK} == \
             {k: s[k] for k in METRICS if k not in WALL_CLOCK}
+
+
+def test_parquet_keeps_types_and_writes_mixed_columns_as_text():
+    pa = pytest.importorskip("pyarrow")
+    import io
+
+    import pyarrow.parquet as pq
+
+    from boundtrack.experiments.sweep import parquet_bytes
+
+    rows = [{"run": 0, "start": "reference", "iae": 1.5, "convergence_time": None},
+            {"run": 1, "start": [0.0, 1.0, 0.5], "iae": 0.1 + 0.2, "convergence_time": 3.0}]
+    table = pq.read_table(io.BytesIO(parquet_bytes(rows)))
+    assert table.schema.field("iae").type == pa.float64() and table.schema.field("run").type == pa.int64()
+    assert table.column("iae").to_pylist() == [1.5, 0.1 + 0.2]  # exact
+    assert table.column("convergence_time").to_pylist() == [None, 3.0]
+    assert table.column("start").to_pylist() == ["reference", "[0.0, 1.0, 0.5]"]

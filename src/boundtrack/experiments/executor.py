@@ -426,6 +426,9 @@ class Executor:
                         raise
                     finished(i, text)
             except BrokenProcessPool:
+                for fut, i in futures.items():  # results that arrived before the break are kept
+                    if fut.done() and not fut.cancelled() and fut.exception() is None:
+                        finished(i, fut.result())
                 self._kill_pool()
                 restarts += 1
                 if restarts > self.max_restarts:

@@ -56,7 +56,7 @@ from boundtrack.experiments.executor import (
 )
 from boundtrack.experiments.run import execute
 from boundtrack.io.atomic import staged_dir, write_bytes, write_text
-from boundtrack.io.tables import write_rows
+from boundtrack.io.tables import format_value, write_rows
 from boundtrack.spec import AXES, RunSpec, kind_model, load_spec, scenario_names, spec_to_json, with_changes
 
 #: The scalar metrics of a run kept in a sweep's rows (:func:`boundtrack.sim.metrics.summarize`), in order.
@@ -476,8 +476,14 @@ def parquet_bytes(rows: Sequence[Mapping[str, Any]]) -> bytes:
         import pyarrow.parquet as pq
     except ImportError:
         raise ImportError("sweep.parquet needs pyarrow: pip install 'boundtrack[parquet]'") from None
+    def column(values: list[Any]) -> Any:
+        try:
+            return pa.array(values)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, OverflowError):  # mixed kinds: as in the CSV
+            return pa.array([None if v is None else format_value(v) for v in values], type=pa.string())
+
     names = list(rows[0])
-    table = pa.table({n: pa.array([r[n] for r in rows]) for n in names})
+    table = pa.table({n: column([r[n] for r in rows]) for n in names})
     sink = io.BytesIO()
     pq.write_table(table, sink)
     return sink.getvalue()
