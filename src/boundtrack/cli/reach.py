@@ -8,6 +8,8 @@ import math
 import sys
 from typing import Any
 
+from boundtrack.cli.parallel import add_options, executor_from_args
+
 WORLD_HELP = "a built-in world (free, room, corridor) or a world TOML file (default: free)"
 
 
@@ -46,8 +48,6 @@ def register(subparsers: Any) -> None:
     c.add_argument("--faults", action="store_true",
                    help="inject faults: 5%% beam dropouts, the person hidden for 2 s, odometry slip")
     c.add_argument("--time-limit", type=float, default=60.0, metavar="S", help="episode time limit, s (60)")
-    from boundtrack.cli.parallel import add_options
-
     add_options(c)
     c.set_defaults(func=cmd_campaign)
 
@@ -77,7 +77,6 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """Handler of ``reach-campaign``."""
     if args.episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
-    from boundtrack.cli.parallel import executor_from_args
     from boundtrack.cli.progress import TaskBars
     from boundtrack.experiments.reach import run_campaign
     from boundtrack.io.worlds import load_world
