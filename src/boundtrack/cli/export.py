@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sized
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +44,8 @@ def write_bag(folder: str | Path, to: str | Path, *, storage: str | None = None)
     from boundtrack.io.bags import export_run
 
     res = export_run(folder, to, storage=storage,
-                     wrap_iter=lambda it: progress(it, f"bag {Path(to).name}", total=len(it)))
+                     wrap_iter=lambda it: progress(it, f"bag {Path(to).name}",
+                                                   total=len(it) if isinstance(it, Sized) else None))
     topics = ", ".join(f"{t} {n}" for t, (_, n) in res.topics.items())
     sys.stdout.write(f"{res.path}: {res.storage} bag of {res.samples} samples ({res.kind}): {topics}\n")
     for note in res.notes:

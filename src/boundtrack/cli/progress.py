@@ -1,55 +1,67 @@
-"""A small progress bar on stderr (no dependency): ``for x in progress(items, "running"): ...``, or a
-``progress(done, total)`` callback for code that reports its own progress (:func:`progress_callback`)."""
+"""A small progress bar on stderr (no dependency): ``for x in progress(items, "running"): ...``, a
+``progress(done, total)`` callback for code that reports its own progress (:func:`progress_callback`), or
+:class:`TaskBars` as the executor's progress callback (one bar per label, over all workers)."""
 
 from __future__ import annotations
 
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sized
-from typing import TypeVar
+from typing import Any, TextIO, TypeVar
 
 T = TypeVar("T")
 
 _WIDTH = 28
 
 
-class Bar:
-    """``label [#####.....] k/N elapsed, eta`` on stderr: redrawn in place on a terminal; elsewhere (CI, a
-    pipe) a line at every tenth of the work so logs stay short."""
+class ProgressBar:
+    """``label [#####.....] k/N elapsed, eta`` on ``stream`` (default stderr).
 
-    def __init__(self, label: str, total: int | None, *, enabled: bool = True) -> None:
-        self.label, self.total, self.enabled = label, total, enabled
-        self.stream = sys.stderr
+    On a terminal the bar is redrawn in place; elsewhere (CI, a pipe) a line is printed at every tenth of the
+    work so logs stay short. ``start``: items already done before this session (e.g. resumed tasks); the ETA
+    is from the rate of the others.
+    """
+
+    def __init__(self, label: str, total: int | None = None, *, start: int = 0, enabled: bool = True,
+                 stream: TextIO | None = None) -> None:
+        self.label, self.total, self.start, self.enabled = label, total, start, enabled
+        self.stream = stream if stream is not None else sys.stderr
         self.tty = self.stream.isatty()
-        self.start = time.perf_counter()
+        self.t0 = time.perf_counter()
         self.step = max(1, total // 10) if total else 10
-        self.k = 0
-        self._logged = 0
+        self.k = start
+        self._first: tuple[float, int] | None = None  # (elapsed s, k) at the first item done here
         if enabled and self.tty:
-            self._write("\r" + self.line(0))
-
-    def line(self, k: int) -> str:
-        """The bar's text for ``done`` items."""
-        el = time.perf_counter() - self.start
-        if not self.total:
-            return f"{self.label} {k} done {el:5.1f}s"
-        fill = int(_WIDTH * k / self.total)
-        eta = el / k * (self.total - k) if k else 0.0
-        return f"{self.label} [{'#' * fill}{'.' * (_WIDTH - fill)}] {k}/{self.total} {el:5.1f}s eta {eta:5.1f}s"
+            self._write("\r" + self.line(start))
 
     def _write(self, text: str) -> None:
         self.stream.write(text)
         self.stream.flush()
 
+    def line(self, k: int) -> str:
+        """The bar's text for ``k`` items done."""
+        el = time.perf_counter() - self.t0
+        if not self.total:
+            return f"{self.label} {k} done {el:5.1f}s"
+        fill = int(_WIDTH * k / self.total)
+        if self._first is not None and k > self._first[1]:  # the rate since the first item: start-up excluded
+            t1, k1 = self._first
+            eta = (el - t1) / (k - k1) * (self.total - k)
+        else:
+            new = k - self.start
+            eta = el / new * (self.total - k) if new > 0 else 0.0
+        return f"{self.label} [{'#' * fill}{'.' * (_WIDTH - fill)}] {k}/{self.total} {el:5.1f}s eta {eta:5.1f}s"
+
     def update(self, k: int) -> None:
-        """``k`` of ``total`` done."""
+        """``k`` items are done."""
+        if self._first is None and k > self.start:
+            self._first = (time.perf_counter() - self.t0, k)
         self.k = k
         if not self.enabled:
             return
         if self.tty:
             self._write("\r" + self.line(k))
-        elif k // self.step > self._logged // self.step or k == self.total:
-            self._logged = k
+        elif k == self.total or (k != self.start and k % self.step == 0):
             self._write(self.line(k) + "\n")
 
     def close(self) -> None:
@@ -63,10 +75,10 @@ class Bar:
 
 
 def progress(items: Iterable[T], label: str, *, total: int | None = None, enabled: bool = True) -> Iterator[T]:
-    """Yield ``items`` while drawing a :class:`Bar` on stderr."""
+    """Yield ``items`` while drawing a :class:`ProgressBar` on stderr."""
     if total is None and isinstance(items, Sized):
         total = len(items)
-    bar = Bar(label, total, enabled=enabled)
+    bar = ProgressBar(label, total, enabled=enabled)
     k = 0
     for item in items:
         yield item
@@ -77,14 +89,41 @@ def progress(items: Iterable[T], label: str, *, total: int | None = None, enable
 
 def progress_callback(label: str, *, min_total: int = 0) -> Callable[[int, int], None]:
     """A ``progress(done, total)`` callback (e.g. for :func:`boundtrack.sim.loop.simulate`) drawing a
-    :class:`Bar`, silent when ``total < min_total``; the bar closes when ``done == total``."""
-    bars: list[Bar] = []
+    :class:`ProgressBar`, silent when ``total < min_total``; the bar closes when ``done == total``."""
+    bars: list[ProgressBar] = []
 
     def report(done: int, total: int) -> None:
         if not bars:
-            bars.append(Bar(label, total, enabled=total >= min_total))
+            bars.append(ProgressBar(label, total, enabled=total >= min_total))
         bars[0].update(done)
         if done >= total:
             bars.pop().close()
 
     return report
+
+
+class TaskBars:
+    """The executor's progress callback (:class:`boundtrack.experiments.executor.TaskProgress`): one
+    :class:`ProgressBar` per label, aggregated over all workers; a new label closes the previous bar."""
+
+    def __init__(self, *, enabled: bool = True) -> None:
+        self.enabled = enabled
+        self._bar: ProgressBar | None = None
+        self._label: str | None = None
+
+    def __call__(self, p: Any) -> None:
+        """Draw the progress ``p`` (label, done, total, resumed) of the executor."""
+        if p.label != self._label or self._bar is None:
+            self.close()
+            self._label = p.label
+            self._bar = ProgressBar(p.label, p.total, start=p.resumed, enabled=self.enabled)
+        self._bar.update(p.done)
+        if p.done == p.total:
+            self.close()
+
+    def close(self) -> None:
+        """End the current bar, if any."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+            self._label = None

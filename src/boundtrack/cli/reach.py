@@ -9,6 +9,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from boundtrack.cli.parallel import add_options, executor_from_args
+
 WORLD_HELP = "a built-in world (free, room, corridor) or a world TOML file (default: free)"
 
 
@@ -49,6 +51,7 @@ def register(subparsers: Any) -> None:
     c.add_argument("--faults", action="store_true",
                    help="inject faults: 5%% beam dropouts, the person hidden for 2 s, odometry slip")
     c.add_argument("--time-limit", type=float, default=60.0, metavar="S", help="episode time limit, s (60)")
+    add_options(c)
     c.set_defaults(func=cmd_campaign)
 
 
@@ -89,19 +92,24 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
     from boundtrack.cli.paths import check_out_dir, load_world_option
-    from boundtrack.cli.progress import progress
+    from boundtrack.cli.progress import TaskBars
     from boundtrack.experiments.reach import run_campaign
 
     time_limit = _positive_time(args.time_limit)
-    check_out_dir("--out", args.out, marker="episodes.csv")
+    resumable = (Path(args.out) / "tasks").is_dir()  # an interrupted campaign's finished episodes
+    check_out_dir("--out", args.out, marker=None if resumable else "episodes.csv")
     world = load_world_option("--world", args.world)
-    n = args.episodes
-    folder, result = run_campaign(
-        world, args.out, episodes=n, seed=args.seed, use_slam=not args.no_slam, faults=args.faults,
-        time_limit=time_limit,
-        wrap_iter=lambda it: progress(it, f"reach {world.name}", total=n))
+    executor = executor_from_args(args)
+    bars = TaskBars()
+    try:
+        with executor:
+            folder, result, throughput = run_campaign(
+                world, args.out, episodes=args.episodes, seed=args.seed, use_slam=not args.no_slam,
+                faults=args.faults, time_limit=time_limit, executor=executor, progress=bars, restart=args.restart)
+    finally:
+        bars.close()
     a = result.aggregate
     brief = {k: a[k] for k in ("success_rate", "time_to_reach_median", "time_to_reach_p90", "worst_clearance",
                                "max_abs_v", "max_abs_w", "precision", "recall")}
-    sys.stdout.write(f"{folder}\n{json.dumps(brief)}\n")
+    sys.stdout.write(f"{folder}\n{json.dumps(brief)}\n  {throughput.text()}\n")
     return 0

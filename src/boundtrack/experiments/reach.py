@@ -3,16 +3,17 @@
 ``run_reach`` writes ``DIR/<name>/timeseries.csv``, ``summary.json``, ``episode.npz`` (scans, pose
 covariance), ``map.json`` (the SLAM map), ``scene.png`` (Figs. 16a/17a),
 ``controls.png`` (Figs. 16b/17b), ``figure.png`` (both) and, with ``animate``, ``run.gif``; ``run_campaign``
-writes ``DIR/episodes.csv``, ``DIR/summary.json`` and ``DIR/distance.png`` (Fig. 18). An episode folder is
-built in a staging folder and moved into place whole, so a failed or interrupted run leaves no half-written
-folder and the previous one intact; the campaign's folder is staged and replaced whole the same way.
+runs its episodes as tasks of the executor (local workers or Dask, kept in ``DIR/tasks/``) and writes
+``DIR/episodes.csv``, ``DIR/summary.json`` and ``DIR/distance.png`` (Fig. 18). An episode folder is
+built in a staging folder and moved into place whole, so a failed run leaves no half-written folder; the
+campaign's files are each written atomically (its folder may hold other things).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +21,8 @@ from boundtrack.casestudy import campaign as cs_campaign
 from boundtrack.casestudy.episode import EpisodeConfig, EpisodeResult, FaultConfig, run_episode
 from boundtrack.casestudy.slam import LINE
 from boundtrack.casestudy.world import World
-from boundtrack.io.atomic import staged_dir, write_json
+from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput
+from boundtrack.io.atomic import open_atomic, staged_dir, write_json
 from boundtrack.io.tables import write_columns, write_rows
 from boundtrack.report import campaign_sections, write_html_report
 from boundtrack.spec import ConstrainedSpec
@@ -131,27 +133,60 @@ def default_name(world: World, seed: int) -> str:
     return f"reach-{world.name}-seed{seed}"
 
 
+def _episode_task(world: World, seq: np.random.SeedSequence, index: int, seed: int,
+                  config: EpisodeConfig) -> dict[str, Any]:
+    """One episode of a campaign, the executor's task: its row and distance trace, JSON-ready."""
+    row, (t, d) = cs_campaign.episode_record(index, seed, run_episode(world, np.random.default_rng(seq), config))
+    return {"row": row, "t": t, "distance": d}
+
+
+def world_json(world: World) -> dict[str, Any]:
+    """The world's content (what a campaign's results depend on)."""
+    return {"name": world.name, "walls": world.walls.tolist(), "robot_start": list(world.robot_start),
+            "agent_start": None if world.agent_start is None else list(world.agent_start),
+            "arena": list(world.arena or ())}
+
+
 def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0, use_slam: bool = True,
-                 faults: bool = False, time_limit: float = 60.0,
-                 wrap_iter: Callable[[Iterable[EpisodeResult]], Iterable[EpisodeResult]] | None = None
-                 ) -> tuple[Path, cs_campaign.CampaignResult]:
-    """Run ``episodes`` seeded episodes and write ``out/episodes.csv``, ``summary.json``, ``distance.png``."""
+                 faults: bool = False, time_limit: float = 60.0, executor: Executor | None = None,
+                 progress: ProgressCallback | None = None, restart: bool = False
+                 ) -> tuple[Path, cs_campaign.CampaignResult, Throughput]:
+    """Run ``episodes`` seeded episodes and write ``out/episodes.csv``, ``summary.json``, ``distance.png``.
+
+    Episode ``i`` is a task on ``default_rng(SeedSequence(seed).spawn(episodes)[i])``, as in
+    :func:`boundtrack.casestudy.campaign.run_campaign`; finished episodes are kept in ``out/tasks/`` (a rerun
+    resumes; ``restart`` discards them). ``executor``: default a local pool of ``os.cpu_count()`` workers.
+    """
     if isinstance(episodes, bool) or int(episodes) != episodes or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
     from boundtrack.plot import casestudy as plot
-    from boundtrack.plot import save
 
     cfg = make_config(use_slam=use_slam, faults=faults, time_limit=time_limit)
     final = Path(out)
-    with staged_dir(final) as tmp:  # the campaign folder is replaced whole, once every file is written
-        result = cs_campaign.run_campaign(world, int(episodes), int(seed), cfg, wrap_iter=wrap_iter)
-        agg = dict(result.aggregate, world=world.name, seed=int(seed), slam=use_slam, faults=faults,
-                   limits={"v_max": cfg.limits.v_max, "w_max": cfg.limits.w_max})
-        write_rows(tmp / "episodes.csv", result.episodes)
-        write_json(tmp / "summary.json", agg)
-        fig = plot.figure_distances(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
-                                                         f"success {100 * agg['success_rate']:.0f} %")
-        save(fig, tmp / "distance.png", dpi=130)
-        write_html_report(tmp / "report.html", f"boundtrack reach-campaign: {world.name}, {int(episodes)} episodes",
-                          campaign_sections(tmp, result.episodes, agg, result.traces))
-    return final, dataclasses.replace(result, aggregate=agg)
+    definition = {"kind": "reach-campaign", "world": world_json(world), "episodes": int(episodes),
+                  "seed": int(seed), "slam": use_slam, "faults": faults, "time_limit": float(time_limit)}
+    store = TaskStore(final / "tasks", definition, restart=restart)
+    seqs = cs_campaign.episode_seeds(int(seed), int(episodes))
+    tasks = [Task(f"episode-{i:05d}", _episode_task, (world, seqs[i], i, int(seed), cfg)) for i in range(len(seqs))]
+    ex = executor if executor is not None else Executor()
+    try:
+        res = ex.run(tasks, store=store, label=f"reach {world.name}", progress=progress,
+                     weigh=lambda r: (1, r["row"]["samples"]))
+    finally:
+        if executor is None:
+            ex.close()
+    eps = [r["row"] for r in res.results]
+    traces = [(np.asarray(r["t"], dtype=float), np.asarray(r["distance"], dtype=float)) for r in res.results]
+    result = cs_campaign.CampaignResult(eps, traces, cs_campaign.aggregate(eps))
+    agg = dict(result.aggregate, world=world.name, seed=int(seed), slam=use_slam, faults=faults,
+               limits={"v_max": cfg.limits.v_max, "w_max": cfg.limits.w_max})
+    # The campaign folder may hold other results: each file is replaced atomically, the folder is kept.
+    write_rows(final / "episodes.csv", result.episodes)
+    write_json(final / "summary.json", agg)
+    fig = plot.figure_distances(result.traces, title=f"{world.name}: {int(episodes)} episodes, "
+                                                     f"success {100 * agg['success_rate']:.0f} %")
+    with open_atomic(final / "distance.png", "wb") as fh:  # rendered to a temporary sibling, then renamed
+        fig.savefig(fh, format="png", dpi=130)
+    write_html_report(final / "report.html", f"boundtrack reach-campaign: {world.name}, {int(episodes)} episodes",
+                      campaign_sections(final, result.episodes, agg, result.traces))
+    return final, dataclasses.replace(result, aggregate=agg), res.throughput

@@ -26,6 +26,14 @@ def write_text(path: str | Path, text: str) -> None:
         fh.write(text)
 
 
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary sibling and an atomic rename (:func:`open_atomic`); on any
+    error (Ctrl-C included) the temporary file is removed and ``path`` is left as it was."""
+    with open_atomic(path, "wb") as fh:
+        fh.write(data)
+
+
 @contextlib.contextmanager
 def open_atomic(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     """A file object (``mode`` "w": UTF-8 text, "wb": bytes) on a temporary sibling of ``path``, renamed to

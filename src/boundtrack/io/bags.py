@@ -459,11 +459,11 @@ def export_run(run_dir: str | Path, to: str | Path, *, storage: str | None = Non
             write(inner)
             os.replace(inner / f"{path.stem}{path.suffix.lower()}", path)
     else:
-        with staged_dir(path) as tmp:  # the folder replaces the target whole, or nothing is left
-            inner = tmp / path.name
+        with staged_dir(path) as staged:  # the folder replaces the target whole, or nothing is left
+            inner = staged / path.name
             write(inner)
             for p in list(inner.iterdir()):
-                p.rename(tmp / p.name)
+                p.rename(staged / p.name)
             inner.rmdir()
     return ExportResult(path, storage, run.kind, len(run.cols["t"]),
                         {t: (_TOPIC_TYPES[t], counts[t]) for t in counts}, run.notes)
@@ -629,9 +629,11 @@ def read_reference_bag(path: str | Path, topic: str | None, sample_time: float, 
 
             return from_path(_distinct(data[:, :2]), sample_time, limits)
         if msgtype == PATH_TYPE:
-            if v_max is None and speed is None:
-                raise ValueError("an untimed nav_msgs/Path needs v_max or a speed")
-            return time_path(data[:, :2], sample_time, speed if speed is not None else PATH_SPEED_FRACTION * v_max)
+            if speed is None:
+                if v_max is None:
+                    raise ValueError("an untimed nav_msgs/Path needs limits, v_max or a speed")
+                speed = PATH_SPEED_FRACTION * v_max
+            return time_path(data[:, :2], sample_time, speed)
         if len(stamps) < 2:
             raise ValueError(f"needs at least 2 messages, has {len(stamps)}")
         ns = np.array(stamps if any(stamps) else logs, dtype=np.int64)
