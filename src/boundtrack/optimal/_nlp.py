@@ -1,0 +1,419 @@
+"""Open-loop optimal tracking with full preview: the lowest IAE any controller could reach (issue 12, item 3).
+
+The problem, for a reference ``pd(0..N-1)``, a start pose ``p(0)``, sample time ``T0`` and bounds
+``|V| <= v_max``, ``|W| <= w_max`` (see ``docs/optimal.md``)::
+
+    minimise    IAE = T0 * sum_{n=0}^{N-1} |pd(n) - p(n)|           (the comparison's ``iae``)
+    over        V(0..N-2), W(0..N-2)
+    subject to  q(n+1) = f(q(n), d_n(V(n), W(n)))                  (the simulator's plant, zero-order hold)
+                |V(n)| <= v_max, |W(n)| <= w_max, q(0) = the plant's initial state at the start pose
+
+where ``q`` is the plant state (its first three entries the pose ``p, theta``) and ``d_n`` the (deterministic)
+disturbance on the applied velocities. The last command ``V(N-1), W(N-1)`` moves the robot to ``p(N)``, which
+no IAE sample sees; it is set to ``V(N-2), W(N-2)``.
+
+The non-smooth ``|.|`` is replaced by an exact smooth lifting: a slack ``e_n >= 0`` and a direction
+``(c_n, s_n)`` in the unit disc with ``p(n) - pd(n) = e_n (c_n, s_n)``, minimising ``sum e_n``. Any feasible
+``e_n`` is ``>= |pd(n) - p(n)|`` and the minimum pushes it onto that value, so the optimum is that of the IAE.
+(The second-order cone written as ``e_n^2 >= dx^2 + dy^2`` is equivalent but has no KKT point where the robot
+is exactly on the reference: its multiplier ``1 / (2 e_n)`` diverges and IPOPT stalls there; the lifted form
+keeps the constraint Jacobian of full rank and the multipliers bounded.) Direct transcription: the plant
+states of samples 1..N-1 are decision variables and each step of the plant is an equality constraint
+(multiple shooting with one sample per interval). IPOPT runs with ``bound_relax_factor = 0``, so the bounds
+and ``e_n >= 0`` hold exactly rather than within IPOPT's default relaxation of 1e-8.
+
+IPOPT is a local method and the problem is not convex (headings, cone with a non-linear plant), so the
+result is an **upper estimate** of the true optimum: a few warm starts are solved and the best verified one
+kept. Every solution is **verified**: its commands are replayed through the real simulator
+(:func:`boundtrack.sim.simulate` with :func:`boundtrack.sim.make_plant`) and the IAE recomputed by
+:func:`boundtrack.sim.metrics.summarize`; that value is reported, and a solution whose replayed IAE differs
+from the NLP's objective by more than :data:`VERIFY_RTOL` (relative, with an absolute floor of
+:data:`VERIFY_ATOL` m times the duration) is flagged as a failure.
+
+The optimum is **non-causal**: every command is chosen knowing the whole reference (and the disturbance) in
+advance. It is a bound on what a controller can reach, not a controller.
+
+CasADi (with IPOPT) is an optional dependency, ``pip install 'boundtrack[optimal]'``, imported when a solve
+starts.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from boundtrack.control.base import Command, Status, check_pose
+from boundtrack.control.tracker import ConstrainedController
+from boundtrack.core.params import Limits, check_positive
+from boundtrack.core.reference import Reference
+from boundtrack.sim.disturbance import Disturbance, ProportionalToReference, WheelSlip
+from boundtrack.sim.loop import simulate
+from boundtrack.sim.metrics import summarize
+from boundtrack.sim.plants import ArcPlant, EulerPlant, PioneerPlant, make_plant
+
+#: IPOPT return statuses that count as solved (anything else is a failure, reported as such).
+SOLVED: frozenset[str] = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
+#: Built-in warm starts, in the order they are tried (see :func:`optimal_tracking`).
+STARTS: tuple[str, ...] = ("boundtrack", "reference")
+#: Relative tolerance between the NLP's objective and the IAE of the replayed commands.
+VERIFY_RTOL = 1e-6
+#: Absolute floor of that tolerance: this mean position error (m), times the duration (s).
+VERIFY_ATOL = 1e-9
+#: Below this half-turn |W T0| / 2 (rad) the arc plant's sin(h)/h is evaluated by its Taylor series.
+SINC_SERIES_MAX = 0.5
+#: Bump when the formulation changes: part of every cache key, so old cached optima are never reused.
+FORMULATION_VERSION = 1
+
+
+def _import_casadi() -> Any:
+    try:
+        import casadi
+    except ImportError as exc:  # pragma: no cover - exercised only without the extra
+        raise ImportError("the optimal-control bound needs casadi: pip install 'boundtrack[optimal]'") from exc
+    return casadi
+
+
+@dataclass(frozen=True, slots=True)
+class Attempt:
+    """One IPOPT solve from one warm start.
+
+    ``warm_iae`` is the IAE (m s) of the warm start itself; ``iae`` that of the solution replayed through
+    the simulator, ``iae_nlp`` the NLP's objective; ``verified`` says they agree (:data:`VERIFY_RTOL`);
+    ``success`` is ``status in SOLVED and verified``; ``seconds`` the IPOPT wall time.
+    """
+
+    start: str
+    status: str
+    success: bool
+    verified: bool
+    iae: float
+    iae_nlp: float
+    warm_iae: float
+    iterations: int
+    seconds: float
+
+
+@dataclass(frozen=True, eq=False)
+class OptimalResult:
+    """The best solve of :func:`optimal_tracking` (an upper estimate of the optimum; see the module doc).
+
+    Attributes
+    ----------
+    v, w : (N,) arrays, m/s and rad/s: the commands, inside the bounds (the last repeats the one before).
+    states : (N+1, 3) array: the pose ``(x m, y m, theta rad)`` at samples 0..N, replayed through the plant.
+    error : (N,) array, m: ``|pd(n) - p(n)|`` of the replay, the samples of the IAE.
+    iae : the IAE (m s) of the replay, by :func:`boundtrack.sim.metrics.summarize` (the comparison's metric).
+    iae_nlp : the NLP's objective (m s) at the solution.
+    status : IPOPT's return status of the kept solve; ``success`` is True only when it is in :data:`SOLVED`
+        *and* the replay verified the objective; ``message`` explains a failure.
+    iterations : IPOPT iterations of the kept solve; ``solve_seconds`` wall time of the whole call (s).
+    start : name of the warm start that gave the kept solve; ``attempts`` every solve, in order.
+    plant, sample_time, limits : what the problem was solved for.
+    """
+
+    v: np.ndarray
+    w: np.ndarray
+    states: np.ndarray
+    error: np.ndarray
+    iae: float
+    iae_nlp: float
+    status: str
+    success: bool
+    iterations: int
+    solve_seconds: float
+    start: str
+    attempts: tuple[Attempt, ...]
+    message: str
+    plant: str
+    sample_time: float
+    limits: Limits
+
+
+class _Replay:
+    """An open-loop 'controller' that sends given commands: so the simulator itself replays a solution."""
+
+    name = "optimal"
+
+    def __init__(self, v: np.ndarray, w: np.ndarray, sample_time: float) -> None:
+        self._v, self._w = v.tolist(), w.tolist()
+        self.sample_time = sample_time
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, pose: tuple[float, float, float], reference: Reference, n: int = 0) -> Command:
+        v, w = self._v[n], self._w[n]
+        return Command(v, w, v, w, math.nan, math.nan, Status.FREE)
+
+
+def _check_disturbance(disturbance: Disturbance | None) -> None:
+    if disturbance is not None and not isinstance(disturbance, (ProportionalToReference, WheelSlip)):
+        raise ValueError(f"disturbance: the optimum needs a deterministic one (eq26, slip), got "
+                         f"{getattr(disturbance, 'name', type(disturbance).__name__)!r}")
+
+
+def _symbolic_step(ca: Any, plant: EulerPlant | ArcPlant | PioneerPlant) -> tuple[Any, int]:
+    """The plant's ``step`` as a CasADi function ``F(q, u) -> q+`` and the state size (same maths as sim)."""
+    t0 = plant.sample_time
+    if isinstance(plant, PioneerPlant):
+        nx = 5
+        q = ca.SX.sym("q", nx)
+        u = ca.SX.sym("u", 2)
+        t1, t2, t3, t4, t5, t6 = plant.params
+        k = max(1, int(round(plant.sample_time / plant.inner_step)))
+        h = plant.sample_time / k
+
+        def f(s: Any) -> Any:
+            th, sp, om = s[2], s[3], s[4]
+            return ca.vertcat(sp * ca.cos(th), sp * ca.sin(th), om,
+                              (t3 / t1) * om * om - (t4 / t1) * sp + u[0] / t1,
+                              -(t5 / t2) * sp * om - (t6 / t2) * om + u[1] / t2)
+
+        s = q
+        for _ in range(k):  # RK4 with the simulator's inner step
+            a = f(s)
+            b = f(s + 0.5 * h * a)
+            c = f(s + 0.5 * h * b)
+            d = f(s + h * c)
+            s = s + h / 6 * (a + 2 * b + 2 * c + d)
+        return ca.Function("step", [q, u], [s]), nx
+    nx = 3
+    q = ca.SX.sym("q", nx)
+    u = ca.SX.sym("u", 2)
+    x, y, th, v, w = q[0], q[1], q[2], u[0], u[1]
+    if isinstance(plant, EulerPlant):
+        nxt = ca.vertcat(x + t0 * v * ca.cos(th), y + t0 * v * ca.sin(th), th + t0 * w)
+    else:
+        # Arc: chord v T0 sin(h)/h along the mid-heading, h = W T0 / 2. sin(h)/h is smooth but 0/0 at h = 0:
+        # below SINC_SERIES_MAX its Taylor series to h^12 (remainder < 0.5^14 / 15! ~ 5e-17), above it
+        # sin(h)/h with a denominator kept away from 0 in the branch not taken (if_else evaluates both, and
+        # a NaN in the unused branch would still poison the derivatives).
+        half = 0.5 * t0 * w
+        h2 = half * half
+        series = 1.0
+        term = 1.0
+        for j in range(1, 7):
+            term = -term / ((2 * j) * (2 * j + 1))
+            series = series + term * h2 ** j
+        small = ca.fabs(half) < SINC_SERIES_MAX
+        safe = ca.if_else(small, 1.0, half)
+        sinc = ca.if_else(small, series, ca.sin(safe) / safe)
+        c = v * t0 * sinc
+        nxt = ca.vertcat(x + c * ca.cos(th + half), y + c * ca.sin(th + half), th + 2 * half)
+    return ca.Function("step", [q, u], [nxt]), nx
+
+
+def _rollout(plant: Any, start: tuple[float, float, float], v: np.ndarray, w: np.ndarray,
+             reference: Reference, disturbance: Disturbance | None) -> np.ndarray:
+    """Full plant states (len(v)+1, nx) under the commands, through the simulator's own ``plant.step``."""
+    state = plant.initial(start)
+    out = [state]
+    for n in range(v.size):
+        va, wa = float(v[n]), float(w[n])
+        if disturbance is not None:
+            va, wa = disturbance.apply(n, va, wa, reference)
+        state = plant.step(state, va, wa)
+        out.append(state)
+    return np.asarray(out, dtype=float)
+
+
+def _replay(v: np.ndarray, w: np.ndarray, reference: Reference, start: tuple[float, float, float], plant_name: str,
+            limits: Limits, disturbance: Disturbance | None) -> tuple[float, np.ndarray, np.ndarray]:
+    """IAE (m s) by ``summarize``, error (N,) and poses (N+1, 3) of the commands run through ``simulate``."""
+    t0 = reference.sample_time
+    run = simulate(_Replay(v, w, t0), make_plant(plant_name, t0), reference, start, disturbance=disturbance,
+                   name="optimal-replay")
+    iae = float(summarize(run, v_max=limits.v_max, w_max=limits.w_max)["iae"])
+    final = np.asarray(run.meta["final_state"], dtype=float)[:3]
+    poses = np.vstack((np.column_stack((run["x"], run["y"], run["theta"])), final))
+    return iae, np.asarray(run["error"], dtype=float), poses
+
+
+class _Problem:
+    """The transcribed NLP for one (reference, start, plant, limits, disturbance); solved from many starts."""
+
+    def __init__(self, reference: Reference, start: tuple[float, float, float], plant_name: str, limits: Limits,
+                 disturbance: Disturbance | None, options: Mapping[str, Any]) -> None:
+        ca = _import_casadi()
+        self.ca = ca
+        self.reference, self.start, self.limits, self.disturbance = reference, start, limits, disturbance
+        self.plant = make_plant(plant_name, reference.sample_time)
+        step, nx = _symbolic_step(ca, self.plant)
+        n = len(reference)
+        m = n - 1  # commands 0..N-2 and states/errors of samples 1..N-1 matter
+        self.n, self.m, self.nx = n, m, nx
+        q = ca.SX.sym("q", nx, m)
+        u = ca.SX.sym("u", 2, m)
+        e = ca.SX.sym("e", m)
+        dirs = ca.SX.sym("c", 2, m)
+        cols = []
+        for k in range(m):
+            va, wa = u[0, k], u[1, k]
+            if disturbance is not None:
+                va, wa = disturbance.apply(k, va, wa, reference)
+            cols.append(ca.vertcat(va, wa))
+        applied = ca.horzcat(*cols)
+        q0 = ca.DM(list(self.plant.initial(start)))
+        prev = ca.horzcat(q0, q[:, :-1]) if m > 1 else q0
+        dyn = q - step.map(m)(prev, applied)
+        ref = reference.xy[1:]
+        # |pd - p| <= e as p - pd = e (c, s), c^2 + s^2 <= 1, e >= 0 (see the module doc).
+        lift = q[0:2, :] - ca.DM(ref.T) - ca.repmat(e.T, 2, 1) * dirs
+        disc = ca.sum1(dirs * dirs).T
+        z = ca.vertcat(ca.vec(q), ca.vec(u), e, ca.vec(dirs))
+        g = ca.vertcat(ca.vec(dyn), ca.vec(lift), disc)
+        self.e0 = float(np.hypot(*(reference.xy[0] - np.asarray(start[:2]))))
+        opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
+        opts.update({f"ipopt.{k}": val for k, val in options.items()})
+        self.solver = ca.nlpsol("optimal_tracking", "ipopt", {"x": z, "f": ca.sum1(e), "g": g}, opts)
+        inf = math.inf
+        self.lbz = np.concatenate((np.full(nx * m, -inf), np.tile([-limits.v_max, -limits.w_max], m),
+                                   np.zeros(m), np.full(2 * m, -inf)))
+        self.ubz = np.concatenate((np.full(nx * m, inf), np.tile([limits.v_max, limits.w_max], m),
+                                   np.full(3 * m, inf)))
+        self.lbg = np.concatenate((np.zeros((nx + 2) * m), np.full(m, -inf)))
+        self.ubg = np.concatenate((np.zeros((nx + 2) * m), np.ones(m)))
+
+    def solve(self, name: str, v: np.ndarray, w: np.ndarray) -> tuple[Attempt, np.ndarray, np.ndarray]:
+        """Solve from the warm start ``(v, w)`` (N,) (clipped to the bounds); returns the attempt and (v, w)."""
+        lim, ref, t0, m = self.limits, self.reference, self.reference.sample_time, self.m
+        v = np.clip(np.asarray(v, dtype=float), -lim.v_max, lim.v_max)
+        w = np.clip(np.asarray(w, dtype=float), -lim.w_max, lim.w_max)
+        states = _rollout(self.plant, self.start, v[:m], w[:m], ref, self.disturbance)
+        err = np.hypot(ref.xy[1:, 0] - states[1:, 0], ref.xy[1:, 1] - states[1:, 1])
+        warm_iae = t0 * (self.e0 + float(np.sum(err)))
+        e0 = err + 1e-3
+        d0 = (states[1:, :2] - ref.xy[1:]) / e0[:, None]
+        z0 = np.concatenate((states[1:].ravel(), np.column_stack((v[:m], w[:m])).ravel(), e0, d0.ravel()))
+        tic = time.perf_counter()
+        sol = self.solver(x0=z0, lbx=self.lbz, ubx=self.ubz, lbg=self.lbg, ubg=self.ubg)
+        seconds = time.perf_counter() - tic
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        zs = np.asarray(sol["x"]).ravel()
+        uz = zs[self.nx * m: self.nx * m + 2 * m].reshape(m, 2)
+        vs = np.clip(np.append(uz[:, 0], uz[-1, 0]), -lim.v_max, lim.v_max)
+        ws = np.clip(np.append(uz[:, 1], uz[-1, 1]), -lim.w_max, lim.w_max)
+        iae_nlp = t0 * (self.e0 + float(np.asarray(sol["f"]).item()))
+        if np.all(np.isfinite(zs)):
+            iae, _, _ = _replay(vs, ws, ref, self.start, self.plant.name, lim, self.disturbance)
+        else:
+            iae = math.nan
+        tol = VERIFY_RTOL * abs(iae) + VERIFY_ATOL * self.n * t0
+        verified = bool(math.isfinite(iae) and math.isfinite(iae_nlp) and abs(iae - iae_nlp) <= tol)
+        att = Attempt(start=name, status=status, success=status in SOLVED and verified, verified=verified,
+                      iae=iae, iae_nlp=iae_nlp, warm_iae=warm_iae, iterations=int(stats.get("iter_count", -1)),
+                      seconds=seconds)
+        return att, vs, ws
+
+
+def _builtin_start(name: str, reference: Reference, start: tuple[float, float, float], plant_name: str,
+                   limits: Limits, disturbance: Disturbance | None) -> tuple[np.ndarray, np.ndarray]:
+    t0 = reference.sample_time
+    if name == "boundtrack":  # the constrained controller's own closed-loop run (feasible by construction)
+        run = simulate(ConstrainedController(limits, t0), make_plant(plant_name, t0), reference, start,
+                       disturbance=disturbance, name="optimal-warm-start")
+        return np.asarray(run["v"], dtype=float), np.asarray(run["w"], dtype=float)
+    if name == "reference":  # the reference's own velocities (Eqs. 13-14), open loop, clipped to the bounds
+        return reference.v.copy(), reference.w.copy()
+    raise ValueError(f"starts: expected names from {', '.join(STARTS)}, got {name!r}")
+
+
+def optimal_tracking(
+    reference: Reference, start: Sequence[float], plant_name: str, limits: Limits, *,
+    disturbance: Disturbance | None = None, warm_start: Mapping[str, tuple[Any, Any]] | None = None,
+    starts: Sequence[str] = STARTS, max_iter: int = 3000, tol: float = 1e-10,
+    ipopt_options: Mapping[str, Any] | None = None,
+) -> OptimalResult:
+    """The open-loop optimal commands with full preview and their IAE: a bound for every controller.
+
+    Parameters
+    ----------
+    reference : the N samples ``pd(n)`` (m) at T0 = ``reference.sample_time`` (s).
+    start : the robot's pose at sample 0, ``(x m, y m, theta rad)``.
+    plant_name : a plant of :func:`boundtrack.sim.make_plant` (``arc``, ``euler``, ``pioneer``,
+        ``pioneer-p3dx``); the NLP integrates exactly the same model.
+    limits : ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s) on every command.
+    disturbance : applied to the commands as in :func:`boundtrack.sim.simulate`; only deterministic ones
+        (:class:`~boundtrack.sim.disturbance.ProportionalToReference`, :class:`~boundtrack.sim.disturbance.WheelSlip`).
+    warm_start : extra named warm starts ``{name: (v (N,), w (N,))}`` (clipped to the bounds), tried after
+        ``starts``.
+    starts : built-in warm starts from :data:`STARTS`: ``boundtrack`` (the constrained controller's
+        closed-loop run on the same plant) and ``reference`` (the reference's velocities, clipped, open loop).
+    max_iter, tol : IPOPT's iteration limit and tolerance; ``ipopt_options`` any other IPOPT option.
+
+    Returns
+    -------
+    OptimalResult
+        The verified solve with the lowest IAE; if none succeeded, the attempt with the lowest replayed IAE,
+        with ``success=False`` and every status in ``attempts`` and ``message``.
+
+    Notes
+    -----
+    IPOPT is local: the IAE is an **upper estimate** of the true optimum (the best of the starts), exact for
+    the problem as posed only up to that. The commands are **non-causal** (chosen knowing the whole future);
+    see ``docs/optimal.md``. Raises ``ValueError`` on bad input, ``ImportError`` without casadi.
+    """
+    tic = time.perf_counter()
+    pose = check_pose(tuple(start))  # type: ignore[arg-type]
+    if not isinstance(limits, Limits):
+        raise ValueError(f"limits: expected a boundtrack Limits, got {type(limits).__name__}")
+    _check_disturbance(disturbance)
+    if int(max_iter) != max_iter or max_iter < 0:
+        raise ValueError(f"max_iter: must be an integer >= 0, got {max_iter!r}")
+    check_positive("tol", tol)
+    make_plant(plant_name, reference.sample_time)  # validates the name
+    names = list(starts)
+    for s in names:
+        if s not in STARTS:
+            raise ValueError(f"starts: expected names from {', '.join(STARTS)}, got {s!r}")
+    extra = dict(warm_start or {})
+    n = len(reference)
+    for key, pair in extra.items():
+        if len(pair) != 2 or np.shape(pair[0]) != (n,) or np.shape(pair[1]) != (n,):
+            raise ValueError(f"warm_start[{key!r}]: expected (v, w), two arrays of shape ({n},)")
+        if not (np.all(np.isfinite(pair[0])) and np.all(np.isfinite(pair[1]))):
+            raise ValueError(f"warm_start[{key!r}]: contains NaN or inf")
+    if not names and not extra:
+        raise ValueError("starts: at least one warm start is needed")
+    options = {"max_iter": int(max_iter), "tol": float(tol), "bound_relax_factor": 0.0, **dict(ipopt_options or {})}
+    prob = _Problem(reference, pose, plant_name, limits, disturbance, options)
+
+    candidates = [(s, *_builtin_start(s, reference, pose, plant_name, limits, disturbance)) for s in names]
+    candidates += [(f"given:{k}", np.asarray(v, dtype=float), np.asarray(w, dtype=float))
+                   for k, (v, w) in extra.items()]
+    attempts: list[Attempt] = []
+    best: tuple[Attempt, np.ndarray, np.ndarray] | None = None
+    for name, v0, w0 in candidates:
+        att, vs, ws = prob.solve(name, v0, w0)
+        attempts.append(att)
+        if best is None or _better(att, best[0]):
+            best = (att, vs, ws)
+    assert best is not None
+    att, vs, ws = best
+    iae, error, poses = _replay(vs, ws, reference, pose, plant_name, limits, disturbance)
+    if att.success:
+        message = f"solved from the {att.start!r} start"
+    else:
+        message = "no start solved and verified: " + "; ".join(
+            f"{a.start}: {a.status}{'' if a.verified else ' (replay differs from the NLP objective)'}"
+            for a in attempts)
+    return OptimalResult(
+        v=vs, w=ws, states=poses, error=error, iae=iae, iae_nlp=att.iae_nlp, status=att.status,
+        success=att.success, iterations=att.iterations, solve_seconds=time.perf_counter() - tic,
+        start=att.start, attempts=tuple(attempts), message=message, plant=plant_name,
+        sample_time=reference.sample_time, limits=limits)
+
+
+def _better(a: Attempt, b: Attempt) -> bool:
+    """Successful beats failed; then the lower replayed IAE (NaN last)."""
+    if a.success != b.success:
+        return a.success
+    ai = a.iae if math.isfinite(a.iae) else math.inf
+    bi = b.iae if math.isfinite(b.iae) else math.inf
+    return ai < bi

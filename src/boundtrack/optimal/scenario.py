@@ -1,0 +1,97 @@
+"""The optimum of one comparison scenario, through a cache the caller gives (no I/O here, no global state).
+
+:func:`optimal_for_scenario` is what the comparison calls per scenario x plant x disturbance. The cache is any
+object with ``get(key) -> OptimalResult | None`` and ``put(key, result)`` (:class:`ResultCache`), e.g.
+:class:`boundtrack.io.optimal_cache.OptimalCache`; :func:`cache_key` names a problem by a hash of everything
+that determines its solution.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+from boundtrack._version import __version__
+from boundtrack.core.params import Limits
+from boundtrack.core.reference import Reference
+from boundtrack.optimal._nlp import FORMULATION_VERSION, STARTS, OptimalResult, optimal_tracking
+from boundtrack.sim.disturbance import Disturbance
+
+
+class ScenarioLike(Protocol):
+    """What :func:`optimal_for_scenario` needs of a scenario (e.g. the comparison's ``CompareScenario``)."""
+
+    reference: Reference
+    start: tuple[float, float, float]
+    limits: Limits
+
+
+class ResultCache(Protocol):
+    """A store of solved problems by :func:`cache_key`; ``get`` returns None on a miss."""
+
+    def get(self, key: str) -> OptimalResult | None: ...
+
+    def put(self, key: str, result: OptimalResult) -> None: ...
+
+
+def cache_key(reference: Reference, start: Sequence[float], plant_name: str, limits: Limits, *,
+              disturbance: Disturbance | None = None, options: Mapping[str, Any] | None = None) -> str:
+    """SHA-256 (hex) of everything that fixes the solution of :func:`optimal_tracking`.
+
+    Hashed: the reference's arrays (``t, xy, theta, v, w`` as float64 bytes) and T0, the start pose, the
+    plant, the limits, the disturbance's ``repr`` (its type and every field), the solver options (``starts``,
+    ``max_iter``, ``tol``, ...; JSON, keys sorted), :data:`~boundtrack.optimal.FORMULATION_VERSION` and the
+    package version. Floats enter by their exact hex form, so equal keys mean bit-identical problems.
+    """
+    h = hashlib.sha256()
+    for name in ("t", "xy", "theta", "v", "w"):
+        arr = np.ascontiguousarray(getattr(reference, name), dtype=np.float64)
+        h.update(name.encode() + str(arr.shape).encode() + arr.tobytes())
+    head = {
+        "sample_time": float(reference.sample_time).hex(), "start": [float(x).hex() for x in start],
+        "plant": plant_name, "limits": [float(limits.v_max).hex(), float(limits.w_max).hex()],
+        "disturbance": repr(disturbance), "options": _jsonable(dict(options or {})),
+        "formulation": FORMULATION_VERSION, "boundtrack": __version__,
+    }
+    h.update(json.dumps(head, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj.hex()
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (str, int, bool)) or obj is None:
+        return obj
+    raise ValueError(f"options: {obj!r} cannot be part of a cache key (use numbers, strings, lists, dicts)")
+
+
+def optimal_for_scenario(scenario: ScenarioLike, plant: str = "arc", *, disturbance: Disturbance | None = None,
+                         cache: ResultCache | None = None, starts: Sequence[str] = STARTS,
+                         max_iter: int = 3000, tol: float = 1e-10,
+                         ipopt_options: Mapping[str, Any] | None = None) -> OptimalResult:
+    """:func:`optimal_tracking` on ``scenario``'s reference, start and limits, looked up in ``cache`` first.
+
+    A miss is solved and stored (successful or not: a failure is a result too, with ``success=False``, and is
+    reported from the cache the same way). No ``warm_start`` here: the key covers only the named ``starts``.
+    """
+    options = {"starts": list(starts), "max_iter": max_iter, "tol": tol, "ipopt": dict(ipopt_options or {})}
+    key = None
+    if cache is not None:
+        key = cache_key(scenario.reference, scenario.start, plant, scenario.limits, disturbance=disturbance,
+                        options=options)
+        hit = cache.get(key)
+        if hit is not None:
+            return hit
+    result = optimal_tracking(scenario.reference, scenario.start, plant, scenario.limits, disturbance=disturbance,
+                              starts=starts, max_iter=max_iter, tol=tol, ipopt_options=ipopt_options)
+    if cache is not None and key is not None:
+        cache.put(key, result)
+    return result
