@@ -247,20 +247,24 @@ class _Problem:
         n = len(reference)
         m = n - 1  # commands 0..N-2 and states/errors of samples 1..N-1 matter
         self.n, self.m, self.nx = n, m, nx
-        q = ca.SX.sym("q", nx, m)
-        u = ca.SX.sym("u", 2, m)
-        e = ca.SX.sym("e", m)
-        dirs = ca.SX.sym("c", 2, m)
+        # The disturbance per sample, in SX (cheap element-wise), as one function of all commands.
+        usx = ca.SX.sym("u", 2, m)
         cols = []
         for k in range(m):
-            va, wa = u[0, k], u[1, k]
+            va, wa = usx[0, k], usx[1, k]
             if disturbance is not None:
                 va, wa = disturbance.apply(k, va, wa, reference)
             cols.append(ca.vertcat(va, wa))
-        applied = ca.horzcat(*cols)
+        apply = ca.Function("applied", [usx], [ca.horzcat(*cols)])
+        # The NLP in MX around one mapped plant step: its derivatives stay those of one sample's function
+        # (the pioneer's 20 RK4 sub-steps are not inlined N times); arc and euler are then expanded to SX.
+        q = ca.MX.sym("q", nx, m)
+        u = ca.MX.sym("u", 2, m)
+        e = ca.MX.sym("e", m)
+        dirs = ca.MX.sym("c", 2, m)
         q0 = ca.DM(list(self.plant.initial(start)))
         prev = ca.horzcat(q0, q[:, :-1]) if m > 1 else q0
-        dyn = q - step.map(m)(prev, applied)
+        dyn = q - step.map(m)(prev, apply(u))
         ref = reference.xy[1:]
         # |pd - p| <= e as p - pd = e (c, s), c^2 + s^2 <= 1, e >= 0 (see the module doc).
         lift = q[0:2, :] - ca.DM(ref.T) - ca.repmat(e.T, 2, 1) * dirs
@@ -268,7 +272,8 @@ class _Problem:
         z = ca.vertcat(ca.vec(q), ca.vec(u), e, ca.vec(dirs))
         g = ca.vertcat(ca.vec(dyn), ca.vec(lift), disc)
         self.e0 = float(np.hypot(*(reference.xy[0] - np.asarray(start[:2]))))
-        opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
+        opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                "expand": not isinstance(self.plant, PioneerPlant)}
         opts.update({f"ipopt.{k}": val for k, val in options.items()})
         self.solver = ca.nlpsol("optimal_tracking", "ipopt", {"x": z, "f": ca.sum1(e), "g": g}, opts)
         inf = math.inf

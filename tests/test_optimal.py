@@ -1,0 +1,280 @@
+"""The limit (issue 12, item 3): open-loop optimal tracking, its bound property, its checks and its cache.
+
+Every expected number here comes from outside the solver: a reference the robot can follow exactly (IAE 0 by
+construction), a straight line faster than v_max (IAE derived by hand), or a closed-loop controller's own run
+through the real simulator (the bound property). Problems are short (N = 100-200 samples) to keep CI fast.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("casadi")
+
+from boundtrack.baselines import make_controller  # noqa: E402
+from boundtrack.core.params import Limits  # noqa: E402
+from boundtrack.core.reference import Reference, from_samples, from_segments, from_velocities, square  # noqa: E402
+from boundtrack.experiments.compare import random_smooth_reference  # noqa: E402
+from boundtrack.io.optimal_cache import OptimalCache  # noqa: E402
+from boundtrack.optimal import SOLVED, cache_key, optimal_for_scenario, optimal_tracking  # noqa: E402
+from boundtrack.optimal import scenario as optimal_scenario  # noqa: E402
+from boundtrack.sim import make_plant, simulate  # noqa: E402
+from boundtrack.sim.disturbance import GaussianNoise, ProportionalToReference, WheelSlip  # noqa: E402
+from boundtrack.sim.metrics import summarize  # noqa: E402
+
+T0 = 0.1
+PAPER = Limits(0.5, 0.45)  # SPEC §5
+
+
+@dataclasses.dataclass(frozen=True)
+class Scn:
+    """A scenario as the comparison has them (reference, start, limits)."""
+
+    name: str
+    reference: Reference
+    start: tuple[float, float, float]
+    limits: Limits = PAPER
+
+
+def hand_iae(reference: Reference, plant: str, start, v, w, disturbance=None) -> float:
+    """IAE = T0 sum_{n=0}^{N-1} |pd(n) - p(n)| (sim/metrics.py ``summarize``), by rolling the commands through
+    the plant's ``step`` here, independently of the optimal package's own replay."""
+    p = make_plant(plant, reference.sample_time)
+    state = p.initial(start)
+    err = []
+    for n in range(len(reference)):
+        err.append(math.hypot(reference.xy[n, 0] - state[0], reference.xy[n, 1] - state[1]))
+        va, wa = float(v[n]), float(w[n])
+        if disturbance is not None:
+            va, wa = disturbance.apply(n, va, wa, reference)
+        state = p.step(state, va, wa)
+    return reference.sample_time * float(np.sum(err))
+
+
+def closed_loop_iae(sc: Scn, controller: str, plant: str = "arc", disturbance=None) -> float:
+    run = simulate(make_controller(controller, sc.limits, T0), make_plant(plant, T0), sc.reference, sc.start,
+                   disturbance=disturbance)
+    return float(summarize(run, v_max=sc.limits.v_max, w_max=sc.limits.w_max)["iae"])
+
+
+def assert_bounds(res, limits: Limits) -> None:
+    # Exact: the returned commands are never outside the bounds. (They are clipped, but a solution outside
+    # them would also fail the replay check, since clipping would change its IAE.)
+    assert np.all(np.abs(res.v) <= limits.v_max) and np.all(np.abs(res.w) <= limits.w_max)
+    assert res.v.shape == res.w.shape == (res.states.shape[0] - 1,)
+    assert res.states.shape[1] == 3
+
+
+# --- (a) IAE ~ 0 where the robot can follow exactly ---------------------------------------------------------
+def test_zero_iae_on_a_reference_the_euler_plant_follows_exactly():
+    # Eq. 12 *is* the euler plant: V = vd, W = wd from pd(0) with theta_d(0) tracks with zero error.
+    n = 150
+    k = np.arange(n - 1)
+    ref = from_velocities((0.5, -0.2), 0.3 + 0.1 * np.sin(0.05 * k), 0.3 * np.sin(0.03 * k), T0, theta0=0.2)
+    res = optimal_tracking(ref, (0.5, -0.2, 0.2), "euler", PAPER)
+    assert res.success and res.status in SOLVED
+    assert res.iae < 1e-6
+    assert_bounds(res, PAPER)
+
+
+def test_zero_iae_on_a_circle_the_arc_plant_follows_exactly():
+    # Exact samples of a circle R = 2 m at V = 0.3 m/s (W = 0.15 rad/s): constant commands on the arc plant
+    # (exact zero-order-hold integration) stay on it, so the optimum is 0 and the commands are (0.3, 0.15).
+    n = 150
+    t = T0 * np.arange(n)
+    xy = np.column_stack((2.0 * np.sin(0.15 * t), 2.0 * (1.0 - np.cos(0.15 * t))))
+    ref = from_samples(t, xy, T0, theta=0.15 * t)
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER)
+    assert res.success
+    assert res.iae < 1e-6
+    np.testing.assert_allclose(res.v[:-1], 0.3, atol=1e-6)
+    np.testing.assert_allclose(res.w[:-1], 0.15, atol=1e-6)
+
+
+# --- (c) hand-derived: a reference faster than v_max ---------------------------------------------------------
+@pytest.fixture(scope="module")
+def too_fast():
+    # pd(n) = (s n T0, 0) with s = 0.8 > v_max = 0.5, robot at (0, 0, 0). After n steps the robot is at most
+    # v_max n T0 from its start (an arc's chord is never longer than the arc), so |pd(n) - p(n)| >=
+    # (s - v_max) n T0, with equality only by driving straight at v_max. Hence
+    # IAE_opt = T0 sum_{n=0}^{N-1} (s - v_max) n T0 = T0^2 (s - v_max) N (N - 1) / 2.
+    s = 0.8
+    ref = from_segments((0.0, 0.0), [(s, 0.0, 15.0)], T0)
+    return ref, s, optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER)
+
+
+def test_hand_derived_optimum_of_a_reference_faster_than_v_max(too_fast):
+    ref, s, res = too_fast
+    n = len(ref)
+    expected = T0 * T0 * (s - PAPER.v_max) * n * (n - 1) / 2
+    assert res.success
+    # IPOPT's tolerance 1e-10 on a problem of ~900 variables: 1e-8 relative is ample and still tight.
+    assert res.iae == pytest.approx(expected, rel=1e-8)
+    np.testing.assert_allclose(res.v[:-1], PAPER.v_max, atol=1e-8)
+    np.testing.assert_allclose(res.w[:-1], 0.0, atol=1e-6)
+
+
+def test_reported_iae_is_the_comparison_metric_of_the_commands(too_fast):
+    ref, _, res = too_fast
+    assert res.iae == pytest.approx(hand_iae(ref, "arc", (0.0, 0.0, 0.0), res.v, res.w), rel=1e-12)
+    assert res.iae == pytest.approx(T0 * float(np.sum(res.error)), rel=1e-12)
+    np.testing.assert_allclose(res.error, np.hypot(*(ref.xy - res.states[:-1, :2]).T), atol=1e-12)
+    assert res.iae == pytest.approx(res.iae_nlp, rel=1e-6)
+
+
+# --- (b), (d) the bound property, and the bounds -------------------------------------------------------------
+def _short_scenarios() -> list[Scn]:
+    rng = np.random.default_rng(np.random.SeedSequence(12_03))
+    rnd = random_smooth_reference(rng, PAPER, T0, 15.0, start=(0.6, -0.4), theta0=1.0)
+    line = from_segments((0.0, 0.0), [(0.3, 0.0, 8.0), (0.3, 0.25, 8.0)], T0)
+    th = float(line.theta[0])
+    return [
+        Scn("random", rnd, (0.0, 0.0, -2.0)),
+        Scn("reversed", line, (0.0, -1.5, th + math.pi)),  # 1.5 m to the right of pd(0), heading reversed
+        Scn("corner", square((0.0, 0.0), 2.0, 0.3, T0, laps=0.4), (0.0, 0.0, 0.0)),
+    ]
+
+
+SHORT = _short_scenarios()
+
+
+@pytest.fixture(scope="module")
+def solved():
+    return {sc.name: optimal_tracking(sc.reference, sc.start, "arc", sc.limits) for sc in SHORT}
+
+
+@pytest.mark.parametrize("sc", SHORT, ids=[s.name for s in SHORT])
+def test_optimum_is_below_every_closed_loop_controller(sc, solved):
+    res = solved[sc.name]
+    assert res.success, res.message
+    assert res.iae < 0.95 * closed_loop_iae(sc, "boundtrack")  # warm start, but not the kept candidate
+    assert res.iae <= closed_loop_iae(sc, "kanayama-scale")  # not a warm start at all
+    assert res.iae <= closed_loop_iae(sc, "kanayama-clip")
+    assert_bounds(res, sc.limits)
+    assert res.iae == pytest.approx(hand_iae(sc.reference, "arc", sc.start, res.v, res.w), rel=1e-12)
+
+
+def test_optimum_under_the_eq26_disturbance_is_below_the_controllers():
+    sc = SHORT[0]
+    d = ProportionalToReference()
+    res = optimal_tracking(sc.reference, sc.start, "arc", sc.limits, disturbance=d)
+    assert res.success, res.message
+    assert res.iae <= closed_loop_iae(sc, "boundtrack", disturbance=d)
+    assert res.iae <= closed_loop_iae(sc, "kanayama-scale", disturbance=d)
+    assert res.iae == pytest.approx(hand_iae(sc.reference, "arc", sc.start, res.v, res.w, d), rel=1e-12)
+    assert_bounds(res, sc.limits)
+
+
+@pytest.mark.parametrize("plant", ["euler", "pioneer"])
+def test_other_plants_are_solved_on_their_own_model(plant):
+    # The replay through the real plant matches the NLP's objective only if the NLP integrates the same model
+    # (for the pioneer, the dynamic model by RK4 with the simulator's inner step).
+    sc = Scn("r", from_segments((0.0, 0.0), [(0.3, 0.2, 8.0)], T0), (0.0, -0.3, 0.3))
+    res = optimal_tracking(sc.reference, sc.start, plant, sc.limits, disturbance=WheelSlip())
+    assert res.success, res.message
+    assert res.iae <= closed_loop_iae(sc, "boundtrack", plant, WheelSlip())
+    assert res.iae == pytest.approx(hand_iae(sc.reference, plant, sc.start, res.v, res.w, WheelSlip()), rel=1e-12)
+
+
+# --- (e) failures are reported ------------------------------------------------------------------------------
+def test_iteration_limit_is_a_reported_failure(too_fast):
+    ref = too_fast[0]
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, max_iter=1)
+    assert not res.success
+    assert res.status == "Maximum_Iterations_Exceeded"
+    assert [a.status for a in res.attempts] == ["Maximum_Iterations_Exceeded"] * 2
+    assert "Maximum_Iterations_Exceeded" in res.message
+    assert_bounds(res, PAPER)  # even a failed solve returns commands the robot may send
+
+
+def test_a_solution_the_replay_does_not_confirm_is_a_failure(too_fast):
+    # Relaxing IPOPT's bounds (2 %) lets the NLP drive faster than v_max: IPOPT reports success, but the commands
+    # sent (clipped to 0.5) give a larger IAE than the NLP's objective, so the result is flagged.
+    ref = too_fast[0]
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, ipopt_options={"bound_relax_factor": 0.02})
+    assert res.status in SOLVED
+    assert not res.success
+    assert all(not a.verified for a in res.attempts)
+    assert res.iae > res.iae_nlp * (1 + 1e-4)  # 100 x VERIFY_RTOL
+    assert "replay differs" in res.message
+
+
+def test_bad_input_raises_value_error_naming_the_field(too_fast):
+    ref = too_fast[0]
+    with pytest.raises(ValueError, match="plant"):
+        optimal_tracking(ref, (0, 0, 0), "segway", PAPER)
+    with pytest.raises(ValueError, match="disturbance"):
+        optimal_tracking(ref, (0, 0, 0), "arc", PAPER,
+                         disturbance=GaussianNoise(0.01, 0.01, np.random.default_rng(0)))
+    with pytest.raises(ValueError, match="starts"):
+        optimal_tracking(ref, (0, 0, 0), "arc", PAPER, starts=("nope",))
+    with pytest.raises(ValueError, match="warm_start"):
+        optimal_tracking(ref, (0, 0, 0), "arc", PAPER, warm_start={"mine": (np.zeros(3), np.zeros(3))})
+    with pytest.raises(ValueError, match="pose"):
+        optimal_tracking(ref, (0, math.nan, 0), "arc", PAPER)
+
+
+def test_a_given_warm_start_is_tried_and_named(too_fast):
+    ref = too_fast[0]
+    n = len(ref)
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, starts=(),
+                           warm_start={"stop": (np.zeros(n), np.zeros(n))})
+    assert res.success and res.start == "given:stop"
+    assert [a.start for a in res.attempts] == ["given:stop"]
+
+
+# --- (f) the cache ------------------------------------------------------------------------------------------
+def test_cache_hit_returns_identical_arrays_without_solving(tmp_path, monkeypatch):
+    sc = Scn("c", from_segments((0.0, 0.0), [(0.3, 0.1, 6.0)], T0), (0.0, 0.2, 0.0))
+    cache = OptimalCache(tmp_path / "optimal")
+    first = optimal_for_scenario(sc, "arc", cache=cache)
+    assert first.success
+    assert len(list((tmp_path / "optimal").iterdir())) == 1
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("a cache hit must not solve again")
+
+    monkeypatch.setattr(optimal_scenario, "optimal_tracking", no_solve)
+    again = optimal_for_scenario(sc, "arc", cache=OptimalCache(tmp_path / "optimal"))
+    for name in ("v", "w", "states", "error"):
+        a, b = getattr(first, name), getattr(again, name)
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    for f in ("iae", "iae_nlp", "status", "success", "iterations", "start", "message", "plant", "sample_time",
+              "limits", "attempts"):
+        assert getattr(first, f) == getattr(again, f)
+    # A different problem (another plant) is a miss: it would have to be solved.
+    with pytest.raises(AssertionError, match="must not solve"):
+        optimal_for_scenario(sc, "euler", cache=cache)
+
+
+def test_cache_key_changes_with_every_input():
+    ref = from_segments((0.0, 0.0), [(0.3, 0.1, 3.0)], T0)
+    base = dict(reference=ref, start=(0.0, 0.0, 0.0), plant_name="arc", limits=PAPER)
+    k0 = cache_key(**base)
+    assert k0 == cache_key(**base)
+    xy = ref.xy.copy()
+    xy[5, 0] = np.nextafter(xy[5, 0], 1.0)  # one ulp of one sample
+    nudged = Reference(ref.sample_time, ref.t, xy, ref.theta, ref.v, ref.w)
+    slow = from_segments((0.0, 0.0), [(0.3, 0.1, 3.0)], 0.05)
+    variants = [
+        dict(base, reference=nudged), dict(base, reference=slow), dict(base, start=(0.0, 0.0, 1e-12)),
+        dict(base, plant_name="euler"), dict(base, limits=Limits(0.5, 0.46)),
+        dict(base, disturbance=ProportionalToReference()), dict(base, disturbance=ProportionalToReference(0.2)),
+        dict(base, options={"max_iter": 10}),
+    ]
+    keys = {cache_key(**v) for v in variants}
+    assert k0 not in keys and len(keys) == len(variants)
+
+
+def test_unreadable_cache_entry_is_a_miss(tmp_path):
+    cache = OptimalCache(tmp_path)
+    key = "ab" * 32
+    (tmp_path / key).mkdir()
+    (tmp_path / key / "result.json").write_text("{not json", encoding="utf-8")
+    assert cache.get(key) is None
+    with pytest.raises(ValueError, match="key"):
+        cache.get("../escape")
