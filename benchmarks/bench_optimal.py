@@ -89,7 +89,8 @@ def measure(*, scenarios: list[str] | None = None, quick: bool = False, params_m
             more = optimal_tracking(sc.reference, sc.start, PLANT, sc.limits, starts=(),
                                     warm_start=_extra_starts(sc, params))
             best = more if more.success and (not opt.success or more.iae < opt.iae) else opt
-            opt = dataclasses.replace(best, attempts=opt.attempts + more.attempts)
+            opt = dataclasses.replace(best, attempts=opt.attempts + more.attempts,
+                                      solve_seconds=opt.solve_seconds + more.solve_seconds)
         seconds = time.perf_counter() - tic
         iae = {c: run_one(sc, c, PLANT, "none", params[c])[0]["iae"] for c in COMPARED}
         rows.append({"scenario": sc.name, "samples": len(sc.reference), "optimum": opt, "seconds": seconds,
@@ -108,14 +109,19 @@ def render(res: dict[str, Any], *, params_mode: str, extra_starts: bool) -> str:
         f"from the `boundtrack` and `reference` warm starts{' and every controller' if extra_starts else ''} "
         f"(an upper estimate of the true optimum, non-causal: a bound, not a controller).",
         "",
-        "| scenario | N | optimum IAE (m s) | from | s | " + " | ".join(f"`{c}`" for c in COMPARED) + " |",
-        "|---" * (5 + len(COMPARED)) + "|",
+        "IAE / optimum per controller; `solve s` is the optimum's own solve time (also when read from the cache),",
+        "`run s` the time it took in this run (~0 on a cache hit).",
+        "",
+        "| scenario | N | optimum IAE (m s) | from | solve s | run s | " + " | ".join(f"`{c}`" for c in COMPARED)
+        + " |",
+        "|---" * (6 + len(COMPARED)) + "|",
     ]
     for r in rows:
         o = r["optimum"]
         cells = [f"{r['iae'][c] / o.iae:.2f}" if o.success and o.iae > 0 else "n/a" for c in COMPARED]
         head = f"{o.iae:.4g}" if o.success else f"FAILED ({o.status})"
-        lines.append(f"| {r['scenario']} | {r['samples']} | {head} | {o.start} | {r['seconds']:.1f} | "
+        lines.append(f"| {r['scenario']} | {r['samples']} | {head} | {o.start} | {o.solve_seconds:.1f} | "
+                     f"{r['seconds']:.1f} | "
                      + " | ".join(cells) + " |")
     geo = {c: float(np.exp(np.mean([math.log(r["iae"][c] / r["optimum"].iae) for r in ok]))) if ok else math.nan
            for c in COMPARED}
@@ -126,9 +132,10 @@ def render(res: dict[str, Any], *, params_mode: str, extra_starts: bool) -> str:
         lines.append(f"- optimum FAILED on `{r['scenario']}`: {r['optimum'].message}")
     for name, twin in res["skipped"]:
         lines.append(f"- `{name}` is the same problem as `{twin}` here (skipped).")
+    solve = sum(r["optimum"].solve_seconds for r in rows)
     total = sum(r["seconds"] for r in rows)
-    lines += ["", f"Optimum time: {total:.0f} s in total, {total / max(1, len(rows)):.1f} s per scenario "
-                  f"(0 on cache hits).", ""]
+    lines += ["", f"Optimum solve time: {solve:.0f} s in total, {solve / max(1, len(rows)):.1f} s per scenario "
+                  f"(this run: {total:.0f} s with the cache).", ""]
     return "\n".join(lines)
 
 

@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("casadi")
 
@@ -28,6 +30,8 @@ from boundtrack.sim.metrics import summarize  # noqa: E402
 
 T0 = 0.1
 PAPER = Limits(0.5, 0.45)  # SPEC §5
+#: Two starts and no hops, where the answer does not depend on finding the best of several local optima.
+FEW = {"starts": ("boundtrack", "reference"), "hops": 0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,7 +79,7 @@ def test_zero_iae_on_a_reference_the_euler_plant_follows_exactly():
     n = 150
     k = np.arange(n - 1)
     ref = from_velocities((0.5, -0.2), 0.3 + 0.1 * np.sin(0.05 * k), 0.3 * np.sin(0.03 * k), T0, theta0=0.2)
-    res = optimal_tracking(ref, (0.5, -0.2, 0.2), "euler", PAPER)
+    res = optimal_tracking(ref, (0.5, -0.2, 0.2), "euler", PAPER, **FEW)
     assert res.success and res.status in SOLVED
     assert res.iae < 1e-6
     assert_bounds(res, PAPER)
@@ -88,7 +92,7 @@ def test_zero_iae_on_a_circle_the_arc_plant_follows_exactly():
     t = T0 * np.arange(n)
     xy = np.column_stack((2.0 * np.sin(0.15 * t), 2.0 * (1.0 - np.cos(0.15 * t))))
     ref = from_samples(t, xy, T0, theta=0.15 * t)
-    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER)
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, **FEW)
     assert res.success
     assert res.iae < 1e-6
     np.testing.assert_allclose(res.v[:-1], 0.3, atol=1e-6)
@@ -104,7 +108,7 @@ def too_fast():
     # IAE_opt = T0 sum_{n=0}^{N-1} (s - v_max) n T0 = T0^2 (s - v_max) N (N - 1) / 2.
     s = 0.8
     ref = from_segments((0.0, 0.0), [(s, 0.0, 15.0)], T0)
-    return ref, s, optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER)
+    return ref, s, optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, **FEW)
 
 
 def test_hand_derived_optimum_of_a_reference_faster_than_v_max(too_fast):
@@ -174,19 +178,58 @@ def test_other_plants_are_solved_on_their_own_model(plant):
     # The replay through the real plant matches the NLP's objective only if the NLP integrates the same model
     # (for the pioneer, the dynamic model by RK4 with the simulator's inner step).
     sc = Scn("r", from_segments((0.0, 0.0), [(0.3, 0.2, 8.0)], T0), (0.0, -0.3, 0.3))
-    res = optimal_tracking(sc.reference, sc.start, plant, sc.limits, disturbance=WheelSlip())
+    res = optimal_tracking(sc.reference, sc.start, plant, sc.limits, disturbance=WheelSlip(), **FEW)
     assert res.success, res.message
     assert res.iae <= closed_loop_iae(sc, "boundtrack", plant, WheelSlip())
     assert res.iae == pytest.approx(hand_iae(sc.reference, plant, sc.start, res.v, res.w, WheelSlip()), rel=1e-12)
 
 
+def test_driving_backwards_is_found_when_the_reference_is_behind():
+    # The robot at (0, 0) facing +x; the reference leaves from 1 m behind it along -x at 0.3 m/s. Driving
+    # backwards at once needs no turn, so the optimum beats every forward-driving run.
+    ref = from_segments((-1.0, 0.0), [(0.3, 0.0, 10.0)], T0, theta0=math.pi)
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER)
+    assert res.success
+    assert np.all(res.v[:-1] <= 1e-9)  # backwards all along
+    # Lower bound by hand: |p(n) - p(0)| <= v_max n T0 and the reference moves away from p(0) at 0.3 m/s:
+    # error(n) >= 1 + 0.3 n T0 - 0.5 n T0 while that is positive, i.e. for n T0 < 5 s.
+    n = np.arange(len(ref))
+    lower = T0 * np.sum(np.maximum(0.0, 1.0 + (0.3 - 0.5) * n * T0))
+    assert res.iae >= lower * (1 - 1e-9)
+    assert res.iae == pytest.approx(lower, rel=1e-6)  # attained: straight back at v_max, then on it
+    assert res.iae < closed_loop_iae(Scn("behind", ref, (0.0, 0.0, 0.0)), "boundtrack")
+
+
+@settings(max_examples=30)
+@given(st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.45, 0.45)), min_size=1, max_size=30),
+       st.floats(-math.pi, math.pi), st.sampled_from(["arc", "euler"]))
+def test_reversed_starts_rest_on_the_plants_symmetry(cmds, th, plant):
+    # The "-reversed" warm starts use: a robot at th + pi sending (-V, W) moves exactly as one at th sending
+    # (V, W). Checked on the simulator's plants themselves.
+    p = make_plant(plant, T0)
+    a, b = p.initial((0.3, -0.2, th)), p.initial((0.3, -0.2, th + math.pi))
+    for v, w in cmds:
+        a, b = p.step(a, v, w), p.step(b, -v, w)
+        assert math.hypot(a[0] - b[0], a[1] - b[1]) <= 1e-12 and abs(b[2] - a[2] - math.pi) <= 1e-12
+
+
+def test_same_seed_same_result(too_fast):
+    ref = too_fast[0]
+    runs = [optimal_tracking(ref, (0.0, 0.3, 0.5), "arc", PAPER, starts=("reference",), hops=1, seed=3)
+            for _ in range(2)]
+    assert [a.start for a in runs[0].attempts] == ["reference", "hop-1"]
+    assert np.array_equal(runs[0].v, runs[1].v) and np.array_equal(runs[0].w, runs[1].w)
+    assert runs[0].iae == runs[1].iae
+
+
 # --- (e) failures are reported ------------------------------------------------------------------------------
 def test_iteration_limit_is_a_reported_failure(too_fast):
     ref = too_fast[0]
-    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, max_iter=1)
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, max_iter=1, starts=("boundtrack", "reference"),
+                           hops=1)
     assert not res.success
     assert res.status == "Maximum_Iterations_Exceeded"
-    assert [a.status for a in res.attempts] == ["Maximum_Iterations_Exceeded"] * 2
+    assert [a.status for a in res.attempts] == ["Maximum_Iterations_Exceeded"] * 3
     assert "Maximum_Iterations_Exceeded" in res.message
     assert_bounds(res, PAPER)  # even a failed solve returns commands the robot may send
 
@@ -195,7 +238,7 @@ def test_a_solution_the_replay_does_not_confirm_is_a_failure(too_fast):
     # Relaxing IPOPT's bounds (2 %) lets the NLP drive faster than v_max: IPOPT reports success, but the commands
     # sent (clipped to 0.5) give a larger IAE than the NLP's objective, so the result is flagged.
     ref = too_fast[0]
-    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, ipopt_options={"bound_relax_factor": 0.02})
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, ipopt_options={"bound_relax_factor": 0.02}, **FEW)
     assert res.status in SOLVED
     assert not res.success
     assert all(not a.verified for a in res.attempts)
@@ -214,6 +257,8 @@ def test_bad_input_raises_value_error_naming_the_field(too_fast):
         optimal_tracking(ref, (0, 0, 0), "arc", PAPER, starts=("nope",))
     with pytest.raises(ValueError, match="warm_start"):
         optimal_tracking(ref, (0, 0, 0), "arc", PAPER, warm_start={"mine": (np.zeros(3), np.zeros(3))})
+    with pytest.raises(ValueError, match="hops"):
+        optimal_tracking(ref, (0, 0, 0), "arc", PAPER, hops=-1)
     with pytest.raises(ValueError, match="pose"):
         optimal_tracking(ref, (0, math.nan, 0), "arc", PAPER)
 
@@ -221,7 +266,7 @@ def test_bad_input_raises_value_error_naming_the_field(too_fast):
 def test_a_given_warm_start_is_tried_and_named(too_fast):
     ref = too_fast[0]
     n = len(ref)
-    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, starts=(),
+    res = optimal_tracking(ref, (0.0, 0.0, 0.0), "arc", PAPER, starts=(), hops=0,
                            warm_start={"stop": (np.zeros(n), np.zeros(n))})
     assert res.success and res.start == "given:stop"
     assert [a.start for a in res.attempts] == ["given:stop"]
@@ -231,7 +276,7 @@ def test_a_given_warm_start_is_tried_and_named(too_fast):
 def test_cache_hit_returns_identical_arrays_without_solving(tmp_path, monkeypatch):
     sc = Scn("c", from_segments((0.0, 0.0), [(0.3, 0.1, 6.0)], T0), (0.0, 0.2, 0.0))
     cache = OptimalCache(tmp_path / "optimal")
-    first = optimal_for_scenario(sc, "arc", cache=cache)
+    first = optimal_for_scenario(sc, "arc", cache=cache, **FEW)
     assert first.success
     assert len(list((tmp_path / "optimal").iterdir())) == 1
 
@@ -239,7 +284,7 @@ def test_cache_hit_returns_identical_arrays_without_solving(tmp_path, monkeypatc
         raise AssertionError("a cache hit must not solve again")
 
     monkeypatch.setattr(optimal_scenario, "optimal_tracking", no_solve)
-    again = optimal_for_scenario(sc, "arc", cache=OptimalCache(tmp_path / "optimal"))
+    again = optimal_for_scenario(sc, "arc", cache=OptimalCache(tmp_path / "optimal"), **FEW)
     for name in ("v", "w", "states", "error"):
         a, b = getattr(first, name), getattr(again, name)
         assert a.dtype == b.dtype and np.array_equal(a, b)
@@ -248,7 +293,9 @@ def test_cache_hit_returns_identical_arrays_without_solving(tmp_path, monkeypatc
         assert getattr(first, f) == getattr(again, f)
     # A different problem (another plant) is a miss: it would have to be solved.
     with pytest.raises(AssertionError, match="must not solve"):
-        optimal_for_scenario(sc, "euler", cache=cache)
+        optimal_for_scenario(sc, "euler", cache=cache, **FEW)
+    with pytest.raises(AssertionError, match="must not solve"):  # other solver options: another problem
+        optimal_for_scenario(sc, "arc", cache=cache, starts=("boundtrack",), hops=0)
 
 
 def test_cache_key_changes_with_every_input():

@@ -8,6 +8,7 @@ simulator's own plant and verifies it by replaying the commands through the simu
 
 from boundtrack.optimal._nlp import (
     FORMULATION_VERSION,
+    HOP_SCALE,
     SOLVED,
     STARTS,
     VERIFY_ATOL,
@@ -19,6 +20,6 @@ from boundtrack.optimal._nlp import (
 from boundtrack.optimal.scenario import ResultCache, ScenarioLike, cache_key, optimal_for_scenario
 
 __all__ = [
-    "FORMULATION_VERSION", "SOLVED", "STARTS", "VERIFY_ATOL", "VERIFY_RTOL", "Attempt", "OptimalResult",
+    "FORMULATION_VERSION", "HOP_SCALE", "SOLVED", "STARTS", "VERIFY_ATOL", "VERIFY_RTOL", "Attempt", "OptimalResult",
     "optimal_tracking", "ResultCache", "ScenarioLike", "cache_key", "optimal_for_scenario",
 ]

@@ -59,7 +59,10 @@ from boundtrack.sim.plants import ArcPlant, EulerPlant, PioneerPlant, make_plant
 #: IPOPT return statuses that count as solved (anything else is a failure, reported as such).
 SOLVED: frozenset[str] = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 #: Built-in warm starts, in the order they are tried (see :func:`optimal_tracking`).
-STARTS: tuple[str, ...] = ("boundtrack", "reference")
+STARTS: tuple[str, ...] = ("boundtrack", "reference", "turn-left", "turn-right", "boundtrack-reversed",
+                           "turn-left-reversed", "turn-right-reversed")
+#: Perturbation of the incumbent in a hop, as fractions of (v_max, w_max): i.i.d. normal per sample.
+HOP_SCALE: tuple[float, float] = (0.2, 0.4)
 #: Relative tolerance between the NLP's objective and the IAE of the replayed commands.
 VERIFY_RTOL = 1e-6
 #: Absolute floor of that tolerance: this mean position error (m), times the duration (s).
@@ -318,21 +321,68 @@ class _Problem:
 
 
 def _builtin_start(name: str, reference: Reference, start: tuple[float, float, float], plant_name: str,
-                   limits: Limits, disturbance: Disturbance | None) -> tuple[np.ndarray, np.ndarray]:
+                   limits: Limits, disturbance: Disturbance | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """The warm start ``name`` of :data:`STARTS` as commands (N,), or None when it would repeat another."""
     t0 = reference.sample_time
+    if name.endswith("-reversed") and name in STARTS:
+        # Driving backwards: the same start for a robot turned by pi, with V negated. A robot at heading
+        # th - pi sending (-V, W) moves exactly as one at th sending (V, W) (Eq. 1 and the arc are symmetric).
+        x, y, th = start
+        cmd = _builtin_start(name.removesuffix("-reversed"), reference, (x, y, th + math.pi), plant_name, limits,
+                             disturbance)
+        return None if cmd is None else (-cmd[0], cmd[1])
     if name == "boundtrack":  # the constrained controller's own closed-loop run (feasible by construction)
-        run = simulate(ConstrainedController(limits, t0), make_plant(plant_name, t0), reference, start,
-                       disturbance=disturbance, name="optimal-warm-start")
-        return np.asarray(run["v"], dtype=float), np.asarray(run["w"], dtype=float)
+        return _closed_loop(reference, start, plant_name, limits, disturbance, 0)
     if name == "reference":  # the reference's own velocities (Eqs. 13-14), open loop, clipped to the bounds
         return reference.v.copy(), reference.w.copy()
+    if name in ("turn-left", "turn-right"):
+        # Turn on the spot at +-w_max until facing pd(0), then the constrained controller from there: the two
+        # ways round, which the first two starts cannot both represent (a source of distinct local optima).
+        bearing = math.atan2(reference.xy[0, 1] - start[1], reference.xy[0, 0] - start[0])
+        ccw = (bearing - start[2]) % (2 * math.pi)
+        angle, sign = (ccw, 1.0) if name == "turn-left" else (2 * math.pi - ccw, -1.0)
+        k = int(math.ceil(angle / (limits.w_max * t0) - 1e-9))
+        if k <= 0 or k >= len(reference) - 2:
+            return None
+        pose = (float(start[0]), float(start[1]), float(start[2]) + sign * limits.w_max * t0 * k)
+        v, w = _closed_loop(reference, pose, plant_name, limits, disturbance, k)
+        return np.concatenate((np.zeros(k), v)), np.concatenate((np.full(k, sign * limits.w_max), w))
     raise ValueError(f"starts: expected names from {', '.join(STARTS)}, got {name!r}")
+
+
+def _closed_loop(reference: Reference, start: tuple[float, float, float], plant_name: str, limits: Limits,
+                 disturbance: Disturbance | None, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Commands of the constrained controller run from sample ``k`` on (the disturbance shifted with it)."""
+    t0 = reference.sample_time
+    ref = reference if k == 0 else reference.shifted(k)
+    dist = disturbance
+    if disturbance is not None and k:
+        dist = _Shifted(disturbance, reference, k)
+    run = simulate(ConstrainedController(limits, t0), make_plant(plant_name, t0), ref, start, disturbance=dist,
+                   name="optimal-warm-start")
+    return np.asarray(run["v"], dtype=float), np.asarray(run["w"], dtype=float)
+
+
+@dataclass(frozen=True)
+class _Shifted:
+    """``disturbance`` as seen by a run that starts at sample ``k`` of ``reference``."""
+
+    inner: Disturbance
+    reference: Reference
+    k: int
+
+    @property
+    def name(self) -> str:
+        return self.inner.name
+
+    def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
+        return self.inner.apply(n + self.k, v, w, self.reference)
 
 
 def optimal_tracking(
     reference: Reference, start: Sequence[float], plant_name: str, limits: Limits, *,
     disturbance: Disturbance | None = None, warm_start: Mapping[str, tuple[Any, Any]] | None = None,
-    starts: Sequence[str] = STARTS, max_iter: int = 3000, tol: float = 1e-10,
+    starts: Sequence[str] = STARTS, hops: int = 2, seed: int = 0, max_iter: int = 3000, tol: float = 1e-10,
     ipopt_options: Mapping[str, Any] | None = None,
 ) -> OptimalResult:
     """The open-loop optimal commands with full preview and their IAE: a bound for every controller.
@@ -349,7 +399,13 @@ def optimal_tracking(
     warm_start : extra named warm starts ``{name: (v (N,), w (N,))}`` (clipped to the bounds), tried after
         ``starts``.
     starts : built-in warm starts from :data:`STARTS`: ``boundtrack`` (the constrained controller's
-        closed-loop run on the same plant) and ``reference`` (the reference's velocities, clipped, open loop).
+        closed-loop run on the same plant), ``reference`` (the reference's velocities, clipped, open loop),
+        ``turn-left`` / ``turn-right`` (turn on the spot at +-w_max until facing pd(0), then the constrained
+        controller; skipped when that turn is empty), and the ``-reversed`` variants of ``boundtrack`` and the
+        turns (the same for the robot turned by pi, V negated: driving backwards).
+    hops, seed : after the starts, ``hops`` rounds of basin hopping: the best solution so far, perturbed by
+        i.i.d. normal noise of :data:`HOP_SCALE` x (v_max, w_max) per sample from
+        ``numpy.random.default_rng(seed)``, is solved again and kept if better.
     max_iter, tol : IPOPT's iteration limit and tolerance; ``ipopt_options`` any other IPOPT option.
 
     Returns
@@ -372,6 +428,8 @@ def optimal_tracking(
     if int(max_iter) != max_iter or max_iter < 0:
         raise ValueError(f"max_iter: must be an integer >= 0, got {max_iter!r}")
     check_positive("tol", tol)
+    if int(hops) != hops or hops < 0:
+        raise ValueError(f"hops: must be an integer >= 0, got {hops!r}")
     make_plant(plant_name, reference.sample_time)  # validates the name
     names = list(starts)
     for s in names:
@@ -389,7 +447,11 @@ def optimal_tracking(
     options = {"max_iter": int(max_iter), "tol": float(tol), "bound_relax_factor": 0.0, **dict(ipopt_options or {})}
     prob = _Problem(reference, pose, plant_name, limits, disturbance, options)
 
-    candidates = [(s, *_builtin_start(s, reference, pose, plant_name, limits, disturbance)) for s in names]
+    candidates = []
+    for s in names:
+        cmd = _builtin_start(s, reference, pose, plant_name, limits, disturbance)
+        if cmd is not None:
+            candidates.append((s, *cmd))
     candidates += [(f"given:{k}", np.asarray(v, dtype=float), np.asarray(w, dtype=float))
                    for k, (v, w) in extra.items()]
     attempts: list[Attempt] = []
@@ -398,6 +460,15 @@ def optimal_tracking(
         att, vs, ws = prob.solve(name, v0, w0)
         attempts.append(att)
         if best is None or _better(att, best[0]):
+            best = (att, vs, ws)
+    rng = np.random.default_rng(seed)
+    for i in range(int(hops)):
+        assert best is not None
+        noise = rng.standard_normal((2, n))
+        att, vs, ws = prob.solve(f"hop-{i + 1}", best[1] + HOP_SCALE[0] * limits.v_max * noise[0],
+                                 best[2] + HOP_SCALE[1] * limits.w_max * noise[1])
+        attempts.append(att)
+        if _better(att, best[0]):
             best = (att, vs, ws)
     assert best is not None
     att, vs, ws = best

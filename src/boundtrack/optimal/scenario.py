@@ -74,15 +74,16 @@ def _jsonable(obj: Any) -> Any:
 
 
 def optimal_for_scenario(scenario: ScenarioLike, plant: str = "arc", *, disturbance: Disturbance | None = None,
-                         cache: ResultCache | None = None, starts: Sequence[str] = STARTS,
-                         max_iter: int = 3000, tol: float = 1e-10,
+                         cache: ResultCache | None = None, starts: Sequence[str] = STARTS, hops: int = 2,
+                         seed: int = 0, max_iter: int = 3000, tol: float = 1e-10,
                          ipopt_options: Mapping[str, Any] | None = None) -> OptimalResult:
     """:func:`optimal_tracking` on ``scenario``'s reference, start and limits, looked up in ``cache`` first.
 
     A miss is solved and stored (successful or not: a failure is a result too, with ``success=False``, and is
     reported from the cache the same way). No ``warm_start`` here: the key covers only the named ``starts``.
     """
-    options = {"starts": list(starts), "max_iter": max_iter, "tol": tol, "ipopt": dict(ipopt_options or {})}
+    options = {"starts": list(starts), "hops": hops, "seed": seed, "max_iter": max_iter, "tol": tol,
+               "ipopt": dict(ipopt_options or {})}
     key = None
     if cache is not None:
         key = cache_key(scenario.reference, scenario.start, plant, scenario.limits, disturbance=disturbance,
@@ -91,7 +92,8 @@ def optimal_for_scenario(scenario: ScenarioLike, plant: str = "arc", *, disturba
         if hit is not None:
             return hit
     result = optimal_tracking(scenario.reference, scenario.start, plant, scenario.limits, disturbance=disturbance,
-                              starts=starts, max_iter=max_iter, tol=tol, ipopt_options=ipopt_options)
+                              starts=starts, hops=hops, seed=seed, max_iter=max_iter, tol=tol,
+                              ipopt_options=ipopt_options)
     if cache is not None and key is not None:
         cache.put(key, result)
     return result
