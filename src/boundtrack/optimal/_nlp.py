@@ -308,10 +308,9 @@ class _Problem:
         vs = np.clip(np.append(uz[:, 0], uz[-1, 0]), -lim.v_max, lim.v_max)
         ws = np.clip(np.append(uz[:, 1], uz[-1, 1]), -lim.w_max, lim.w_max)
         iae_nlp = t0 * (self.e0 + float(np.asarray(sol["f"]).item()))
-        if np.all(np.isfinite(zs)):
-            iae, _, _ = _replay(vs, ws, ref, self.start, self.plant.name, lim, self.disturbance)
-        else:
-            iae = math.nan
+        if not np.all(np.isfinite(zs)):  # IPOPT diverged: keep the (clipped, feasible) warm start's commands
+            vs, ws = v, w
+        iae, _, _ = _replay(vs, ws, ref, self.start, self.plant.name, lim, self.disturbance)
         tol = VERIFY_RTOL * abs(iae) + VERIFY_ATOL * self.n * t0
         verified = bool(math.isfinite(iae) and math.isfinite(iae_nlp) and abs(iae - iae_nlp) <= tol)
         att = Attempt(start=name, status=status, success=status in SOLVED and verified, verified=verified,
