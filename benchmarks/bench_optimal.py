@@ -41,11 +41,12 @@ from boundtrack.experiments.compare import (
     tuning_scenarios,
 )
 from boundtrack.io.optimal_cache import OptimalCache
-from boundtrack.optimal import OptimalResult, optimal_for_scenario, optimal_tracking
+from boundtrack.optimal import STARTS, OptimalResult, optimal_for_scenario, optimal_tracking
 from boundtrack.sim import make_plant, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANT = "arc"
+HOPS = 2
 #: The controllers compared with the optimum (``fixed`` violates the bounds, see the module doc).
 COMPARED = tuple(c for c in CONTROLLERS if c != "fixed")
 
@@ -84,9 +85,9 @@ def measure(*, scenarios: list[str] | None = None, quick: bool = False, params_m
     rows = []
     for sc in chosen:
         tic = time.perf_counter()
-        opt: OptimalResult = optimal_for_scenario(sc, PLANT, cache=cache)
+        opt: OptimalResult = optimal_for_scenario(sc, PLANT, cache=cache, hops=HOPS)
         if extra_starts:
-            more = optimal_tracking(sc.reference, sc.start, PLANT, sc.limits, starts=(),
+            more = optimal_tracking(sc.reference, sc.start, PLANT, sc.limits, starts=(), hops=0,
                                     warm_start=_extra_starts(sc, params))
             best = more if more.success and (not opt.success or more.iae < opt.iae) else opt
             opt = dataclasses.replace(best, attempts=opt.attempts + more.attempts,
@@ -106,7 +107,8 @@ def render(res: dict[str, Any], *, params_mode: str, extra_starts: bool) -> str:
         "",
         f"{platform.machine()}, {os.cpu_count()} cores (shared with other jobs: times are indicative only); "
         f"plant `{PLANT}`, no disturbance; controllers with {params_mode} parameters; optimum by CasADi + IPOPT "
-        f"from the `boundtrack` and `reference` warm starts{' and every controller' if extra_starts else ''} "
+        f"from the warm starts {', '.join(STARTS)} and {HOPS} basin hops"
+        f"{', and from every controller' if extra_starts else ''} "
         f"(an upper estimate of the true optimum, non-causal: a bound, not a controller).",
         "",
         "IAE / optimum per controller; `solve s` is the optimum's own solve time (also when read from the cache),",
