@@ -22,9 +22,11 @@ states of samples 1..N-1 are decision variables and each step of the plant is an
 (multiple shooting with one sample per interval). IPOPT runs with ``bound_relax_factor = 0``, so the bounds
 and ``e_n >= 0`` hold exactly rather than within IPOPT's default relaxation of 1e-8.
 
-IPOPT is a local method and the problem is not convex (headings, cone with a non-linear plant), so the
-result is an **upper estimate** of the true optimum: a few warm starts are solved and the best verified one
-kept. Every solution is **verified**: its commands are replayed through the real simulator
+IPOPT is a local method and the problem is not convex (headings, the bilinear lifting, a non-linear plant),
+so the result is an **upper estimate** of the true optimum: several warm starts (:data:`STARTS`: forwards and
+backwards, turning either way) and a few seeded basin hops are solved and the best verified one kept.
+
+Every solution is **verified**: its commands are replayed through the real simulator
 (:func:`boundtrack.sim.simulate` with :func:`boundtrack.sim.make_plant`) and the IAE recomputed by
 :func:`boundtrack.sim.metrics.summarize`; that value is reported, and a solution whose replayed IAE differs
 from the NLP's objective by more than :data:`VERIFY_RTOL` (relative, with an absolute floor of
