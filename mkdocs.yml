@@ -30,6 +30,7 @@ nav:
       - Paper claims: claims.md
       - Comparison with other controllers: compare.md
       - "Case study: reaching a person": casestudy.md
+      - Sweeps, campaigns and clusters: sweeps.md
       - Measured results: results.md
   - Ecosystem:
       - ROS 2 bags: ros2.md

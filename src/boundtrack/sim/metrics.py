@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,7 @@ def reach_bound(t: np.ndarray, ref_xy: np.ndarray, start_xy: tuple[float, float]
 def summarize(
     run: RunResult, *, v_max: float | None = None, w_max: float | None = None, threshold: float = 0.05,
     steady_after: float | None = None,
-) -> dict[str, object]:
+) -> dict[str, Any]:
     """The summary of SPEC §4 as a JSON-ready dict.
 
     ``v_max``, ``w_max`` (m/s, rad/s) default to the run's own ``limits``; with neither, ValueError.
