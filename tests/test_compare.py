@@ -74,14 +74,14 @@ def test_evaluate_targets_names_where_a_baseline_wins():
 
 def test_compare_runs_end_to_end_from_the_cli(tmp_path, capsys):
     out = tmp_path / "cmp"
-    code = main(["compare", "--quick", "--scenarios", "random-01", "--controllers", "boundtrack,mpc",
+    code = main(["compare", "--quick", "--scenarios", "random-01", "--controllers", "boundtrack-paper,boundtrack,mpc",
                  "kanayama-clip", "--plant", "arc", "--disturbance", "both", "--tuning-budget", "2",
                  "--out", str(out)])
     assert code == 0
     with open(out / "comparison.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert tuple(rows[0]) == ROW_COLUMNS
-    assert len(rows) == 1 * 3 * 1 * 2  # scenario x controller x plant x disturbance
+    assert len(rows) == 1 * 4 * 1 * 2  # scenario x controller x plant x disturbance
     assert {r["disturbance"] for r in rows} == {"none", "eq26"}
     bt = [r for r in rows if r["controller"] == "boundtrack"]
     assert all(int(r["violations"]) == 0 for r in bt)
@@ -89,7 +89,11 @@ def test_compare_runs_end_to_end_from_the_cli(tmp_path, capsys):
     tuning = json.loads((out / "tuning.json").read_text())
     assert tuning["controllers"]["kanayama-clip"]["tuned"] is True
     assert len(tuning["controllers"]["mpc"]["candidates"]) == 2
-    assert tuning["controllers"]["boundtrack"]["tuned"] is False
+    assert tuning["controllers"]["boundtrack-paper"]["tuned"] is False  # the paper's controller, as published
+    # boundtrack is tuned by the same search and budget as the baselines; candidate 0 is the paper's setting.
+    assert tuning["controllers"]["boundtrack"]["tuned"] is True
+    assert tuning["controllers"]["boundtrack"]["candidates"][0]["params"] == {}
+    assert len(tuning["controllers"]["boundtrack"]["candidates"]) == 2
     md = (out / "comparison.md").read_text()
     assert "## Verdict" in md and "cores" in md and "kanayama-clip" in md
     for f in ("paths-random-01.png", "iae-arc-none.png", "iae-arc-eq26.png", "compute.png"):

@@ -74,11 +74,13 @@ def corner_preview(reference: Reference, w_max: float, *, margin: float = 0.9, t
     h = turn_windows(reference.theta, w_max, t0, margin=margin, trigger=trigger, max_half_window=hmax)
     if not h.any():
         return reference
-    sigma = 0.5 * h.astype(float)
-    # Spread each corner's window over the samples it averages, then blend gradually.
-    reach = int(h.max())
+    # A heading step smoothed by a Gaussian of sd sigma turns at most at step / (sigma sqrt(2 pi) T0): sigma =
+    # 2 h / sqrt(2 pi) makes that the rate of the uniform window 2 h, i.e. margin * w_max.
+    sigma = (2.0 / np.sqrt(2.0 * np.pi)) * h.astype(float)
+    # One standard deviation over each corner's whole stretch (out to 4 of them, where the average of a
+    # straight side equals the side to a relative e^-8): no seam inside a corner.
+    reach = int(np.ceil(4.0 * sigma.max()))
     sigma = maximum_filter1d(sigma, size=2 * reach + 1, mode="nearest")
-    sigma = gaussian_filter1d(sigma, max(1.0, 0.5 * reach), mode="nearest")
     sigma = np.round(sigma / _SIGMA_STEP) * _SIGMA_STEP
     xy = reference.xy.copy()
     for s in np.unique(sigma):

@@ -24,6 +24,7 @@ from boundtrack.baselines.mpc import MPCController, MPCParams
 from boundtrack.baselines.pure_pursuit import PurePursuitController, PurePursuitParams
 from boundtrack.control import ConstrainedController, FixedGainController
 from boundtrack.control.base import Controller
+from boundtrack.control.preview import PreviewController
 from boundtrack.control.tracker import PAPER_FIXED_GAIN
 from boundtrack.core import reference as refs
 from boundtrack.core.law import LOOKAHEADS
@@ -260,6 +261,9 @@ class ConstrainedSpec(Kind):
     ``kv_min..kv_max``, ``kw_min..kw_max``: the gain intervals of Eqs. 23-24 (paper: 0.92, 0.94, 1, 1).
     ``method``: the NLP solver; ``heading_lookahead``: how th_ez(n+1) is formed (SPEC §2);
     ``keep_curvature``: on an infeasible sample, scale V with the saturated W.
+    ``preview`` (beyond the paper; None: off): track the reference averaged over time around its corners, with
+    turns at ``preview * w_max`` (:func:`boundtrack.core.preview.corner_preview`), so the robot starts turning
+    before a corner instead of looping after it.
     """
 
     axis: ClassVar[str] = "controller"
@@ -271,6 +275,7 @@ class ConstrainedSpec(Kind):
     method: Method = "exact"
     heading_lookahead: Lookahead = "predict"
     keep_curvature: bool = False
+    preview: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
 
     @model_validator(mode="after")
     def _ordered(self) -> ConstrainedSpec:
@@ -283,8 +288,12 @@ class ConstrainedSpec(Kind):
 
     def build(self, limits: Limits, sample_time: float, name: str = "boundtrack") -> Controller:
         """The controller for ``limits`` at T0 = ``sample_time`` s."""
-        return ConstrainedController(limits, sample_time, gains=self.gains(), heading_lookahead=self.heading_lookahead,
-                                     method=self.method, keep_curvature=self.keep_curvature, name=name)
+        ctl: Controller = ConstrainedController(limits, sample_time, gains=self.gains(),
+                                                heading_lookahead=self.heading_lookahead, method=self.method,
+                                                keep_curvature=self.keep_curvature, name=name)
+        if self.preview is not None:
+            ctl = PreviewController(ctl, limits.w_max, margin=self.preview)
+        return ctl
 
 
 LimitMode = Literal["clip", "scale"]

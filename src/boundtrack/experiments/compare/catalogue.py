@@ -49,6 +49,7 @@ GROUPS: tuple[str, ...] = ("paper", "extra", "far", "random", "user")
 
 #: The controllers of the comparison, by the name the report uses, in report order.
 LINEUP: dict[str, ControllerSpec] = {
+    "boundtrack-paper": ConstrainedSpec(),
     "boundtrack": ConstrainedSpec(),
     "fixed-clipped": FixedSpec(limit_mode="clip"),
     "kanayama-clip": KanayamaSpec(limit_mode="clip"),
@@ -60,7 +61,8 @@ LINEUP: dict[str, ControllerSpec] = {
 CONTROLLERS: tuple[str, ...] = tuple(LINEUP)
 
 DESCRIPTIONS: dict[str, str] = {
-    "boundtrack": "Eq. 11 with gains chosen each sample by the NLP of Sec. 3.2 (this paper)",
+    "boundtrack-paper": "Eq. 11 with gains chosen each sample by the NLP of Sec. 3.2, the paper's settings",
+    "boundtrack": "the same NLP tracker, its options (gain intervals, corner preview) tuned like every baseline",
     "fixed-clipped": "the paper's original fixed-gain law (refs [1], [6]), commands clipped per axis",
     "kanayama-clip": "Kanayama et al. 1990, commands clipped per axis",
     "kanayama-scale": "Kanayama et al. 1990, v and w scaled by one factor (curvature kept)",

@@ -46,6 +46,8 @@ class SearchParam:
 #: The search box of each tuned controller. Candidate 0 is always the controller's default point.
 #: MPC: r_v stays at its default 0.1 (only the weights' ratios matter); horizon fixed at 10 samples (1 s).
 SEARCH_SPACES: dict[str, tuple[SearchParam, ...]] = {
+    "boundtrack": (SearchParam("kv_min", 0.5, 0.97, log=False), SearchParam("kw_min", 0.5, 0.97, log=False),
+                   SearchParam("preview", 0.3, 1.0, log=False)),
     "fixed-clipped": (SearchParam("kv", 0.5, 0.99, log=False), SearchParam("kw", 0.5, 0.99, log=False)),
     "kanayama-clip": (SearchParam("kx", 0.1, 5.0), SearchParam("ky", 0.5, 50.0), SearchParam("kth", 0.3, 20.0)),
     "kanayama-scale": (SearchParam("kx", 0.1, 5.0), SearchParam("ky", 0.5, 50.0), SearchParam("kth", 0.3, 20.0)),
@@ -62,8 +64,9 @@ TUNING_PROCEDURE = (
     "references of a root seed different from the evaluation set's, plus one of them started 3 m away with "
     "the heading reversed) on the arc and pioneer plants without disturbance. Objective = mean over those runs "
     "of (IAE / duration), i.e. the mean position error in m, plus 1.0 x the fraction of samples whose sent "
-    "command is out of bounds. The candidate with the lowest objective is kept. Controllers without a search "
-    "space keep their defaults (boundtrack: the paper's gain bounds; the unclipped 'fixed': kv = kw = 0.94)."
+    "command is out of bounds. The candidate with the lowest objective is kept. boundtrack is tuned the same way "
+    "over its options (candidate 0: the paper's settings); controllers without a search space keep their "
+    "defaults ('boundtrack-paper': the paper's controller as published; the unclipped 'fixed': kv = kw = 0.94)."
 )
 
 
