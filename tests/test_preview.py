@@ -36,9 +36,10 @@ def test_square_corners_are_cut_within_the_turn_rate_and_time_is_kept():
     assert np.max(np.abs(np.diff(np.unwrap(ref.theta)))) / T0 > 15.0
     lo, hi = ref.xy.min(axis=0), ref.xy.max(axis=0)
     assert np.all(prev.xy >= lo - 1e-9) and np.all(prev.xy <= hi + 1e-9)
-    # Half-way along each side (far from corners) the reference is untouched.
+    # With the shorter windows of margin 1, the middle of each side (far from the corners) is untouched.
+    wide = corner_preview(ref, W_MAX, margin=1.0)
     mid = np.argmin(np.abs(ref.t - 4.0 / 0.3 / 2))
-    assert np.array_equal(prev.xy[mid], ref.xy[mid])
+    assert np.array_equal(wide.xy[mid], ref.xy[mid]) and not np.array_equal(wide.xy, ref.xy)
 
 
 def test_turn_windows_by_hand():
