@@ -2,9 +2,8 @@
 
 ``main()`` prints (and returns) a Markdown section: median and p99 wall time per control sample
 (microseconds) of each controller, pooled over the same closed-loop runs (arc plant, default parameters),
-and the ratio of each median to boundtrack's. All controllers are timed through the same ``Controller.step``
-call (reference look-up and input checks included); boundtrack's native hot path ``step_raw`` (which the
-simulator uses outside the comparison) is listed as an extra row. Runs are interleaved controller by
+and the ratio of each median to boundtrack's. All controllers are timed through ``Controller.step``, the only
+call the simulator makes (reference look-up and input checks included). Runs are interleaved controller by
 controller within each scenario so that machine drift hits all of them alike.
 """
 
@@ -16,7 +15,7 @@ import platform
 import numpy as np
 
 from boundtrack.baselines import CONTROLLERS, make_controller
-from boundtrack.experiments.compare import _ProtocolOnly, scenario_catalogue
+from boundtrack.experiments.compare import scenario_catalogue
 from boundtrack.sim import make_plant, simulate
 
 SCENARIOS = ("paper-4.1-square", "paper-4.4-nlp", "figure-eight", "far-figure-eight", "random-01", "random-02")
@@ -24,19 +23,16 @@ ROUNDS = 3  # every scenario x controller is run ROUNDS times; per sample, the f
 
 
 def measure() -> dict[str, np.ndarray]:
-    """Per-sample compute (us) of each controller (and ``boundtrack (step_raw)``), pooled over SCENARIOS."""
+    """Per-sample compute (us) of each controller, pooled over SCENARIOS."""
     cat = scenario_catalogue()
-    pooled: dict[str, list[np.ndarray]] = {c: [] for c in (*CONTROLLERS, "boundtrack (step_raw)")}
+    pooled: dict[str, list[np.ndarray]] = {c: [] for c in CONTROLLERS}
     for name in SCENARIOS:
         sc = cat[name]
         t0 = sc.reference.sample_time
         best: dict[str, np.ndarray] = {}
         for _ in range(ROUNDS):
             for key in pooled:
-                base = "boundtrack" if key.startswith("boundtrack") else key
-                ctl = make_controller(base, sc.limits, t0)
-                if key != "boundtrack (step_raw)":
-                    ctl = _ProtocolOnly(ctl)
+                ctl = make_controller(key, sc.limits, t0)
                 us = simulate(ctl, make_plant("arc", t0), sc.reference, sc.start)["solve_time_us"]
                 best[key] = us if key not in best else np.minimum(best[key], us)
         for key, us in best.items():
@@ -60,9 +56,7 @@ def main() -> str:
         med = float(np.median(us))
         lines.append(f"| `{key}` | {med:.3g} | {float(np.percentile(us, 99)):.3g} | {med / ref:.2f} |")
     mpc = float(np.median(times["mpc"]))
-    raw = float(np.median(times["boundtrack (step_raw)"]))
-    lines += ["", f"MPC / boundtrack median: {mpc / ref:.1f}x through `step` ({mpc / raw:.1f}x against "
-                  f"boundtrack's `step_raw`); target >= 100x.", ""]
+    lines += ["", f"MPC / boundtrack median: {mpc / ref:.1f}x through `step`; target >= 100x.", ""]
     text = "\n".join(lines)
     print(text)
     return text

@@ -116,3 +116,72 @@ def test_same_mode_leaves_large_error_on_the_circle():
     assert 0.16 <= steady.mean() <= 0.20, steady.mean()
     run_p = simulate(FixedGainController(0.1, kv=0.92, kw=0.94), EulerPlant(0.1), ref, (0.2, 0.2, 0.0))
     assert run_p["error"][run_p["t"] > 30].max() < 1e-6  # predict: exact on its own model
+
+
+@pytest.mark.parametrize("make", [lambda p: np.array(p), lambda p: np.array(p).reshape(3, 1),
+                                  lambda p: np.array(p, dtype=np.float32), list, lambda p: tuple(np.array(p))])
+def test_step_accepts_a_pose_as_a_sequence_or_an_array_of_shape_3_or_3x1(make):
+    """ir-sim returns (3, 1) states; every accepted form gives the command of the tuple of floats."""
+    ref = REFS["line-circle"]
+    pose = (0.25, 0.125, 0.5)  # exact in float32 too
+    want = ConstrainedController(Limits(0.5, 0.45), 0.1).step(pose, ref, 4)
+    assert ConstrainedController(Limits(0.5, 0.45), 0.1).step(make(pose), ref, 4) == want
+    assert FixedGainController(0.1).step(make(pose), ref, 4) == FixedGainController(0.1).step(pose, ref, 4)
+
+
+@pytest.mark.parametrize("bad", [np.zeros((1, 3)), np.zeros(4), np.zeros((3, 2)), np.zeros((3, 1, 1)), np.zeros(()),
+                                 np.array(["a", "b", "c"]), np.array([1.0, np.nan, 0.0]), (1.0, 2.0), "xyz", None,
+                                 [[1.0], [2.0], [3.0]], (0.0, math.inf, 0.0)])
+def test_step_refuses_any_other_pose_with_one_line_naming_pose(bad):
+    c = ConstrainedController(Limits(0.5, 0.45), 0.1)
+    with pytest.raises(ValueError, match=r"^pose: ") as info:
+        c.step(bad, REFS["square"], 0)
+    assert "\n" not in str(info.value)
+
+
+def test_constructor_warms_the_solver_up_so_step_builds_nothing():
+    """The kernel is built (compiled or loaded) by the constructor, not by the first step; the controller's own
+    state is untouched by the warm-up (its first step equals a fresh solve of sample 0)."""
+    from boundtrack.solvers import exact
+
+    exact._kernel.cache_clear()
+    c = ConstrainedController(Limits(0.5, 0.45), 0.1, heading_lookahead="previous")
+    built = exact._kernel.cache_info()
+    assert built.currsize == 1
+    pose = (0.0, 0.0, 0.3)
+    cmd = c.step(pose, REFS["line-circle"], 0)
+    assert exact._kernel.cache_info().misses == built.misses  # nothing built by step
+    sol = solve_gains(GainProblem(pose=pose, ref=REFS["line-circle"].window(0), sample_time=0.1, v_max=0.5,
+                                  w_max=0.45, heading_lookahead="previous"))
+    assert (cmd.kv, cmd.kw, cmd.v, cmd.w, cmd.status) == (sol.kv, sol.kw, sol.v, sol.w, sol.status)
+
+
+def test_simulate_calls_only_the_protocol_and_logs_the_references_own_points():
+    """A controller with nothing but the protocol runs in simulate; past the reference's end, x_ref, y_ref are
+    Reference.point's (today: the last step extrapolated), not a copy of that policy in the loop."""
+
+    class ProtocolOnly:
+        name, sample_time = "protocol-only", 0.1
+
+        def __init__(self) -> None:
+            self.inner = ConstrainedController(Limits(0.5, 0.45), 0.1)
+            self.calls = 0
+
+        def reset(self) -> None:
+            self.inner.reset()
+
+        def step(self, pose, reference, n=0):
+            self.calls += 1
+            return self.inner.step(pose, reference, n)
+
+    ref = REFS["reversed"]
+    ctl = ProtocolOnly()
+    run = simulate(ctl, ArcPlant(0.1), ref, (0.0, 0.0, 0.0), steps=len(ref) + 5)
+    direct = simulate(ConstrainedController(Limits(0.5, 0.45), 0.1), ArcPlant(0.1), ref, (0.0, 0.0, 0.0),
+                      steps=len(ref) + 5)
+    assert ctl.calls == len(ref) + 5
+    for col in ("x", "y", "theta", "v", "w", "kv", "kw"):
+        np.testing.assert_array_equal(run[col], direct[col])
+    pts = np.array([ref.point(n) for n in range(len(ref) + 5)])
+    np.testing.assert_array_equal(np.column_stack((run["x_ref"], run["y_ref"])), pts)
+    assert not hasattr(ConstrainedController, "step_raw") and not hasattr(FixedGainController, "step_raw")

@@ -1,6 +1,8 @@
 """The gain solvers of SPEC §3: bounds always held, statuses consistent, exact never beaten.
 
-The brute-force references are the independent vectorised helpers of conftest.py (SPEC §2 formulas).
+The brute-force references are the independent vectorised helpers of conftest.py (SPEC §2 formulas) and the
+judges of judge.py (SLSQP's point and a grid, each made exactly feasible before they count). The same check on
+10^5 instances of every status is ``make exactness`` (benchmarks/exactness.py).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from hypothesis import strategies as st
 from boundtrack.core.law import LOOKAHEADS, GainProblem
 from boundtrack.solvers import solve_gains
 from conftest import grid_best, random_problem, v_tol, w_tol
+from judge import STATUSES, grid_competitor, point_competitor, random_instance
 
 FEASIBLE = ("interior", "v_bound", "w_bound")
 
@@ -194,28 +197,45 @@ def test_exact_finds_the_kw_min_kink_of_predict_mode():
     assert sol.kv == pytest.approx(0.99958, abs=1e-4)
 
 
-def test_exact_never_worse_than_slsqp():
-    """On 150 random instances (100 predict, 50 previous/same): whenever SLSQP's point is feasible within 1e-7,
-    exact objective <= SLSQP's + 1e-9. SPEC §3 [measured]: SLSQP stops worse or misses in 2-10 % of cases."""
-    rng = np.random.default_rng(7)
-    modes = ["predict"] * 100 + ["previous"] * 25 + ["same"] * 25
-    compared = worse_slsqp = 0
-    n_wb = 0
-    for i, mode in enumerate(modes):
-        p = random_problem(rng, mode)
+def test_exact_is_never_beaten_by_slsqp_or_a_grid_on_random_instances_of_every_status():
+    """2000 instances of every status and heading mode: the number of instances where SLSQP's point or the best
+    point of a 4001-value grid over kv (each made exactly feasible, judge.py) beats exact by more than 1e-12 in
+    the objective, or is feasible where exact says infeasible, is 0. (Before the end-of-piece polish and the
+    refinement of wrap-jump cells, the same generator gave 10 such instances in 3000.)"""
+    rng = np.random.default_rng(2025)
+    statuses: Counter[str] = Counter()
+    judged = Counter()
+    beaten: list[str] = []
+    for _ in range(2000):
+        p = random_instance(rng)
         ex = solve_gains(p)
+        statuses[ex.status] += 1
         sq = solve_gains(p, "slsqp")
-        n_wb += ex.status == "w_bound"
-        v, w = p.commands(sq.kv, sq.kw)
-        in_box = p.kv_min - 1e-7 <= sq.kv <= p.kv_max + 1e-7 and p.kw_min - 1e-7 <= sq.kw <= p.kw_max + 1e-7
-        if not (in_box and v <= p.v_max + 1e-7 and abs(w) <= p.w_max + 1e-7):
-            continue
-        compared += 1
-        assert ex.status in FEASIBLE, f"instance {i}: SLSQP feasible at ({sq.kv}, {sq.kw}), exact {ex.status}: {p}"
-        assert ex.objective <= sq.objective + 1e-9, f"instance {i}: exact {ex.objective} > slsqp {sq.objective}: {p}"
-        worse_slsqp += sq.objective > ex.objective + 1e-9
-    assert compared >= 100
-    assert n_wb >= 50
+        for name, comp in (("slsqp", point_competitor(p, sq.kv)), ("grid", grid_competitor(p, 4001))):
+            if comp is None:
+                continue
+            judged[name] += 1
+            if ex.status not in FEASIBLE or ex.objective > comp[0] + 1e-12:
+                beaten.append(f"{name} {comp} vs exact {ex.status} {ex.objective!r}: {p!r}")
+    assert len(beaten) == 0, "\n".join(beaten[:5])
+    assert min(statuses[s] for s in STATUSES) >= 100, statuses  # every status exercised
+    assert judged["slsqp"] >= 1000 and judged["grid"] >= 1100, judged
+
+
+def test_minimum_just_inside_the_window_edge_is_found():
+    """Regression (issue 7): exact returned kv = 0.92 (the end of the V interval), f = 1.7507874, where SLSQP found
+    kv = 0.92056, f = 1.7507867: the minimum is inside the last cell of the search, next to its end."""
+    p = GainProblem(pose=(-2.8765195519860645, -2.9697451936338677, -1.457046829717547),
+                    ref=((-2.87548435217006, -2.9685958236213854), (-2.878635856795259, -2.9801146124245523),
+                         (-2.8817528689466183, -2.991642782797291)), sample_time=0.1, v_max=0.5, w_max=0.45)
+    sol = solve_gains(p)
+    assert sol.status == "w_bound"
+    # SLSQP's point of the issue (f = 1.7507867461613), and the best of a fine grid made exactly feasible.
+    assert sol.objective <= 1.7507867461614 + 1e-12
+    grid = grid_competitor(p, 200001)
+    assert sol.objective <= grid[0] + 1e-12
+    assert sol.kv == pytest.approx(0.9205565, abs=2e-7)
+    check_solution(p, sol)
 
 
 def test_exact_never_worse_than_trust_constr():

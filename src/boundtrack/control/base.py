@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, Union, runtime_checkable
+
+import numpy as np
 
 if TYPE_CHECKING:
     from boundtrack.core.reference import Reference
 
-Pose = tuple[float, float, float]
+#: A robot pose ``(x m, y m, theta rad)``: a tuple (or sequence) of three numbers, or a numpy array of shape
+#: (3,) or (3, 1) (simulators such as ir-sim return column states).
+Pose = Union[tuple[float, float, float], np.ndarray]
 
 
 class Status:
@@ -50,8 +54,9 @@ class Command:
 class Controller(Protocol):
     """A tracker called once per sample.
 
-    ``step(pose, reference, n)`` gets the robot pose ``(x m, y m, theta rad)`` at sample n and the reference
-    (whose sample time must equal the controller's); it returns the :class:`Command` for that sample.
+    ``step(pose, reference, n)`` gets the robot pose ``(x m, y m, theta rad)`` at sample n (see :data:`Pose`)
+    and the reference (whose sample time must equal the controller's); it returns the :class:`Command` for that
+    sample. It is the only call a simulator or a robot's loop makes: there is no private fast path.
     ``reset()`` forgets internal state (previous heading, warm starts) before a new run.
     """
 
@@ -64,13 +69,31 @@ class Controller(Protocol):
 
 
 def check_pose(pose: Pose) -> tuple[float, float, float]:
-    """``pose`` as three finite floats, or ``ValueError``."""
+    """``pose`` as three finite floats, or a one-line ``ValueError`` naming ``pose``.
+
+    Accepts a sequence of three numbers, or a numpy array of shape (3,) or (3, 1); refuses anything else.
+    A tuple of three finite floats (the simulator's state) is returned as it is, at the cost of a type check.
+    """
+    if type(pose) is tuple and len(pose) == 3:
+        x, y, th = pose
+        if type(x) is float and type(y) is float and type(th) is float and math.isfinite(x + y + th):
+            return pose  # type: ignore[return-value]
+    if isinstance(pose, np.ndarray):
+        if pose.shape not in ((3,), (3, 1)):
+            raise ValueError(f"pose: expected shape (3,) or (3, 1), got an array of shape {pose.shape}")
+        if not np.issubdtype(pose.dtype, np.number) or np.iscomplexobj(pose):
+            raise ValueError(f"pose: expected real numbers, got an array of dtype {pose.dtype}")
+        values: Any = pose.reshape(3).tolist()
+    elif isinstance(pose, (str, bytes)):
+        raise ValueError(f"pose: expected (x, y, theta), got {pose!r}")
+    else:
+        values = pose
     try:
-        x, y, th = (float(p) for p in pose)
+        x, y, th = (float(p) for p in values)
     except (TypeError, ValueError):
         raise ValueError(f"pose: expected (x, y, theta), got {pose!r}") from None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
-        raise ValueError(f"pose: must be finite, got {pose!r}")
+        raise ValueError(f"pose: must be finite, got {(x, y, th)!r}")
     return x, y, th
 
 

@@ -9,28 +9,13 @@ from boundtrack.core.reference import Reference
 from boundtrack.solvers import METHODS, exact, solve_gains
 
 
-class _LawController:
-    """What both forms of the law share: the previous th_ez (for ``previous``) and the checked ``step``."""
-
-    sample_time: float
-    _th_prev: float | None = None
-
-    def reset(self) -> None:
-        self._th_prev = None
-
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
-        """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
-        check_reference(reference, self.sample_time)
-        x, y, th = check_pose(pose)
-        (x0, y0), (x1, y1), (x2, y2) = reference.window(n)
-        return self.step_raw(x, y, th, x0, y0, x1, y1, x2, y2)
-
-    def step_raw(self, x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float,
-                 x2: float, y2: float) -> Command:
-        raise NotImplementedError
+def _check_lookahead(heading_lookahead: str) -> str:
+    if heading_lookahead not in LOOKAHEADS:
+        raise ValueError(f"heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {heading_lookahead!r}")
+    return heading_lookahead
 
 
-class ConstrainedController(_LawController):
+class ConstrainedController:
     """Eq. 11 with ``(kv, kw)`` re-chosen at every sample by the NLP of Section 3.2 (SPEC §3).
 
     Parameters
@@ -42,7 +27,8 @@ class ConstrainedController(_LawController):
     method : ``exact`` (default), ``slsqp`` or ``trust-constr``.
     keep_curvature : on an infeasible sample, scale V by W's saturation factor (keeps the curvature).
 
-    ``step`` sends a command inside the bounds at every sample, whatever the state.
+    ``step`` sends a command inside the bounds at every sample, whatever the state. The constructor calls
+    :meth:`warmup`, so the first ``step`` of a control loop is as fast as the others.
     """
 
     def __init__(
@@ -50,41 +36,53 @@ class ConstrainedController(_LawController):
         heading_lookahead: str = "predict", method: str = "exact", keep_curvature: bool = False,
         name: str = "boundtrack",
     ) -> None:
-        if heading_lookahead not in LOOKAHEADS:
-            raise ValueError(f"heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {heading_lookahead!r}")
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
         self.gains = gains
-        self.heading_lookahead = heading_lookahead
+        self.heading_lookahead = _check_lookahead(heading_lookahead)
         self.method = method
-        self.keep_curvature = keep_curvature
+        self.keep_curvature = bool(keep_curvature)
         self.name = name
+        self._th_prev: float | None = None
+        self.warmup()
+
+    def reset(self) -> None:
+        """Forget the previous sample's heading (before a new run)."""
         self._th_prev = None
 
-    def step_raw(self, x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float,
-                 x2: float, y2: float) -> Command:
-        """:meth:`step` on plain floats already checked (the simulator's hot path)."""
-        lim, g = self.limits, self.gains
+    def warmup(self) -> None:
+        """Build the exact solver's compiled kernel (compile it, or load it from numba's disk cache: ~0.5 s the
+        first time in a process, nothing afterwards) and solve one sample with this controller's settings.
+
+        Called by the constructor; the controller's state is unchanged.
+        """
         if self.method == "exact":
-            kv, kw, v, w, v_cmd, w_cmd, status, tez = exact.solve(
-                x, y, th, x0, y0, x1, y1, x2, y2, self.sample_time, lim.v_max, lim.w_max,
-                g.kv_min, g.kw_min, g.kv_max, g.kw_max, self.heading_lookahead, self._th_prev,
-                self.keep_curvature)
-        else:
-            sol = solve_gains(GainProblem(
-                pose=(x, y, th), ref=((x0, y0), (x1, y1), (x2, y2)), sample_time=self.sample_time,
-                v_max=lim.v_max, w_max=lim.w_max, kv_min=g.kv_min, kw_min=g.kw_min, kv_max=g.kv_max,
-                kw_max=g.kw_max, heading_lookahead=self.heading_lookahead, th_ez_prev=self._th_prev),
-                self.method)
-            kv, kw, v, w, v_cmd, w_cmd, status, tez = (sol.kv, sol.kw, sol.v, sol.w, sol.v_cmd, sol.w_cmd,
-                                                       sol.status, sol.th_ez)
-        self._th_prev = tez
-        return Command(v, w, v_cmd, w_cmd, kv, kw, status)
+            exact.warmup()
+        lim = self.limits
+        step = 0.5 * self.sample_time * lim.v_max
+        self._solve((0.0, 0.0, 0.0), ((step, 0.0), (2.0 * step, 0.0), (3.0 * step, 0.0)), None)
+
+    def _solve(self, pose: tuple[float, float, float],
+               window: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
+               th_prev: float | None):
+        lim, g = self.limits, self.gains
+        problem = GainProblem(
+            pose=pose, ref=window, sample_time=self.sample_time, v_max=lim.v_max, w_max=lim.w_max,
+            kv_min=g.kv_min, kw_min=g.kw_min, kv_max=g.kv_max, kw_max=g.kw_max,
+            heading_lookahead=self.heading_lookahead, th_ez_prev=th_prev)
+        return solve_gains(problem, self.method, keep_curvature=self.keep_curvature)
+
+    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+        """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        check_reference(reference, self.sample_time)
+        sol = self._solve(check_pose(pose), reference.window(n), self._th_prev)
+        self._th_prev = sol.th_ez
+        return Command(sol.v, sol.w, sol.v_cmd, sol.w_cmd, sol.kv, sol.kw, sol.status)
 
 
-class FixedGainController(_LawController):
+class FixedGainController:
     """The original controller of refs [1], [6] (Section 4.4): Eq. 11 with fixed ``kv``, ``kw``.
 
     The paper does not give its gains; ``kv = kw = 0.94`` reproduces Table I best (SPEC §2). With
@@ -96,18 +94,23 @@ class FixedGainController(_LawController):
         self, sample_time: float, *, kv: float = 0.94, kw: float = 0.94, limits: Limits | None = None,
         heading_lookahead: str = "predict", name: str = "fixed-gain",
     ) -> None:
-        if heading_lookahead not in LOOKAHEADS:
-            raise ValueError(f"heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {heading_lookahead!r}")
         GainBounds(kv_min=kv, kw_min=kw)  # validates 0 <= k <= 1
         self.sample_time = check_positive("sample_time", sample_time)
         self.kv, self.kw = float(kv), float(kw)
         self.limits = limits
-        self.heading_lookahead = heading_lookahead
+        self.heading_lookahead = _check_lookahead(heading_lookahead)
         self.name = name
+        self._th_prev: float | None = None
+
+    def reset(self) -> None:
+        """Forget the previous sample's heading (before a new run)."""
         self._th_prev = None
 
-    def step_raw(self, x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float,
-                 x2: float, y2: float) -> Command:
+    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+        """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        check_reference(reference, self.sample_time)
+        x, y, th = check_pose(pose)
+        (x0, y0), (x1, y1), (x2, y2) = reference.window(n)
         mode = self.heading_lookahead
         if mode == "previous" and self._th_prev is None:
             mode = "same"

@@ -14,17 +14,16 @@ Notation (SPEC §1-2), with ``s = 1 - kv`` and ``q = 1 - kw``::
 * ``previous``: causal, ``a = wrap(th_ez - th_ez_prev)``, ``b = wrap(th_ez_prev - th)``.
 * ``same``: ``a = 0``, ``b = wrap(th_ez - th)``, a pure P law (ablation only).
 
-The scalar functions here are written on plain floats because they run once per sample in a control loop;
-:func:`angular_terms_array` is the vectorised twin used by the 1-D search of the exact solver.
+The scalar functions here are written on plain floats because they run once per sample in a control loop.
+The exact solver (:mod:`boundtrack.solvers.exact`) compiles its own copy of :func:`angular_terms` into its numba
+kernel (numba's disk cache only notices edits to the kernel's own file), and is tested to agree bit for bit.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
-
-import numpy as np
+from typing import Any, Literal
 
 from boundtrack.core.angles import TWO_PI
 from boundtrack.core.params import GainBounds, check_finite, check_positive
@@ -68,34 +67,9 @@ def angular_terms(
     return a, b, r, tez
 
 
-def angular_terms_array(
-    s: np.ndarray, x: float, y: float, th: float,
-    x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
-    mode: str, th_prev: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised :func:`angular_terms` over ``s (M,)``; returns ``(a (M,), b (M,))``."""
-    dx = (x1 - x0) + s * (x0 - x)
-    dy = (y1 - y0) + s * (y0 - y)
-    r = np.hypot(dx, dy)
-    tez = np.where(r >= DELTA_EPS, np.arctan2(dy, dx), th)
-    if mode == "predict":
-        ux = (x2 - x1) + s * (x1 - (x + r * math.cos(th)))
-        uy = (y2 - y1) + s * (y1 - (y + r * math.sin(th)))
-        tez1 = np.where(np.hypot(ux, uy) >= DELTA_EPS, np.arctan2(uy, ux), tez)
-        a = np.mod(tez1 - tez + _PI, TWO_PI) - _PI
-        b = np.mod(tez - th + _PI, TWO_PI) - _PI
-    elif mode == "previous":
-        a = np.mod(tez - th_prev + _PI, TWO_PI) - _PI
-        b = np.full_like(s, (th_prev - th + _PI) % TWO_PI - _PI)
-    else:
-        a = np.zeros_like(s)
-        b = np.mod(tez - th + _PI, TWO_PI) - _PI
-    return a, b
-
-
-def _point(name: str, p: object) -> tuple[float, float]:
+def _point(name: str, p: Any) -> tuple[float, float]:
     try:
-        px, py = p  # type: ignore[misc]
+        px, py = p
     except (TypeError, ValueError):
         raise ValueError(f"{name}: expected a point (x, y), got {p!r}") from None
     return check_finite(f"{name}.x", px), check_finite(f"{name}.y", py)
@@ -131,6 +105,41 @@ class GainProblem:
     th_ez_prev: float | None = None
 
     def __post_init__(self) -> None:
+        # Fast path (one sample of a control loop): plain, finite, in-range values are only normalised to
+        # floats; anything else goes through _validate, which names the field that is wrong.
+        try:
+            x, y, th = self.pose
+            (x0, y0), (x1, y1), (x2, y2) = self.ref
+            pose = (float(x), float(y), float(th))
+            ref = ((float(x0), float(y0)), (float(x1), float(y1)), (float(x2), float(y2)))
+            t0, vm, wm = float(self.sample_time), float(self.v_max), float(self.w_max)
+            kv0, kw0, kv1, kw1 = float(self.kv_min), float(self.kw_min), float(self.kv_max), float(self.kw_max)
+            prev = self.th_ez_prev
+            ok = (math.isfinite(pose[0] + pose[1] + pose[2] + ref[0][0] + ref[0][1] + ref[1][0] + ref[1][1]
+                                + ref[2][0] + ref[2][1])
+                  and 0.0 < t0 < math.inf and 0.0 < vm < math.inf and 0.0 < wm < math.inf
+                  and 0.0 <= kv0 <= kv1 <= 1.0 and 0.0 <= kw0 <= kw1 <= 1.0
+                  and self.heading_lookahead in LOOKAHEADS
+                  and (prev is None or math.isfinite(prev := float(prev))))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            self._validate()
+            return
+        setattr_ = object.__setattr__
+        setattr_(self, "pose", pose)
+        setattr_(self, "ref", ref)
+        setattr_(self, "sample_time", t0)
+        setattr_(self, "v_max", vm)
+        setattr_(self, "w_max", wm)
+        setattr_(self, "kv_min", kv0)
+        setattr_(self, "kw_min", kw0)
+        setattr_(self, "kv_max", kv1)
+        setattr_(self, "kw_max", kw1)
+        setattr_(self, "th_ez_prev", prev)
+
+    def _validate(self) -> None:
+        """Check every field, raising ``ValueError`` naming the first one that is wrong; normalise to floats."""
         try:
             x, y, th = self.pose
         except (TypeError, ValueError):
@@ -155,10 +164,11 @@ class GainProblem:
             object.__setattr__(self, "th_ez_prev", check_finite("th_ez_prev", self.th_ez_prev))
 
     @property
-    def flat(self) -> tuple[float, ...]:
+    def flat(self) -> tuple[float, float, float, float, float, float, float, float, float]:
         """``(x, y, th, x0, y0, x1, y1, x2, y2)`` as plain floats."""
+        x, y, th = self.pose
         (x0, y0), (x1, y1), (x2, y2) = self.ref
-        return (*self.pose, x0, y0, x1, y1, x2, y2)
+        return x, y, th, x0, y0, x1, y1, x2, y2
 
     def _prev(self, s: float) -> float:
         if self.th_ez_prev is not None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,6 +33,7 @@ class Reference:
     theta: np.ndarray
     v: np.ndarray
     w: np.ndarray
+    _points: list[Point] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         check_positive("sample_time", self.sample_time)
@@ -48,6 +49,8 @@ class Reference:
         for name in ("t", "xy", "theta", "v", "w"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"{name}: reference contains NaN or inf")
+        # pd(n) as plain floats, for point() and window(), which a control loop calls at every sample.
+        object.__setattr__(self, "_points", [(x, y) for x, y in self.xy.tolist()])
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -59,10 +62,9 @@ class Reference:
 
     def point(self, n: int) -> Point:
         """``pd(n)``; beyond the last sample the last step is extrapolated linearly (SPEC §2)."""
-        last = len(self) - 1
+        last = len(self._points) - 1
         if n <= last:
-            x, y = self.xy[n]
-            return float(x), float(y)
+            return self._points[n]
         k = n - last
         x1, y1 = self.xy[last]
         x0, y0 = self.xy[last - 1]

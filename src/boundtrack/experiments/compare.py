@@ -33,7 +33,7 @@ import numpy as np
 
 from boundtrack.baselines import CONTROLLERS, make_controller
 from boundtrack.baselines.registry import DESCRIPTIONS
-from boundtrack.control.base import Command, Controller, Pose, Status
+from boundtrack.control.base import Pose, Status
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference, from_velocities
 from boundtrack.io.atomic import staged_dir, write_json, write_text
@@ -247,22 +247,6 @@ def select_scenarios(names: Sequence[str] | None, catalogue: Mapping[str, Compar
 
 
 # --- running -----------------------------------------------------------------------------------------------
-class _ProtocolOnly:
-    """Hides a controller's ``step_raw`` fast path, so that every controller is timed through the same
-    :meth:`Controller.step` call (reference look-up and input checks included) - a like-for-like measure."""
-
-    def __init__(self, inner: Controller) -> None:
-        self._inner = inner
-        self.name = inner.name
-        self.sample_time = inner.sample_time
-
-    def reset(self) -> None:
-        self._inner.reset()
-
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
-        return self._inner.step(pose, reference, n)
-
-
 def _disturbance(name: str) -> ProportionalToReference | None:
     return ProportionalToReference() if name == "eq26" else None
 
@@ -275,7 +259,7 @@ def run_one(scenario: CompareScenario, controller: str, plant: str, disturbance:
     bounds (relative tolerance 1e-9); ``saturated`` the samples whose status is in :data:`SATURATING`.
     """
     t0 = scenario.reference.sample_time
-    ctl = _ProtocolOnly(make_controller(controller, scenario.limits, t0, **dict(params or {})))
+    ctl = make_controller(controller, scenario.limits, t0, **dict(params or {}))
     run = simulate(ctl, make_plant(plant, t0), scenario.reference, scenario.start,
                    disturbance=_disturbance(disturbance), name=f"{scenario.name}/{controller}/{plant}/{disturbance}")
     lim = scenario.limits

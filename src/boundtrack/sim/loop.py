@@ -58,37 +58,26 @@ def simulate(
     if n_steps < 1:
         raise ValueError(f"steps: must be >= 1, got {n_steps}")
     controller.reset()
-    pts = reference.xy.tolist()
-    last = len(pts) - 1
-    ext = [pts[-1][0] - pts[-2][0], pts[-1][1] - pts[-2][1]]
-
-    def point(k: int) -> list[float]:
-        if k <= last:
-            return pts[k]
-        j = k - last
-        return [pts[-1][0] + j * ext[0], pts[-1][1] + j * ext[1]]
-
-    fast = getattr(controller, "step_raw", None)
+    last = len(reference) - 1
+    point = reference.point
+    ctrl_step = controller.step
     state = plant.initial(start)
     rows = np.empty((n_steps, 14))
     status: list[str] = []
     clock = time.perf_counter
     step = plant.step
     for n in range(n_steps):
-        x, y, th = state[0], state[1], state[2]
-        p0, p1, p2 = point(n), point(n + 1), point(n + 2)
+        pose = (state[0], state[1], state[2])
         tic = clock()
-        if fast is not None:
-            cmd = fast(x, y, th, p0[0], p0[1], p1[0], p1[1], p2[0], p2[1])
-        else:
-            cmd = controller.step((x, y, th), reference, n)
+        cmd = ctrl_step(pose, reference, n)
         toc = clock()
+        xr, yr = point(n)
         va, wa = cmd.v, cmd.w
         if disturbance is not None:
             va, wa = disturbance.apply(n, va, wa, reference)
         if actuator is not None:
             va, wa = actuator.apply(va, wa)
-        rows[n] = (x, y, th, p0[0], p0[1], cmd.v_cmd, cmd.w_cmd, cmd.v, cmd.w, va, wa, cmd.kv, cmd.kw,
+        rows[n] = (pose[0], pose[1], pose[2], xr, yr, cmd.v_cmd, cmd.w_cmd, cmd.v, cmd.w, va, wa, cmd.kv, cmd.kw,
                    (toc - tic) * 1e6)
         status.append(cmd.status)
         state = step(state, va, wa)

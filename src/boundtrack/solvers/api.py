@@ -12,40 +12,16 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 
 from boundtrack.core.law import GainProblem
 from boundtrack.solvers import exact
+from boundtrack.solvers.result import GainSolution
 
 METHODS: tuple[str, ...] = ("exact", "slsqp", "trust-constr")
 
 _FEAS_TOL = 1e-7
-
-
-@dataclass(frozen=True, slots=True)
-class GainSolution:
-    """Gains chosen at one sample and the commands they give.
-
-    ``v, w`` (m/s, rad/s): what is sent, always inside the bounds. ``v_cmd, w_cmd``: the law's output for
-    ``kv, kw`` before saturation. ``status``: ``interior | v_bound | w_bound | infeasible_w | infeasible_v``.
-    ``th_ez``: the heading of Eq. 10 at ``kv`` (rad). ``objective``: ``kv^2 + kw^2`` (Eq. 25).
-    """
-
-    kv: float
-    kw: float
-    v: float
-    w: float
-    v_cmd: float
-    w_cmd: float
-    status: str
-    th_ez: float
-    method: str
-
-    @property
-    def objective(self) -> float:
-        return self.kv * self.kv + self.kw * self.kw
 
 
 def solve_gains(problem: GainProblem, method: str = "exact", *, keep_curvature: bool = False) -> GainSolution:
@@ -54,10 +30,7 @@ def solve_gains(problem: GainProblem, method: str = "exact", *, keep_curvature: 
     ``keep_curvature``: on an infeasible sample, scale V by the same factor as the saturated W.
     """
     if method == "exact":
-        p = problem
-        r = exact.solve(*p.flat, p.sample_time, p.v_max, p.w_max, p.kv_min, p.kw_min, p.kv_max, p.kw_max,
-                        p.heading_lookahead, p.th_ez_prev, keep_curvature)
-        return GainSolution(*r, method="exact")
+        return exact.solve(problem, keep_curvature=keep_curvature)
     if method in ("slsqp", "trust-constr"):
         return _scipy(problem, method)
     raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")

@@ -1,143 +1,268 @@
-"""Exact solver of the gain NLP of Section 3.2 (SPEC §3), exploiting its structure.
+"""Exact solver of the gain NLP of Section 3.2 (SPEC §3): the global optimum, by the problem's structure.
 
-With ``s = 1 - kv`` and ``q = 1 - kw`` the problem is: maximise-ish ``-( (1-s)^2 + (1-q)^2 )`` subject to
+The problem
+-----------
+With ``s = 1 - kv`` and ``q = 1 - kw`` (Eqs. 10-11, 23-25)::
 
-* ``|d + s e|^2 <= (T0 v_max)^2`` — a quadratic in s, so the V-feasible s form one interval, in closed form;
-* ``|a(s) + q b(s)| <= c = T0 w_max`` — affine in q for fixed s, so the best q, ``q*(s)``, is explicit.
+    minimise  g = (1 - s)^2 + (1 - q)^2
+    s.t.      |d + s e| <= T0 v_max              (V bound; e = pd(n) - p(n), d = pd(n+1) - pd(n))
+              |a(s) + q b(s)| <= c = T0 w_max    (W bound; a, b: :mod:`boundtrack.core.law`)
+              s in [1 - kv_max, 1 - kv_min],  q in [1 - kw_max, 1 - kw_min] = [q_lo, q_hi]
 
-The objective decreases in both s and q, so if ``q*`` at the largest V-feasible s equals its upper end, that
-pair is the global optimum (closed-form path: statuses ``interior`` and ``v_bound``). Otherwise the problem is
-one-dimensional in s over the V interval: non-smooth, possibly a union of narrow windows. :func:`search`
-samples s in one vectorised call, refines adaptively until ``a + q b`` moves less than c/2 between neighbours
-for q at both ends of its interval (so no window is crossed unseen), and then visits, right to left, every
-cell that can hold the optimum: window edges and the ends of the pieces where kw = kw_min is feasible
-(Illinois root finding to 1e-14), windows hidden inside a cell (probed from sampled near-feasible maxima), and
-smooth local minima of ``g(s) = (1-s)^2 + (1-q*(s))^2`` (safeguarded parabolic steps). A cell is skipped when
-no point in it can beat the best found, by the rigorous bound ``g >= (1 - s_right)^2 + (1 - q_hi)^2``.
+* The V bound is a quadratic in s: the V-feasible s form one interval ``[s_a, s_b]``, in closed form.
+* For fixed s the W bound is affine in q, so the best q, ``q*(s)``, is explicit (the largest feasible q).
+* g falls in both s and q. If ``q*(s_b) = q_hi``, ``(s_b, q_hi)`` is the global optimum: the **closed-form
+  path** (status ``interior`` if ``s_b`` is the box's end, else ``v_bound``). A reference faster than
+  ``v_max`` has no V-feasible s (``infeasible_v``).
+* Otherwise the problem is one-dimensional: minimise ``g(s) = (1 - s)^2 + (1 - q*(s))^2`` over the W-feasible
+  part of ``[s_a, s_b]`` (status ``w_bound``; ``infeasible_w`` if that part is empty).
 
-Compiled kernel: when numba is installed, :func:`solve` runs the same algorithm compiled
-(:mod:`boundtrack.solvers._kernel`, cached on disk, compiled or loaded at the first call); otherwise, or with
-the environment variable ``BOUNDTRACK_NO_JIT=1``, or after ``use_kernel(False)``, it runs the pure-Python
-implementation below. ``KERNEL`` tells which one runs: ``"numba"`` or ``"python"``.
+The 1-D search (:func:`_search`)
+--------------------------------
+``g`` is piecewise smooth. Its breakpoints are the **edges of the feasible windows** (``c - min_q |a + q b|``
+changes sign), the **kinks** where ``kw = kw_min`` stops being feasible (``c - |a + q_hi b|`` changes sign; on
+the side where it is feasible ``g = (1-s)^2 + const`` falls in s), and the **wrap jumps** where ``a`` or ``b``
+(wrapped angles) jump by 2 pi. Between breakpoints g is smooth. The search
+
+1. samples s (65 points), then halves every cell where ``a + q b`` moves by more than ``c / 2`` for q at either
+   end of its interval, the movement of a and b measured modulo 2 pi (so cells that hold a wrap jump are
+   refined like any other), down to cells of 1e-12: no window is crossed unseen;
+2. sweeps the cells **from right to left** and stops at the first cell where no point can beat the best found,
+   by the rigorous bound ``g >= (1 - s_right)^2 + (1 - q_hi)^2`` (the optimum is usually in the rightmost cells);
+3. in a cell that holds breakpoints, locates each: a wrap jump by bisection, a window edge or a kink by Illinois
+   root finding (regula falsi that halves the stale end), to 1e-14 in s, with a point on each side;
+4. splits the swept points (samples and breakpoint sides) into smooth pieces at the breakpoints and polishes
+   every local minimum of each piece: a sampled minimum inside a piece from its neighbours, and a minimum at
+   a piece's end (a window edge, a kink, a wrap jump, the end of the interval) when the slope there points
+   into the piece, from the end, a point 1e-6 of the way in, and the neighbour. The polish is a safeguarded
+   parabolic interpolation (Brent's method: parabolic steps, golden-section steps where the vertex is unusable)
+   to 1e-10 in s, where g is flat to O(1e-20);
+5. probes windows hidden inside a cell (a sampled local maximum of the margin within ``c`` of feasibility) by
+   maximising the margin there, and minimises g over any window found.
+
+Every breakpoint and sample is itself a candidate. Step 4 handles the minima just inside a window's edge: a
+sampled minimum at a piece's end is never taken as the answer without looking inside the last cell.
+
+Infeasible samples: no gains satisfy the W bound (a 90-degree corner) -> the smallest V-feasible kv and the kw
+that minimises |W|, then W saturated (``infeasible_w``); the reference is too fast -> the kv that needs the
+least speed, V saturated (``infeasible_v``). The command sent never leaves the bounds.
+
+One source, compiled or interpreted
+-----------------------------------
+The algorithm is written once, in this module, on plain floats, ``math`` and preallocated numpy arrays, so
+that numba compiles it (``numba.njit``, ``cache=True``: compiled once per machine, loaded from numba's disk
+cache afterwards). The helpers are plain Python functions registered with ``numba.extending.register_jitable``:
+numba compiles them into the entry point, and they stay callable from Python. The compiled entry point is built
+at the first solve (or by :func:`warmup`); its ``.py_func`` is :func:`_solve`, the same source run by the
+interpreter, which is what tests and debuggers step through. If numba cannot compile the kernel, the solver runs
+``.py_func`` (same answers, 20-100x slower) and says so once with a ``RuntimeWarning``; :func:`compiled` tells
+which path runs. See ``docs/solver.md`` for the rationale.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-import os
-import time
 import warnings
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from boundtrack.core.law import angular_terms, angular_terms_array
+from boundtrack.core.law import GainProblem
+from boundtrack.solvers.result import GainSolution
 
 INTERIOR, V_BOUND, W_BOUND = "interior", "v_bound", "w_bound"
 INFEASIBLE_W, INFEASIBLE_V = "infeasible_w", "infeasible_v"
-#: Status names by the kernel's status codes.
+#: Status names by the kernel's status codes (0..4).
 STATUSES: tuple[str, ...] = (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V)
+_S_INTERIOR, _S_V_BOUND, _S_W_BOUND, _S_INFEASIBLE_W, _S_INFEASIBLE_V = 0, 1, 2, 3, 4
 
-_GRID = 65  # first sampling of the 1-D search (one vectorised evaluation)
-_UNIT = np.linspace(0.0, 1.0, _GRID)
-_REFINE_ROUNDS = 12  # each halves the cells where a or a + q b still moves more than c/2
-_ROOT_TOL = 1e-14
-_GOLD = 0.3819660112501051
+#: Heading look-ahead modes as the kernel's int codes (SPEC §2).
+PREDICT, PREVIOUS, SAME = 0, 1, 2
+MODES: dict[str, int] = {"predict": PREDICT, "previous": PREVIOUS, "same": SAME}
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_DELTA_EPS = 1e-12  # boundtrack.core.law.DELTA_EPS: below this |Delta| the heading keeps th
+_GRID = 65  # first sampling of the 1-D search
+_REFINE_ROUNDS = 48  # each halves the cells where a + q b still moves more than c/2
+_MIN_CELL = 1e-12  # cells are not refined below this width in s
+_ROOT_TOL = 1e-14  # breakpoints are located to this width in s
+_POLISH_TOL = 1e-10  # smooth minima are polished to this bracket width in s
+_END_STEP = 1e-6  # fraction of the way into a piece where its end's slope is probed
+_GOLD = 0.3819660112501051  # (3 - sqrt 5) / 2
+
+# What a scalar evaluation returns.
+_F_MARGIN, _F_MHI, _F_COST = 0, 1, 2
 
 
-def v_interval(
-    ex: float, ey: float, dx: float, dy: float, rmax: float, s_lo: float, s_hi: float
-) -> tuple[float, float] | None:
-    """The s in [s_lo, s_hi] with ``|d + s e| <= rmax`` (closed form), or None if there is none."""
+# ---------------------------------------------------------------------------------------------------------
+# The law (Eqs. 10-11) on the packed instance
+# P = (x, y, th, x0, y0, x1, y1, x2, y2, th_prev, c, q_lo, q_hi, cos th, sin th).
+
+
+def _wrap_pi(v):
+    """``v % 2pi - pi`` (Python's float modulo) for ``v = angle + pi``, without fmod in the usual range.
+
+    Bit-identical to ``(v % _TWO_PI) - _PI``: for v in [2pi, 4pi) the remainder v - 2pi is exact (Sterbenz),
+    and for v in [-2pi, 0) Python's modulo is the rounded sum v + 2pi, as here.
+    """
+    if v >= 0.0:
+        if v < _TWO_PI:
+            m = v
+        elif v < 2.0 * _TWO_PI:
+            m = v - _TWO_PI
+        else:
+            m = v % _TWO_PI
+    elif v >= -_TWO_PI:
+        m = v + _TWO_PI
+    else:
+        m = v % _TWO_PI
+    return m - _PI
+
+
+def _far(ux, uy):
+    """``math.hypot(ux, uy) >= _DELTA_EPS``, deciding by the sum of squares away from the threshold."""
+    q = ux * ux + uy * uy
+    if q > 1.000001e-24:
+        return True
+    if q < 0.999999e-24:
+        return False
+    return math.hypot(ux, uy) >= _DELTA_EPS
+
+
+def _terms(s, P, mode):
+    """``(a, b, r, th_ez)`` at ``s``: :func:`boundtrack.core.law.angular_terms`, bit for bit, with an int mode."""
+    x, y, th, x0, y0, x1, y1, x2, y2, th_prev = P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9]
+    dx = (x1 - x0) + s * (x0 - x)
+    dy = (y1 - y0) + s * (y0 - y)
+    r = math.hypot(dx, dy)
+    tez = math.atan2(dy, dx) if r >= _DELTA_EPS else th
+    if mode == PREDICT:
+        px = x + r * P[13]
+        py = y + r * P[14]
+        ux = (x2 - x1) + s * (x1 - px)
+        uy = (y2 - y1) + s * (y1 - py)
+        tez1 = math.atan2(uy, ux) if _far(ux, uy) else tez
+        a = _wrap_pi(tez1 - tez + _PI)
+        b = _wrap_pi(tez - th + _PI)
+    elif mode == PREVIOUS:
+        a = _wrap_pi(tez - th_prev + _PI)
+        b = _wrap_pi(th_prev - th + _PI)
+    else:
+        a = 0.0
+        b = _wrap_pi(tez - th + _PI)
+    return a, b, r, tez
+
+
+def _v_interval(ex, ey, dx, dy, rmax, s_lo, s_hi):
+    """The s in [s_lo, s_hi] with ``|d + s e| <= rmax`` (closed form): ``(nonempty, lo, hi)``."""
     a2 = ex * ex + ey * ey
     b1 = dx * ex + dy * ey
     c0 = dx * dx + dy * dy - rmax * rmax
     if a2 <= 1e-300:
-        return (s_lo, s_hi) if c0 <= 0.0 else None
+        return c0 <= 0.0, s_lo, s_hi
     disc = b1 * b1 - a2 * c0
     if disc < 0.0:
-        return None
+        return False, s_lo, s_hi
     qq = -(b1 + math.copysign(math.sqrt(disc), b1))
     if qq == 0.0:
-        r1 = r2 = 0.0
+        r1 = 0.0
+        r2 = 0.0
     else:
-        r1, r2 = qq / a2, c0 / qq
-    lo, hi = (r1, r2) if r1 <= r2 else (r2, r1)
-    lo, hi = max(lo, s_lo), min(hi, s_hi)
-    return (lo, hi) if lo <= hi else None
+        r1 = qq / a2
+        r2 = c0 / qq
+    if r1 <= r2:
+        lo, hi = r1, r2
+    else:
+        lo, hi = r2, r1
+    lo = max(lo, s_lo)
+    hi = min(hi, s_hi)
+    return lo <= hi, lo, hi
 
 
-def best_q(a: float, b: float, c: float, q_lo: float, q_hi: float) -> float | None:
-    """Largest q in [q_lo, q_hi] with ``|a + q b| <= c``, or None if no q satisfies it."""
+def _best_q(a, b, c, q_lo, q_hi):
+    """Largest q in [q_lo, q_hi] with ``|a + q b| <= c``: ``(exists, q)``.
+
+    The 1e-12 slack absorbs the rounding of the divisions at a window edge found by root finding on
+    ``|a + q b| <= c`` itself; the command sent is clamped into the bounds in any case.
+    """
     if b == 0.0:
-        return q_hi if abs(a) <= c else None
+        return abs(a) <= c, q_hi
     if b > 0.0:
-        lo, hi = (-c - a) / b, (c - a) / b
+        lo = (-c - a) / b
+        hi = (c - a) / b
     else:
-        lo, hi = (c - a) / b, (-c - a) / b
+        lo = (c - a) / b
+        hi = (-c - a) / b
     lo = max(lo, q_lo)
     hi = min(hi, q_hi)
-    # The slack absorbs the rounding of the divisions at a boundary point found by root finding on
-    # |a + q b| <= c itself; the command sent is clamped into the bounds in any case.
-    return (hi if hi >= q_lo else q_lo) if lo <= hi + 1e-12 else None
+    return lo <= hi + 1e-12, (hi if hi >= q_lo else q_lo)
 
 
-def least_w_q(a: float, b: float, q_lo: float, q_hi: float) -> float:
+def _least_w_q(a, b, q_lo, q_hi):
     """The q in [q_lo, q_hi] that minimises ``|a + q b|`` (the fallback of infeasible samples)."""
     if b == 0.0:
         return q_hi
     return min(max(-a / b, q_lo), q_hi)
 
 
-class _Problem:
-    """Plain-float view of one instance for the 1-D search."""
-
-    __slots__ = ("args", "mode", "th_prev", "c", "q_lo", "q_hi")
-
-    def __init__(self, args: tuple[float, ...], mode: str, th_prev: float, c: float, q_lo: float, q_hi: float):
-        self.args, self.mode, self.th_prev, self.c, self.q_lo, self.q_hi = args, mode, th_prev, c, q_lo, q_hi
-
-    def margin(self, s: float) -> float:
-        """``c - min_q |a + q b|``: >= 0 where some q satisfies the W bound at s."""
-        a, b, _, _ = angular_terms(s, *self.args, self.mode, self.th_prev)
-        e0, e1 = a + self.q_lo * b, a + self.q_hi * b
-        lo, hi = (e0, e1) if e0 <= e1 else (e1, e0)
-        dist = lo if lo > 0.0 else (-hi if hi < 0.0 else 0.0)
-        return self.c - dist
-
-    def margin_hi(self, s: float) -> float:
-        """``c - |a + q_hi b|``: >= 0 where the smallest gain kw = kw_min satisfies the W bound at s."""
-        a, b, _, _ = angular_terms(s, *self.args, self.mode, self.th_prev)
-        return self.c - abs(a + self.q_hi * b)
-
-    def cost(self, s: float) -> float:
-        """``g(s) = (1-s)^2 + (1-q*(s))^2``, inf where the W bound cannot hold."""
-        a, b, _, _ = angular_terms(s, *self.args, self.mode, self.th_prev)
-        q = best_q(a, b, self.c, self.q_lo, self.q_hi)
-        return math.inf if q is None else (1.0 - s) ** 2 + (1.0 - q) ** 2
-
-    def q_of(self, s: float) -> float | None:
-        a, b, _, _ = angular_terms(s, *self.args, self.mode, self.th_prev)
-        return best_q(a, b, self.c, self.q_lo, self.q_hi)
-
-    def sample(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return angular_terms_array(s, *self.args, self.mode, self.th_prev)
+def _margin_ab(a, b, c, q_lo, q_hi):
+    """``c - min_q |a + q b|``: >= 0 where some q satisfies the W bound."""
+    e0 = a + q_lo * b
+    e1 = a + q_hi * b
+    if e0 <= e1:
+        lo, hi = e0, e1
+    else:
+        lo, hi = e1, e0
+    dist = lo if lo > 0.0 else (-hi if hi < 0.0 else 0.0)
+    return c - dist
 
 
-def _root(f, s_in: float, f_in: float, s_out: float, f_out: float) -> float:
-    """Feasible point within ~1e-13 of the boundary between ``f(s_in) >= 0`` and ``f(s_out) < 0``.
+def _cost_ab(s, a, b, c, q_lo, q_hi):
+    """``g(s) = (1-s)^2 + (1-q*(s))^2``, inf where the W bound cannot hold."""
+    ok, q = _best_q(a, b, c, q_lo, q_hi)
+    return (1.0 - s) ** 2 + (1.0 - q) ** 2 if ok else math.inf
 
-    Illinois (regula falsi that halves the stale end's value), bisection when a step leaves the bracket; the
-    returned end is always one where ``f >= 0``. ``f_in``, ``f_out`` are the known values at the ends.
+
+def _feval(which, s, P, mode):
+    """The margin (``_F_MARGIN``), the kw_min margin ``c - |a + q_hi b|`` (``_F_MHI``) or g (``_F_COST``) at s."""
+    a, b, _, _ = _terms(s, P, mode)
+    c, q_lo, q_hi = P[10], P[11], P[12]
+    if which == _F_COST:
+        return _cost_ab(s, a, b, c, q_lo, q_hi)
+    if which == _F_MARGIN:
+        return _margin_ab(a, b, c, q_lo, q_hi)
+    return c - abs(a + q_hi * b)
+
+
+def _values_at(s, P, mode):
+    """``(a, b, margin, margin_hi, g)`` at s, from one evaluation of the law."""
+    a, b, _, _ = _terms(s, P, mode)
+    c, q_lo, q_hi = P[10], P[11], P[12]
+    return a, b, _margin_ab(a, b, c, q_lo, q_hi), c - abs(a + q_hi * b), _cost_ab(s, a, b, c, q_lo, q_hi)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# One-dimensional tools
+
+
+def _root(which, P, mode, s_in, f_in, s_out, f_out):
+    """``(x_in, x_out)`` within 1e-14 of the sign change of ``_feval(which)``, ``f(x_in) >= 0 > f(x_out)``.
+
+    Illinois (regula falsi that halves the stale end's value), bisection when a step leaves the bracket.
+    ``f_in >= 0 > f_out`` are the known values at the ends.
     """
     side = 0
-    for _ in range(80):
+    for _ in range(100):
         w = s_out - s_in
         if abs(w) <= _ROOT_TOL:
             break
         t = s_in - f_in * w / (f_out - f_in) if f_out != f_in else s_in + 0.5 * w
         if not 0.0 < (t - s_in) / w < 1.0:
             t = s_in + 0.5 * w
-        ft = f(t)
+        ft = _feval(which, t, P, mode)
         if ft >= 0.0:
             s_in, f_in = t, ft
             if side == 1:
@@ -148,47 +273,61 @@ def _root(f, s_in: float, f_in: float, s_out: float, f_out: float) -> float:
             if side == -1:
                 f_in *= 0.5
             side = -1
-    return s_in
+    return s_in, s_out
 
 
-def _golden_max(f, lo: float, hi: float, iters: int) -> tuple[float, float]:
-    """Golden-section search for a maximum of ``f`` on [lo, hi]; returns (s, f(s)) of the best point seen."""
-    x1 = lo + _GOLD * (hi - lo)
-    x2 = hi - _GOLD * (hi - lo)
-    f1, f2 = f(x1), f(x2)
-    best = (x1, f1) if f1 >= f2 else (x2, f2)
-    for _ in range(iters):
-        if f1 >= f2:
-            hi, x2, f2 = x2, x1, f1
-            x1 = lo + _GOLD * (hi - lo)
-            f1 = f(x1)
-        else:
-            lo, x1, f1 = x1, x2, f2
-            x2 = hi - _GOLD * (hi - lo)
-            f2 = f(x2)
-        if f1 > best[1]:
-            best = (x1, f1)
-        if f2 > best[1]:
-            best = (x2, f2)
-    return best
+def _jump(angle_b, P, mode, s_l, v_l, s_r):
+    """``(lo, hi)`` within 1e-14 of the wrap jump of a (or b if ``angle_b``) in ``[s_l, s_r]``, by bisection.
 
-
-def _polish_min(f, x0: float, f0: float, x1: float, f1: float, x2: float, f2: float, *, xtol: float = 1e-10,
-                stop: float = -math.inf) -> tuple[float, float]:
-    """Minimise ``f`` from a bracket ``x0 < x1 < x2`` with ``f1 <= f0, f2`` (values known).
-
-    Safeguarded parabolic steps (golden steps where the vertex is unusable), as Brent's method; ends when a
-    step is below ``xtol``, the bracket is, or ``f <= stop``. Returns the best (x, f(x)) seen.
+    The angle is near +-pi on both sides of the jump (cells are refined until it moves little): a side is
+    told by the angle's sign, ``v_l`` being the value at ``s_l``.
     """
-    for _ in range(40):
+    left_pos = v_l >= 0.0
+    for _ in range(200):
+        if s_r - s_l <= _ROOT_TOL:
+            break
+        mid = 0.5 * (s_l + s_r)
+        if mid <= s_l or mid >= s_r:
+            break
+        a, b, _, _ = _terms(mid, P, mode)
+        v = b if angle_b else a
+        if (v >= 0.0) == left_pos:
+            s_l = mid
+        else:
+            s_r = mid
+    return s_l, s_r
+
+
+def _vertex(x0, f0, x1, f1, x2, f2):
+    """Abscissa of the vertex of the parabola through three points, NaN if it opens downwards."""
+    if not x0 < x1 < x2:
+        return math.nan
+    d1 = (f1 - f0) / (x1 - x0)
+    d2 = (f2 - f1) / (x2 - x1)
+    curv = (d2 - d1) / (x2 - x0)
+    if not curv > 0.0:
+        return math.nan
+    return 0.5 * (x0 + x1) - d1 / (2.0 * curv)
+
+
+def _polish(which, sign, P, mode, x0, f0, x1, f1, x2, f2, xtol, stop):
+    """Minimise ``sign * _feval(which)`` from a bracket ``x0 < x1 < x2`` with ``f1 <= f0, f2`` (values known).
+
+    Safeguarded parabolic interpolation, as Brent's method: the vertex of the parabola through the bracket when
+    it is usable, a golden-section step into the larger side otherwise. Ends when the bracket is below
+    ``xtol``, the vertex is where we are, or ``f <= stop``. Returns the best ``(x, f)`` seen.
+    """
+    for _ in range(60):
         if x2 - x0 <= xtol or f1 <= stop:
             break
-        xv = _vertex(x0, f0, x1, f1, x2, f2) if math.isfinite(f0) and math.isfinite(f2) else None
-        if xv is None or not x0 < xv < x2 or abs(xv - x1) < 0.5 * xtol:
-            if xv is not None and abs(xv - x1) < 0.5 * xtol and math.isfinite(f0) and math.isfinite(f2):
+        ends = math.isfinite(f0) and math.isfinite(f2)
+        xv = _vertex(x0, f0, x1, f1, x2, f2) if ends else math.nan
+        none = math.isnan(xv)
+        if none or not x0 < xv < x2 or abs(xv - x1) < 0.5 * xtol:
+            if not none and abs(xv - x1) < 0.5 * xtol and ends:
                 break  # converged: the parabola's vertex is where we already are
             xv = x1 + _GOLD * (x2 - x1) if x2 - x1 > x1 - x0 else x1 - _GOLD * (x1 - x0)
-        fv = f(xv)
+        fv = sign * _feval(which, xv, P, mode)
         if fv < f1:
             if xv < x1:
                 x2, f2 = x1, f1
@@ -202,348 +341,429 @@ def _polish_min(f, x0: float, f0: float, x1: float, f1: float, x2: float, f2: fl
     return x1, f1
 
 
-def _vertex(x0: float, f0: float, x1: float, f1: float, x2: float, f2: float) -> float | None:
-    """Abscissa of the vertex of the parabola through three points, or None if it opens downwards."""
-    if not x0 < x1 < x2:
-        return None
-    d1 = (f1 - f0) / (x1 - x0)
-    d2 = (f2 - f1) / (x2 - x1)
-    curv = (d2 - d1) / (x2 - x0)
-    if not curv > 0.0:
-        return None
-    return 0.5 * (x0 + x1) - d1 / (2.0 * curv)
+def _end_min(P, mode, xe, ge, xn, gn):
+    """Least g on the piece between its end ``xe`` and the neighbour ``xn`` (``ge <= gn``, both finite).
 
-
-def _samples(p: _Problem, s_lo: float, s_hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sample s on [s_lo, s_hi], refined where the W endpoints move more than c/2 between neighbours."""
-    s = s_lo + (s_hi - s_lo) * _UNIT
-    a, b = p.sample(s)
-    tol = 0.5 * p.c
-    q_lo, q_hi = p.q_lo, p.q_hi
-    for rnd in range(_REFINE_ROUNDS):
-        da = np.diff(a)
-        db = np.diff(b)
-        move = np.abs(da + q_lo * db)
-        np.maximum(move, np.abs(da + q_hi * db), out=move)
-        jump = move > tol
-        if not jump.any():
-            break
-        # A jump of a or b by ~2pi is the wrap at +-pi, a true discontinuity that refinement cannot
-        # resolve: the root tasks bracket it instead.
-        jump &= (np.abs(da) < np.pi) & (np.abs(db) < np.pi)
-        if rnd:
-            jump &= np.diff(s) > 1e-12
-        if not jump.any():
-            break
-        idx = np.flatnonzero(jump)
-        mid = 0.5 * (s[idx] + s[idx + 1])
-        am, bm = p.sample(mid)
-        s = np.insert(s, idx + 1, mid)
-        a = np.insert(a, idx + 1, am)
-        b = np.insert(b, idx + 1, bm)
-    return s, a, b
-
-
-def _hidden_pieces(f, s: list[float], val: list[float], cells: list[int]) -> list[tuple[float, float]]:
-    """Pieces where ``f >= 0`` hidden inside cells around infeasible sampled local maxima of ``f``.
-
-    ``cells`` are interior sample indices k of such maxima; each probe maximises f on [s[k-1], s[k+1]] and,
-    if it reaches f >= 0, returns the piece's (left, right) feasible edges.
+    Probes the slope at the end, a fraction ``_END_STEP`` of the way in; if g falls into the piece, polishes
+    from the bracket (end, probe, neighbour). Returns ``(x, g)``.
     """
-    out: list[tuple[float, float]] = []
-    neg = lambda x: -f(x)  # noqa: E731
-    for k in cells:
-        lo_s, hi_s = s[k - 1], s[k + 1]
-        sm, fm = _polish_min(neg, lo_s, -val[k - 1], s[k], -val[k], hi_s, -val[k + 1], xtol=1e-13, stop=0.0)
-        fm = -fm
-        if fm >= 0.0:
-            left = _root(f, sm, fm, lo_s, val[k - 1]) if val[k - 1] < 0.0 else lo_s
-            right = _root(f, sm, fm, hi_s, val[k + 1]) if val[k + 1] < 0.0 else hi_s
-            out.append((left, right))
-    return out
+    t = xe + _END_STEP * (xn - xe)
+    if t == xe or t == xn:
+        return xe, ge
+    gt = _feval(_F_COST, t, P, mode)
+    if not gt < ge:
+        return xe, ge
+    if xe < xn:
+        return _polish(_F_COST, 1.0, P, mode, xe, ge, t, gt, xn, gn, _POLISH_TOL, -math.inf)
+    return _polish(_F_COST, 1.0, P, mode, xn, gn, t, gt, xe, ge, _POLISH_TOL, -math.inf)
 
 
-def _near_maxima(val: np.ndarray, reach: float) -> list[int]:
-    """Interior indices of sampled local maxima of ``val`` with ``-reach <= val < 0``.
-
-    (At the ends of the interval the sampled end value is already the edge of the search.)"""
-    mid = val[1:-1]
-    hit = (mid >= val[:-2]) & (mid >= val[2:]) & (mid < 0.0) & (mid >= -reach)
-    return (np.flatnonzero(hit) + 1).tolist()
-
-
-def search(p: _Problem, s_lo: float, s_hi: float) -> tuple[float, float] | None:
-    """Global minimum of ``g(s)`` over the W-feasible part of [s_lo, s_hi]; returns (s, q) or None.
-
-    The minimum of ``g`` is at one of: an edge of a feasible window; the right end of a piece of the set
-    where ``q = q_hi`` (kw = kw_min) is feasible (there g = (1-s)^2 + const decreases in s); or a smooth
-    local minimum where the W bound is active with q < q_hi. All three kinds are located and compared with
-    the best sample. Samples come from one vectorised evaluation; the few refinements are scalar.
-    """
-    s_a, a, b = _samples(p, s_lo, s_hi)
-    c, q_lo, q_hi = p.c, p.q_lo, p.q_hi
-    e0 = a + q_lo * b
-    e1 = a + q_hi * b
-    margin_a = c - np.where(np.minimum(e0, e1) > 0.0, np.minimum(e0, e1),
-                            np.where(np.maximum(e0, e1) < 0.0, -np.maximum(e0, e1), 0.0))
-    mhi_a = c - np.abs(e1)
-    g_a = _costs_ab(s_a, a, b, c, q_lo, q_hi)
-    k = int(np.argmin(g_a))
-    best_s, best_g = float(s_a[k]), float(g_a[k])
-    feas = margin_a >= 0.0
-    hf = mhi_a >= 0.0
-    # Cells where something happens: feasibility changes, kw_min stops being feasible, hidden pieces.
-    up = np.flatnonzero(~feas[:-1] & feas[1:]).tolist()
-    down = np.flatnonzero(feas[:-1] & ~feas[1:]).tolist()
-    kink = np.flatnonzero(hf[:-1] & ~hf[1:]).tolist()
-    hid_w = _near_maxima(margin_a, c)
-    hid_h = _near_maxima(mhi_a, c)
-    gmin = (np.isfinite(g_a) & np.concatenate(([True], g_a[1:] <= g_a[:-1]))
-            & np.concatenate((g_a[:-1] <= g_a[1:], [True])))
-    smooth = np.flatnonzero(gmin[1:-1]).tolist()
-    if not (up or down or kink or hid_w or hid_h or smooth) and not math.isfinite(best_g):
-        return None
-    s = s_a.tolist()
-    margin = margin_a.tolist()
-    mhi = mhi_a.tolist()
-    g = g_a.tolist()
-    cost, fw, fh = p.cost, p.margin, p.margin_hi
-    # Every task lives in a cell [s[i], s[i+1]] (or [s[k-1], s[k+1]]), where no point can cost less than
-    # (1 - right end)^2 + (1 - q_hi)^2: tasks are done right to left and skipped once that bound cannot
-    # beat the best point found (rigorous pruning; the optimum is usually the rightmost kink).
-    tasks: list[tuple[float, int, int]] = []
-    tasks += [(s[i + 1], 0, i) for i in kink]
-    tasks += [(s[i + 1], 1, i) for i in down]
-    tasks += [(s[i + 1], 2, i) for i in up]
-    tasks += [(s[k + 1], 3, k) for k in hid_h]
-    tasks += [(s[k + 1], 4, k) for k in hid_w]
-    tasks += [(s[j + 2], 5, j + 1) for j in smooth]
-    tasks.sort(key=lambda t: -t[0])
-    kink_set, down_set = set(kink), set(down)
-    edge_cells = kink_set | down_set | set(up)
-    roots: dict[int, float] = {}
-
-    def edge_root(i: int) -> float:
-        """The exact boundary point in edge cell i (kink first, then window edge), computed once."""
-        if i not in roots:
-            if i in kink_set:
-                roots[i] = _root(fh, s[i], mhi[i], s[i + 1], mhi[i + 1])
-            elif i in down_set:
-                roots[i] = _root(fw, s[i], margin[i], s[i + 1], margin[i + 1])
-            else:
-                roots[i] = _root(fw, s[i + 1], margin[i + 1], s[i], margin[i])
-        return roots[i]
-
-    floor_q = (1.0 - q_hi) ** 2
-    for right, kind, i in tasks:
-        if (1.0 - right) ** 2 + floor_q >= best_g:
-            continue
-        if kind == 0:
-            xs = [_root(fh, s[i], mhi[i], s[i + 1], mhi[i + 1])]
-            roots.setdefault(i, xs[0])
-        elif kind == 1:
-            xs = [_root(fw, s[i], margin[i], s[i + 1], margin[i + 1])]
-            if i not in kink_set:
-                roots.setdefault(i, xs[0])
-        elif kind == 2:
-            xs = [_root(fw, s[i + 1], margin[i + 1], s[i], margin[i])]
-            if i not in kink_set:
-                roots.setdefault(i, xs[0])
-        elif kind == 3:
-            xs = [r for _, r in _hidden_pieces(fh, s, mhi, [i])]
-        elif kind == 4:
-            xs = [x for piece in _hidden_pieces(fw, s, margin, [i]) for x in piece]
-        else:
-            k = i
-            if not s[k - 1] < s[k] < s[k + 1]:
-                continue
-            if k - 1 in edge_cells or k in edge_cells:
-                # The sampled minimum sits beside a kink or window edge, which its root task solves
-                # exactly; polish only the smooth side, bracketed by that root.
-                if k - 1 in edge_cells and k in edge_cells:
-                    continue
-                if k - 1 in edge_cells:
-                    xr = edge_root(k - 1)
-                    gr = cost(xr)
-                    if not (xr < s[k] and math.isfinite(gr) and gr >= g[k]):
-                        continue
-                    xm, gm = _polish_min(cost, xr, gr, s[k], g[k], s[k + 1], g[k + 1])
-                else:
-                    xr = edge_root(k)
-                    gr = cost(xr)
-                    if not (xr > s[k] and math.isfinite(gr) and gr >= g[k]):
-                        continue
-                    xm, gm = _polish_min(cost, s[k - 1], g[k - 1], s[k], g[k], xr, gr)
-                if gm < best_g:
-                    best_s, best_g = xm, gm
-                continue
-            # A smooth local minimum: polish from the sampled minimum and its neighbours.
-            xm, gm = _polish_min(cost, s[k - 1], g[k - 1], s[k], g[k], s[k + 1], g[k + 1])
-            if gm < best_g:
-                best_s, best_g = xm, gm
-            continue
-        for x in xs:
-            gx = cost(x)
-            if gx < best_g:
-                best_s, best_g = x, gx
-    if not math.isfinite(best_g):
-        return None
-    q = p.q_of(best_s)
-    return None if q is None else (best_s, q)
+def _window_min(P, mode, wl, sm, wr):
+    """Least g over a window ``[wl, wr]`` found inside a cell, ``sm`` a feasible point inside. Returns (x, g)."""
+    gl = _feval(_F_COST, wl, P, mode)
+    gm = _feval(_F_COST, sm, P, mode)
+    gr = _feval(_F_COST, wr, P, mode)
+    bx, bg = wr, gr
+    if gl < bg:
+        bx, bg = wl, gl
+    if gm < bg:
+        bx, bg = sm, gm
+    if not math.isfinite(bg):
+        return bx, bg
+    if wl < sm < wr and gm <= gl and gm <= gr:
+        xm, fm = _polish(_F_COST, 1.0, P, mode, wl, gl, sm, gm, wr, gr, _POLISH_TOL, -math.inf)
+    elif gr <= gl and math.isfinite(gm) and sm < wr:
+        xm, fm = _end_min(P, mode, wr, gr, sm, gm)
+    elif math.isfinite(gm) and wl < sm:
+        xm, fm = _end_min(P, mode, wl, gl, sm, gm)
+    else:
+        return bx, bg
+    if fm < bg:
+        return xm, fm
+    return bx, bg
 
 
-def _costs_ab(s: np.ndarray, a: np.ndarray, b: np.ndarray, c: float, q_lo: float, q_hi: float) -> np.ndarray:
-    """Vectorised ``g(s)`` from sampled ``a(s), b(s)``; inf where no q satisfies the W bound (as best_q)."""
-    ab = np.abs(b)
-    asg = a * np.sign(b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        qs = np.minimum((c - asg) / ab, q_hi)
-        ok = np.maximum((-c - asg) / ab, q_lo) <= qs + 1e-12
-    if not ab.all():  # b == 0: W = a / T0 whatever q
-        zero = ab == 0.0
-        qs[zero] = q_hi
-        ok[zero] = np.abs(a[zero]) <= c
-    g = (1.0 - s) ** 2 + (1.0 - np.maximum(qs, q_lo)) ** 2
-    g[~ok] = np.inf
-    return g
+def _hidden(which, P, mode, s, val, k):
+    """A piece where ``_feval(which) >= 0`` hidden inside ``[s[k-1], s[k+1]]`` around the infeasible sampled
+    local maximum ``val[k]``: ``(found, left edge, peak, right edge)``."""
+    lo_s = s[k - 1]
+    hi_s = s[k + 1]
+    sm, fm = _polish(which, -1.0, P, mode, lo_s, -val[k - 1], s[k], -val[k], hi_s, -val[k + 1], 1e-13, 0.0)
+    fm = -fm
+    if not fm >= 0.0:
+        return False, lo_s, sm, hi_s
+    left = lo_s
+    if val[k - 1] < 0.0:
+        left = _root(which, P, mode, sm, fm, lo_s, val[k - 1])[0]
+    right = hi_s
+    if val[k + 1] < 0.0:
+        right = _root(which, P, mode, sm, fm, hi_s, val[k + 1])[0]
+    return True, left, sm, right
 
 
 # ---------------------------------------------------------------------------------------------------------
-# Kernel selection. ``_fast`` is the compiled solve, None (pure Python), or _PENDING (not resolved yet: numba
-# is imported, and the kernel compiled or loaded from its cache, at the first call, not at import).
-
-_PENDING = object()
-_fast: object = _PENDING
-_compiled: object = _PENDING  # the compiled kernel once built (or None if unavailable), kept across use_kernel
-_MODES = {"predict": 0, "previous": 1, "same": 2}
-_LOAD: dict[str, object] = {}  # how the kernel was obtained: seconds, disk-cache hit or miss (kernel_info)
+# The 1-D search
 
 
-def _build_kernel():
-    """The compiled kernel, or None if numba is absent, disabled by ``BOUNDTRACK_NO_JIT=1``, or fails."""
-    global _compiled
-    if _compiled is _PENDING:
-        _compiled = None
-        if os.environ.get("BOUNDTRACK_NO_JIT", "").strip() not in ("", "0"):
-            return None
-        tic = time.perf_counter()
-        try:
-            # numba may warn on import, compilation or caching (the test suite turns warnings into errors).
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                from boundtrack.solvers import _kernel
+def _samples(P, mode, s_lo, s_hi):
+    """``(s, a, b)`` on [s_lo, s_hi], refined where a + q b moves more than c/2 (mod 2pi) between neighbours."""
+    n = _GRID
+    s = np.empty(n)
+    a = np.empty(n)
+    b = np.empty(n)
+    width = s_hi - s_lo
+    for i in range(n):
+        s[i] = s_lo + width * (i / (_GRID - 1.0))
+        ai, bi, _, _ = _terms(s[i], P, mode)
+        a[i] = ai
+        b[i] = bi
+    tol = 0.5 * P[10]
+    q_lo, q_hi = P[11], P[12]
+    flag = np.zeros(n - 1, dtype=np.bool_)
+    for _ in range(_REFINE_ROUNDS):
+        n = s.shape[0]
+        if flag.shape[0] < n - 1:
+            flag = np.zeros(n - 1, dtype=np.bool_)
+        count = 0
+        for i in range(n - 1):
+            # Movement modulo 2pi: a wrap jump of a or b is a breakpoint that the sweep locates, not motion.
+            da = _wrap_pi(a[i + 1] - a[i] + _PI)
+            db = _wrap_pi(b[i + 1] - b[i] + _PI)
+            f = max(abs(da + q_lo * db), abs(da + q_hi * db)) > tol and s[i + 1] - s[i] > _MIN_CELL
+            flag[i] = f
+            if f:
+                count += 1
+        if count == 0:
+            break
+        m = n + count
+        s2 = np.empty(m)
+        a2 = np.empty(m)
+        b2 = np.empty(m)
+        j = 0
+        for i in range(n):
+            s2[j] = s[i]
+            a2[j] = a[i]
+            b2[j] = b[i]
+            j += 1
+            if i < n - 1 and flag[i]:
+                mid = 0.5 * (s[i] + s[i + 1])
+                am, bm, _, _ = _terms(mid, P, mode)
+                s2[j] = mid
+                a2[j] = am
+                b2[j] = bm
+                j += 1
+        s, a, b = s2, a2, b2
+    return s, a, b
 
-                fn = _kernel.compile_kernel()
-                fn(0.0, 0.0, 0.0, 0.0, 0.0, 0.03, 0.0, 0.06, 0.0, 0.1, 0.5, 0.45, 0.92, 0.94, 1.0, 1.0, 0, 0.0,
-                   False)
-        except Exception:  # ImportError (no numba) or any failure to compile: the pure-Python path
-            return None
-        _compiled = fn
-        stats = getattr(fn, "stats", None)
-        _LOAD["seconds"] = time.perf_counter() - tic
-        _LOAD["cache"] = ("hit" if stats.cache_hits else "miss") if stats is not None and stats.cache_path else "off"
-    return _compiled
 
+def _cell_points(i, P, mode, s, a, b, margin, mhi, xs, gs, bk):
+    """Breakpoints inside cell ``[s[i], s[i+1]]``, right to left, into ``xs, gs, bk``; returns their count.
 
-def use_kernel(enabled: bool = True) -> str:
-    """Choose the compiled kernel (if available) or force the pure-Python solver; returns ``KERNEL``."""
-    global _fast
-    _fast = _build_kernel() if enabled else None
-    return "python" if _fast is None else "numba"
-
-
-def kernel_info() -> dict[str, object]:
-    """``{"kernel": KERNEL, "seconds": time to import numba and compile or load the kernel, "cache": "hit" |
-    "miss" | "off"}`` (the last two only once the kernel was built in this process)."""
-    if _fast is _PENDING:
-        use_kernel(True)
-    return {"kernel": "python" if _fast is None else "numba", **_LOAD}
-
-
-def __getattr__(name: str) -> str:
-    if name == "KERNEL":  # resolved on access: compiling (or loading) the kernel is deferred to first use
-        if _fast is _PENDING:
-            use_kernel(True)
-        return "python" if _fast is None else "numba"
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def solve(
-    x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
-    sample_time: float, v_max: float, w_max: float,
-    kv_min: float, kw_min: float, kv_max: float, kw_max: float,
-    mode: str, th_prev: float | None, keep_curvature: bool = False,
-) -> tuple[float, float, float, float, float, float, str, float]:
-    """Solve one sample. Returns ``(kv, kw, v, w, v_cmd, w_cmd, status, th_ez)``.
-
-    ``v, w`` are always inside ``[-v_max, v_max] x [-w_max, w_max]``; ``v_cmd, w_cmd`` are the law's output
-    for the chosen gains before saturation. Inputs are trusted (plain finite floats, validated by callers).
-    Runs the compiled kernel when available (see ``KERNEL``), else :func:`solve_python`; same answers.
+    Each breakpoint gives its two sides (``bk`` True on the second: the pieces do not connect across it):
+    wrap jumps of a and b first (bisection), then, in each continuous part, the window edge and the kink
+    (Illinois). g is +inf on the infeasible side of a window edge.
     """
-    fn = _fast
-    if fn is _PENDING:
-        use_kernel(True)
-        fn = _fast
-    if fn is None:
-        return solve_python(x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, kw_min,
-                            kv_max, kw_max, mode, th_prev, keep_curvature)
-    if th_prev is None:
-        m = 2 if mode == "previous" else _MODES.get(mode, 2)  # n = 0: th_ez_prev := th_ez, the P law (SPEC §2)
-        tp = 0.0
+    # Wrap jumps, as up to two (lo, hi) pairs sorted right to left.
+    nj = 0
+    j_lo = np.empty(2)
+    j_hi = np.empty(2)
+    if abs(a[i + 1] - a[i]) > _PI:
+        j_lo[nj], j_hi[nj] = _jump(False, P, mode, s[i], a[i], s[i + 1])
+        nj += 1
+    if abs(b[i + 1] - b[i]) > _PI:
+        j_lo[nj], j_hi[nj] = _jump(True, P, mode, s[i], b[i], s[i + 1])
+        nj += 1
+    if nj == 2 and j_hi[1] > j_hi[0]:
+        j_lo[0], j_lo[1] = j_lo[1], j_lo[0]
+        j_hi[0], j_hi[1] = j_hi[1], j_hi[0]
+    k = 0
+    # Continuous parts [u, v], right to left: v starts at s[i+1] and each jump ends one part.
+    v = s[i + 1]
+    mv, hv = margin[i + 1], mhi[i + 1]
+    for part in range(nj + 1):
+        if part < nj:
+            u = j_hi[part]
+            _, _, mu, hu, _ = _values_at(u, P, mode)
+        else:
+            u = s[i]
+            mu, hu = margin[i], mhi[i]
+        if not u < v:  # two jumps at the same place: nothing between them
+            mu, hu = mv, hv
+        # Window edge and kink of this part, each as (right side, left side, g right, g left).
+        n_pairs = 0
+        pr = np.empty(2)
+        pl = np.empty(2)
+        gr_ = np.empty(2)
+        gl_ = np.empty(2)
+        if (mu >= 0.0) != (mv >= 0.0):
+            if mv >= 0.0:
+                x_in, x_out = _root(_F_MARGIN, P, mode, v, mv, u, mu)
+                pr[n_pairs], pl[n_pairs] = x_in, x_out
+                gr_[n_pairs], gl_[n_pairs] = _feval(_F_COST, x_in, P, mode), math.inf
+            else:
+                x_in, x_out = _root(_F_MARGIN, P, mode, u, mu, v, mv)
+                pr[n_pairs], pl[n_pairs] = x_out, x_in
+                gr_[n_pairs], gl_[n_pairs] = math.inf, _feval(_F_COST, x_in, P, mode)
+            n_pairs += 1
+        if (hu >= 0.0) != (hv >= 0.0):
+            if hv >= 0.0:
+                x_in, x_out = _root(_F_MHI, P, mode, v, hv, u, hu)
+                pr[n_pairs], pl[n_pairs] = x_in, x_out
+            else:
+                x_in, x_out = _root(_F_MHI, P, mode, u, hu, v, hv)
+                pr[n_pairs], pl[n_pairs] = x_out, x_in
+            gr_[n_pairs] = _feval(_F_COST, pr[n_pairs], P, mode)
+            gl_[n_pairs] = _feval(_F_COST, pl[n_pairs], P, mode)
+            n_pairs += 1
+        first = 0
+        if n_pairs == 2 and pr[1] > pr[0]:
+            first = 1
+        for t in range(n_pairs):
+            w = first if t == 0 else 1 - first
+            xs[k], gs[k], bk[k] = pr[w], gr_[w], False
+            xs[k + 1], gs[k + 1], bk[k + 1] = pl[w], gl_[w], True
+            k += 2
+        if part < nj:
+            # The jump's two sides: the right one closes this part, the left one opens the next.
+            xs[k], gs[k], bk[k] = u, _feval(_F_COST, u, P, mode), False
+            lo = j_lo[part]
+            ml = _values_at(lo, P, mode)
+            xs[k + 1], gs[k + 1], bk[k + 1] = lo, ml[4], True
+            k += 2
+            v = lo
+            mv, hv = ml[2], ml[3]
+    return k
+
+
+def _decide(j, m, ps, pg, brk, P, mode, fq, best_s, best_g):
+    """Polish point ``j`` of the swept list if it is a local minimum of its piece; returns the best (s, g).
+
+    ``ps, pg`` run right to left; ``brk[j]`` says the piece breaks between points j-1 and j; the list has
+    ``m`` points (j + 1 < m: the left neighbour is known; else j is the left end of what was swept).
+    """
+    gj = pg[j]
+    if not math.isfinite(gj):
+        return best_s, best_g
+    has_r = j > 0 and not brk[j] and math.isfinite(pg[j - 1])
+    has_l = j + 1 < m and not brk[j + 1] and math.isfinite(pg[j + 1])
+    if has_r and has_l:
+        if not (gj <= pg[j - 1] and gj <= pg[j + 1]):
+            return best_s, best_g
+        if (1.0 - ps[j - 1]) ** 2 + fq >= best_g or not ps[j + 1] < ps[j] < ps[j - 1]:
+            return best_s, best_g
+        xm, gm = _polish(_F_COST, 1.0, P, mode, ps[j + 1], pg[j + 1], ps[j], gj, ps[j - 1], pg[j - 1],
+                         _POLISH_TOL, -math.inf)
+    elif has_r:
+        if not gj <= pg[j - 1] or (1.0 - ps[j - 1]) ** 2 + fq >= best_g:
+            return best_s, best_g
+        xm, gm = _end_min(P, mode, ps[j], gj, ps[j - 1], pg[j - 1])
+    elif has_l:
+        if not gj <= pg[j + 1] or (1.0 - ps[j]) ** 2 + fq >= best_g:
+            return best_s, best_g
+        xm, gm = _end_min(P, mode, ps[j], gj, ps[j + 1], pg[j + 1])
     else:
-        m = _MODES.get(mode, 2)  # (like angular_terms, anything else is "same")
-        tp = th_prev
-    kv, kw, v, w, v_cmd, w_cmd, code, tez = fn(  # type: ignore[operator]
-        x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, kw_min, kv_max, kw_max, m, tp,
-        bool(keep_curvature))
-    return kv, kw, v, w, v_cmd, w_cmd, STATUSES[code], tez
+        return best_s, best_g
+    if gm < best_g:
+        return xm, gm
+    return best_s, best_g
 
 
-def solve_python(
-    x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
-    sample_time: float, v_max: float, w_max: float,
-    kv_min: float, kw_min: float, kv_max: float, kw_max: float,
-    mode: str, th_prev: float | None, keep_curvature: bool = False,
-) -> tuple[float, float, float, float, float, float, str, float]:
-    """:func:`solve` in pure Python and numpy (the reference implementation of the compiled kernel)."""
+def _search(P, mode, s_lo, s_hi):
+    """Global minimum of g(s) over the W-feasible part of [s_lo, s_hi]: ``(found, s, q)`` (see module doc)."""
+    s, a, b = _samples(P, mode, s_lo, s_hi)
+    n = s.shape[0]
+    c, q_lo, q_hi = P[10], P[11], P[12]
+    margin = np.empty(n)
+    mhi = np.empty(n)
+    g = np.empty(n)
+    best_s = s[n - 1]
+    best_g = math.inf
+    for i in range(n):
+        ai, bi = a[i], b[i]
+        margin[i] = _margin_ab(ai, bi, c, q_lo, q_hi)
+        mhi[i] = c - abs(ai + q_hi * bi)
+        g[i] = _cost_ab(s[i], ai, bi, c, q_lo, q_hi)
+        if g[i] < best_g:
+            best_s, best_g = s[i], g[i]
+    fq = (1.0 - q_hi) ** 2
+    # The swept points, right to left: samples and the two sides of every breakpoint located.
+    cap = 17 * n + 1
+    ps = np.empty(cap)
+    pg = np.empty(cap)
+    brk = np.zeros(cap, dtype=np.bool_)
+    xs = np.empty(16)
+    gs = np.empty(16)
+    bk = np.zeros(16, dtype=np.bool_)
+    ps[0], pg[0] = s[n - 1], g[n - 1]
+    m = 1
+    for i in range(n - 2, -1, -1):
+        # Nothing left of s[i+1] can cost less than this: the rest of the sweep is pruned.
+        if (1.0 - s[i + 1]) ** 2 + fq >= best_g:
+            break
+        if i >= 1:
+            # Windows hidden in [s[i-1], s[i+1]], around an infeasible sampled maximum of a margin.
+            for which in range(2):
+                val = margin if which == 0 else mhi
+                vk = val[i]
+                if vk < 0.0 and vk >= -c and vk >= val[i - 1] and vk >= val[i + 1]:
+                    found, wl, sm, wr = _hidden(_F_MARGIN if which == 0 else _F_MHI, P, mode, s, val, i)
+                    if found:
+                        if which == 0:
+                            xm, gm = _window_min(P, mode, wl, sm, wr)
+                        else:  # kw_min feasible on [wl, wr]: g = (1-s)^2 + const falls in s, least at wr
+                            xm, gm = wr, _feval(_F_COST, wr, P, mode)
+                        if gm < best_g:
+                            best_s, best_g = xm, gm
+        events = (abs(a[i + 1] - a[i]) > _PI or abs(b[i + 1] - b[i]) > _PI
+                  or (margin[i] >= 0.0) != (margin[i + 1] >= 0.0) or (mhi[i] >= 0.0) != (mhi[i + 1] >= 0.0))
+        k = _cell_points(i, P, mode, s, a, b, margin, mhi, xs, gs, bk) if events else 0
+        for t in range(k + 1):
+            if t < k:
+                ps[m], pg[m], brk[m] = xs[t], gs[t], bk[t]
+            else:
+                ps[m], pg[m], brk[m] = s[i], g[i], False
+            if pg[m] < best_g:
+                best_s, best_g = ps[m], pg[m]
+            m += 1
+            best_s, best_g = _decide(m - 2, m, ps, pg, brk, P, mode, fq, best_s, best_g)
+    best_s, best_g = _decide(m - 1, m, ps, pg, brk, P, mode, fq, best_s, best_g)
+    if not math.isfinite(best_g):
+        return False, 0.0, 0.0
+    a_b, b_b, _, _ = _terms(best_s, P, mode)
+    ok, q = _best_q(a_b, b_b, c, q_lo, q_hi)
+    return ok, best_s, q
+
+
+def _solve(x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, kw_min, kv_max, kw_max,
+           mode, th_prev, keep_curvature):
+    """The kernel: one sample on plain floats, an int ``mode`` (``SAME`` for ``previous`` at n = 0) and a float
+    ``th_prev``. Returns ``(kv, kw, v, w, v_cmd, w_cmd, status code, th_ez)``. Inputs are trusted."""
     s_lo, s_hi = 1.0 - kv_max, 1.0 - kv_min
     q_lo, q_hi = 1.0 - kw_max, 1.0 - kw_min
     ex, ey = x0 - x, y0 - y
     dx, dy = x1 - x0, y1 - y0
     c = sample_time * w_max
-    if mode == "previous" and th_prev is None:
-        mode = "same"  # at n = 0, th_ez_prev := th_ez, which is the pure P law (SPEC §2)
-    tp = 0.0 if th_prev is None else th_prev
-    args = (x, y, th, x0, y0, x1, y1, x2, y2)
-    iv = v_interval(ex, ey, dx, dy, sample_time * v_max, s_lo, s_hi)
-    if iv is None:
+    P = (x, y, th, x0, y0, x1, y1, x2, y2, th_prev, c, q_lo, q_hi, math.cos(th), math.sin(th))
+    ok, iv_lo, iv_hi = _v_interval(ex, ey, dx, dy, sample_time * v_max, s_lo, s_hi)
+    if not ok:
         # Reference too fast: take the s that needs the least speed, and saturate V.
         a2 = ex * ex + ey * ey
         s = s_hi if a2 <= 1e-300 else min(max(-(dx * ex + dy * ey) / a2, s_lo), s_hi)
-        a, b, r, tez = angular_terms(s, *args, mode, tp)
-        q = best_q(a, b, c, q_lo, q_hi)
-        if q is None:
-            q = least_w_q(a, b, q_lo, q_hi)
-        status = INFEASIBLE_V
+        a, b, r, tez = _terms(s, P, mode)
+        okq, q = _best_q(a, b, c, q_lo, q_hi)
+        if not okq:
+            q = _least_w_q(a, b, q_lo, q_hi)
+        status = _S_INFEASIBLE_V
     else:
-        s = iv[1]
-        a, b, r, tez = angular_terms(s, *args, mode, tp)
-        q = best_q(a, b, c, q_lo, q_hi)
-        if q is not None and q == q_hi:
-            status = INTERIOR if s == s_hi else V_BOUND
+        s = iv_hi
+        a, b, r, tez = _terms(s, P, mode)
+        okq, q = _best_q(a, b, c, q_lo, q_hi)
+        if okq and q == q_hi:
+            status = _S_INTERIOR if s == s_hi else _S_V_BOUND
         else:
-            found = search(_Problem(args, mode, tp, c, q_lo, q_hi), iv[0], iv[1])
-            if found is None:
-                q = least_w_q(a, b, q_lo, q_hi)
-                status = INFEASIBLE_W
+            found, s_f, q_f = _search(P, mode, iv_lo, iv_hi)
+            if not found:
+                q = _least_w_q(a, b, q_lo, q_hi)
+                status = _S_INFEASIBLE_W
             else:
-                s, q = found
-                a, b, r, tez = angular_terms(s, *args, mode, tp)
-                status = W_BOUND
+                s, q = s_f, q_f
+                a, b, r, tez = _terms(s, P, mode)
+                status = _S_W_BOUND
     v_cmd = r / sample_time
     w_cmd = (a + q * b) / sample_time
     v = min(v_cmd, v_max)
     w = min(max(w_cmd, -w_max), w_max)
     if keep_curvature and w != w_cmd and w_cmd != 0.0:
         v *= w / w_cmd  # same factor on V keeps the path's curvature
-    return 1.0 - s, 1.0 - q, v, w, v_cmd, w_cmd, status, tez
+    # float(): the interpreted path would otherwise return numpy scalars taken from the sample arrays.
+    return float(1.0 - s), float(1.0 - q), float(v), float(w), float(v_cmd), float(w_cmd), status, float(tez)
+
+
+#: The helpers numba compiles into the entry point (registered with ``register_jitable``).
+_JITABLE = (_wrap_pi, _far, _terms, _v_interval, _best_q, _least_w_q, _margin_ab, _cost_ab, _feval, _values_at,
+            _root, _jump, _vertex, _polish, _end_min, _window_min, _hidden, _samples, _cell_points, _decide,
+            _search)
+#: A w_bound instance solved once when the kernel is built (compiles every branch's callees, checks it runs).
+_WARM_ARGS = (-2.8765195519860645, -2.9697451936338677, -1.457046829717547, -2.87548435217006,
+              -2.9685958236213854, -2.878635856795259, -2.9801146124245523, -2.8817528689466183,
+              -2.991642782797291, 0.1, 0.5, 0.45, 0.92, 0.94, 1.0, 1.0, PREDICT, 0.0, False)
+
+
+@functools.cache
+def _register_helpers() -> None:
+    """Let numba compile the helpers into the entry point (once per process; they stay plain functions)."""
+    from numba.extending import register_jitable
+
+    for fn in _JITABLE:
+        register_jitable(fn)
+
+
+@functools.cache
+def _kernel() -> Callable[..., tuple[Any, ...]]:
+    """The compiled kernel (built or loaded from numba's disk cache once per process), or :func:`_solve` itself
+    (numba's ``.py_func``) if numba cannot compile it, with a one-time ``RuntimeWarning``."""
+    try:
+        # numba may warn on import, compilation or caching (the test suite turns warnings into errors).
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import numba
+
+            _register_helpers()
+            f8, i8, b1 = numba.types.float64, numba.types.int64, numba.types.boolean
+            sig = (f8,) * 16 + (i8, f8, b1)
+            kernel = numba.njit(sig, cache=True, error_model="numpy")(_solve)
+            if not isinstance(kernel, numba.core.dispatcher.Dispatcher):  # NUMBA_DISABLE_JIT=1
+                raise RuntimeError("numba's JIT is disabled (NUMBA_DISABLE_JIT)")
+            kernel(*_WARM_ARGS)
+    except Exception as exc:  # ImportError, a numba typing or lowering error, no usable compiler
+        warnings.warn(
+            f"boundtrack: numba could not compile the exact gain solver ({type(exc).__name__}: {exc}); "
+            "it runs interpreted (same answers, 20-100x slower). boundtrack.solvers.exact.compiled() is False.",
+            RuntimeWarning, stacklevel=3)
+        return _solve
+    return kernel
+
+
+def compiled() -> bool:
+    """True if :func:`solve` runs the numba-compiled kernel, False if it runs the interpreted ``.py_func``.
+
+    Builds the kernel (compiles it, or loads it from numba's disk cache) if that has not happened yet.
+    """
+    return _kernel() is not _solve
+
+
+def warmup() -> bool:
+    """Build the kernel now (compile or load it, and solve one instance) rather than at the first solve.
+
+    Cheap after the first call in a process. Returns :func:`compiled`.
+    """
+    return compiled()
+
+
+def solve(problem: GainProblem, *, keep_curvature: bool = False) -> GainSolution:
+    """The globally optimal gains of one sample (SPEC §3), and the commands they give.
+
+    Parameters
+    ----------
+    problem : the sample's NLP (pose, reference window, T0, bounds, gain box, heading look-ahead).
+    keep_curvature : on an ``infeasible_w`` sample, scale V by the factor W was saturated by.
+
+    Returns
+    -------
+    GainSolution : ``v, w`` always inside ``[-v_max, v_max] x [-w_max, w_max]`` (V >= 0); ``v_cmd, w_cmd`` the
+    law's output for the chosen gains before saturation; the status (``interior | v_bound | w_bound |
+    infeasible_w | infeasible_v``); ``th_ez`` (rad) at the chosen kv.
+    """
+    p = problem
+    (x0, y0), (x1, y1), (x2, y2) = p.ref
+    x, y, th = p.pose
+    mode = MODES[p.heading_lookahead]
+    prev = p.th_ez_prev
+    if prev is None:
+        prev = 0.0
+        if mode == PREVIOUS:
+            mode = SAME  # at n = 0, th_ez_prev := th_ez, which is the pure P law (SPEC §2)
+    kv, kw, v, w, v_cmd, w_cmd, code, tez = _kernel()(
+        x, y, th, x0, y0, x1, y1, x2, y2, p.sample_time, p.v_max, p.w_max, p.kv_min, p.kw_min, p.kv_max,
+        p.kw_max, mode, prev, keep_curvature)
+    return GainSolution(kv, kw, v, w, v_cmd, w_cmd, STATUSES[code], tez, "exact")
