@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
 
-.PHONY: reproduce test bench clean
+.PHONY: reproduce test bench exactness clean
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,10 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/run.py
+
+# The exact gain solver against SLSQP and a grid on 10^5 random instances of every status (1-3 h on 2 cores).
+exactness: $(VENV)/.installed-test
+	$(BIN)/python benchmarks/exactness.py --per-status 100000 --workers 2
 
 clean:
 	rm -rf $(VENV) $(OUT)

@@ -11,8 +11,8 @@ status still needs instances, until every status (interior, v_bound, w_bound, in
 over kv, each made **exactly** feasible (no tolerance: box, V interval, then the smallest kw that satisfies the W
 bound in float64). The solver fails an instance if a judge finds a feasible point and the solver reports an
 infeasible status, or an objective more than 1e-12 above the judge's. Prints a Markdown table and every failing
-instance; exits 1 if there is any. Not part of ``make bench`` or CI: 5 x 10^5 judged instances take ~20-40 min on
-two cores.
+instance; exits 1 if there is any. Not part of ``make bench`` or CI: 5 x 10^5 judged instances take 1-3 h on two
+cores (SLSQP and the grid cost ~1-3 ms an instance; the solver ~10 us).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ from __future__ import annotations
 from boundtrack.control.base import Command, Pose, Status, check_pose, check_reference
 from boundtrack.core.law import LOOKAHEADS, GainProblem, angular_terms
 from boundtrack.core.params import GainBounds, Limits, check_positive
-from boundtrack.core.reference import Reference
+from boundtrack.core.reference import Reference, from_velocities
 from boundtrack.solvers import METHODS, exact, solve_gains
 
 
@@ -54,15 +54,21 @@ class ConstrainedController:
 
     def warmup(self) -> None:
         """Build the exact solver's compiled kernel (compile it, or load it from numba's disk cache: ~0.5 s the
-        first time in a process, nothing afterwards) and solve one sample with this controller's settings.
+        first time in a process, nothing afterwards) and run ``step`` on a few samples of a short reference, so
+        that every call on the path of ``step`` has run before the first sample of a control loop.
 
         Called by the constructor; the controller's state is unchanged.
         """
         if self.method == "exact":
             exact.warmup()
-        lim = self.limits
-        step = 0.5 * self.sample_time * lim.v_max
-        self._solve((0.0, 0.0, 0.0), ((step, 0.0), (2.0 * step, 0.0), (3.0 * step, 0.0)), None)
+        t0, lim = self.sample_time, self.limits
+        ref = from_velocities((0.0, 0.0), [0.5 * lim.v_max] * 4, [0.5 * lim.w_max] * 4, t0)
+        saved = self._th_prev
+        poses = ((0.0, 0.0, 0.0), (-0.1, 0.05, 0.3), (0.02, -0.02, -1.0), (0.0, 0.0, 3.0))
+        for _ in range(1 if self.method != "exact" else 4):  # the interpreter specialises hot code after ~8 calls
+            for n, pose in enumerate(poses):
+                self.step(pose, ref, n)
+        self._th_prev = saved
 
     def _solve(self, pose: tuple[float, float, float],
                window: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],

@@ -426,9 +426,18 @@ def _samples(P, mode, s_lo, s_hi):
             flag = np.zeros(n - 1, dtype=np.bool_)
         count = 0
         for i in range(n - 1):
-            # Movement modulo 2pi: a wrap jump of a or b is a breakpoint that the sweep locates, not motion.
-            da = _wrap_pi(a[i + 1] - a[i] + _PI)
-            db = _wrap_pi(b[i + 1] - b[i] + _PI)
+            # Movement modulo 2pi (a, b lie in [-pi, pi), so one turn at most is removed): a wrap jump of a or b
+            # is a breakpoint that the sweep locates, not motion.
+            da = a[i + 1] - a[i]
+            if da > _PI:
+                da -= _TWO_PI
+            elif da < -_PI:
+                da += _TWO_PI
+            db = b[i + 1] - b[i]
+            if db > _PI:
+                db -= _TWO_PI
+            elif db < -_PI:
+                db += _TWO_PI
             f = max(abs(da + q_lo * db), abs(da + q_hi * db)) > tol and s[i + 1] - s[i] > _MIN_CELL
             flag[i] = f
             if f:
@@ -456,17 +465,17 @@ def _samples(P, mode, s_lo, s_hi):
     return s, a, b
 
 
-def _cell_points(i, P, mode, s, a, b, margin, mhi, xs, gs, bk):
+def _cell_points(i, P, mode, s, a, b, margin, mhi, xs, gs, bk, scratch):
     """Breakpoints inside cell ``[s[i], s[i+1]]``, right to left, into ``xs, gs, bk``; returns their count.
 
     Each breakpoint gives its two sides (``bk`` True on the second: the pieces do not connect across it):
     wrap jumps of a and b first (bisection), then, in each continuous part, the window edge and the kink
-    (Illinois). g is +inf on the infeasible side of a window edge.
+    (Illinois). g is +inf on the infeasible side of a window edge. ``scratch``: 12 floats of work space.
     """
+    j_lo, j_hi = scratch[0:2], scratch[2:4]
+    pr, pl, gr_, gl_ = scratch[4:6], scratch[6:8], scratch[8:10], scratch[10:12]
     # Wrap jumps, as up to two (lo, hi) pairs sorted right to left.
     nj = 0
-    j_lo = np.empty(2)
-    j_hi = np.empty(2)
     if abs(a[i + 1] - a[i]) > _PI:
         j_lo[nj], j_hi[nj] = _jump(False, P, mode, s[i], a[i], s[i + 1])
         nj += 1
@@ -491,10 +500,6 @@ def _cell_points(i, P, mode, s, a, b, margin, mhi, xs, gs, bk):
             mu, hu = mv, hv
         # Window edge and kink of this part, each as (right side, left side, g right, g left).
         n_pairs = 0
-        pr = np.empty(2)
-        pl = np.empty(2)
-        gr_ = np.empty(2)
-        gl_ = np.empty(2)
         if (mu >= 0.0) != (mv >= 0.0):
             if mv >= 0.0:
                 x_in, x_out = _root(_F_MARGIN, P, mode, v, mv, u, mu)
@@ -586,21 +591,48 @@ def _search(P, mode, s_lo, s_hi):
         if g[i] < best_g:
             best_s, best_g = s[i], g[i]
     fq = (1.0 - q_hi) ** 2
-    # The swept points, right to left: samples and the two sides of every breakpoint located.
-    cap = 17 * n + 1
+    # Cells that hold a breakpoint: a wrap jump, a window edge or a kink.
+    event = np.zeros(n, dtype=np.bool_)
+    n_events = 0
+    for i in range(n - 1):
+        if (abs(a[i + 1] - a[i]) > _PI or abs(b[i + 1] - b[i]) > _PI
+                or (margin[i] >= 0.0) != (margin[i + 1] >= 0.0) or (mhi[i] >= 0.0) != (mhi[i + 1] >= 0.0)):
+            event[i] = True
+            n_events += 1
+    # The swept points, right to left: samples and the two sides of every breakpoint located (<= 16 a cell).
+    cap = n + 16 * n_events + 1
     ps = np.empty(cap)
     pg = np.empty(cap)
     brk = np.zeros(cap, dtype=np.bool_)
     xs = np.empty(16)
     gs = np.empty(16)
     bk = np.zeros(16, dtype=np.bool_)
+    scratch = np.empty(12)
     ps[0], pg[0] = s[n - 1], g[n - 1]
     m = 1
     for i in range(n - 2, -1, -1):
         # Nothing left of s[i+1] can cost less than this: the rest of the sweep is pruned.
         if (1.0 - s[i + 1]) ** 2 + fq >= best_g:
             break
-        if i >= 1:
+        k = _cell_points(i, P, mode, s, a, b, margin, mhi, xs, gs, bk, scratch) if event[i] else 0
+        for t in range(k + 1):
+            if t < k:
+                ps[m], pg[m], brk[m] = xs[t], gs[t], bk[t]
+            else:
+                ps[m], pg[m], brk[m] = s[i], g[i], False
+            if pg[m] < best_g:
+                best_s, best_g = ps[m], pg[m]
+            m += 1
+            # Point m-2 now has both neighbours: polish it if it is a local minimum of its piece (this cheap
+            # test first, since most swept points are not, and a call with arrays costs ~0.1 us).
+            j = m - 2
+            gj = pg[j]
+            if gj < math.inf:
+                r_ok = j > 0 and not brk[j] and pg[j - 1] < math.inf
+                l_ok = not brk[j + 1] and pg[j + 1] < math.inf
+                if (r_ok or l_ok) and (not r_ok or gj <= pg[j - 1]) and (not l_ok or gj <= pg[j + 1]):
+                    best_s, best_g = _decide(j, m, ps, pg, brk, P, mode, fq, best_s, best_g)
+        if i >= 1 and (1.0 - s[i + 1]) ** 2 + fq < best_g:
             # Windows hidden in [s[i-1], s[i+1]], around an infeasible sampled maximum of a margin.
             for which in range(2):
                 val = margin if which == 0 else mhi
@@ -614,18 +646,6 @@ def _search(P, mode, s_lo, s_hi):
                             xm, gm = wr, _feval(_F_COST, wr, P, mode)
                         if gm < best_g:
                             best_s, best_g = xm, gm
-        events = (abs(a[i + 1] - a[i]) > _PI or abs(b[i + 1] - b[i]) > _PI
-                  or (margin[i] >= 0.0) != (margin[i + 1] >= 0.0) or (mhi[i] >= 0.0) != (mhi[i + 1] >= 0.0))
-        k = _cell_points(i, P, mode, s, a, b, margin, mhi, xs, gs, bk) if events else 0
-        for t in range(k + 1):
-            if t < k:
-                ps[m], pg[m], brk[m] = xs[t], gs[t], bk[t]
-            else:
-                ps[m], pg[m], brk[m] = s[i], g[i], False
-            if pg[m] < best_g:
-                best_s, best_g = ps[m], pg[m]
-            m += 1
-            best_s, best_g = _decide(m - 2, m, ps, pg, brk, P, mode, fq, best_s, best_g)
     best_s, best_g = _decide(m - 1, m, ps, pg, brk, P, mode, fq, best_s, best_g)
     if not math.isfinite(best_g):
         return False, 0.0, 0.0
