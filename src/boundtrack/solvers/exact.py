@@ -731,7 +731,12 @@ def _kernel() -> Callable[..., tuple[Any, ...]]:
             _register_helpers()
             f8, i8, b1 = numba.types.float64, numba.types.int64, numba.types.boolean
             sig = (f8,) * 16 + (i8, f8, b1)
-            kernel = numba.njit(sig, cache=True, error_model="numpy")(_solve)
+            try:
+                kernel = numba.njit(sig, cache=True, error_model="numpy")(_solve)
+            except RuntimeError as exc:  # no writable cache location: compile for this process only
+                if "cannot cache" not in str(exc):
+                    raise
+                kernel = numba.njit(sig, error_model="numpy")(_solve)
             if not isinstance(kernel, numba.core.dispatcher.Dispatcher):  # NUMBA_DISABLE_JIT=1
                 raise RuntimeError("numba's JIT is disabled (NUMBA_DISABLE_JIT)")
             kernel(*_WARM_ARGS)
