@@ -206,7 +206,8 @@ def main() -> str:
          f"{e_closed[0]:.1f} µs); p99 <= 100 µs over random instances ({'met' if e_all[1] <= 100 else 'missed'}: "
          f"{e_all[1]:.0f} µs); median >= 100x faster than slsqp ({s_all[0] / e_all[0]:.0f}x, "
          f"{'met' if s_all[0] / e_all[0] >= 100 else 'missed'}); first step <= 10th "
-         f"({'met' if step1 <= step10 else 'missed'}); closed loop through "
+         f"({'met' if step1 <= step10 else 'missed'}: {step1:.1f} vs {step10:.1f} µs; compiling or loading the kernel "
+         f"is done by the constructor, what remains is cold CPU caches); closed loop through "
          f"`step` >= 50,000 samples/s ({'met' if rate >= 50_000 else 'missed'})."),
         "",
     ]
