@@ -238,6 +238,20 @@ def test_minimum_just_inside_the_window_edge_is_found():
     check_solution(p, sol)
 
 
+def test_smooth_minimum_is_polished_until_its_bracket_is_small():
+    """Regression (make exactness, 1 instance in 5 x 10^5): the polish stopped when the parabola's vertex fell on
+    the current point, with the bracket still 1.7e-3 wide and the minimum 2.2e-7 away in kv (f'' ~ 300 there):
+    SLSQP beat exact by 7.5e-12. Brent's method stops on the bracket's width."""
+    p = GainProblem(pose=(1.1060925565973005, 1.8964856891353175, 5.628271993767195),
+                    ref=((1.3081285574507404, 0.6640381105517229), (1.2804270871159804, 0.6842932088364587),
+                         (1.2522997013055455, 0.7039525738491655)), sample_time=0.1, v_max=0.5, w_max=0.45)
+    sol = solve_gains(p)
+    slsqp = point_competitor(p, 0.9841896552491961)  # SLSQP's kv of that run, made exactly feasible
+    assert sol.status == "w_bound"
+    assert sol.objective <= slsqp[0] + 1e-12
+    assert sol.kv == pytest.approx(0.98418966, abs=1e-8)
+
+
 def test_exact_never_worse_than_trust_constr():
     """A few instances (trust-constr costs ~50 ms a call); SPEC §3: it lands ~1e-5 above the optimum."""
     rng = np.random.default_rng(11)

@@ -298,47 +298,66 @@ def _jump(angle_b, P, mode, s_l, v_l, s_r):
     return s_l, s_r
 
 
-def _vertex(x0, f0, x1, f1, x2, f2):
-    """Abscissa of the vertex of the parabola through three points, NaN if it opens downwards."""
-    if not x0 < x1 < x2:
-        return math.nan
-    d1 = (f1 - f0) / (x1 - x0)
-    d2 = (f2 - f1) / (x2 - x1)
-    curv = (d2 - d1) / (x2 - x0)
-    if not curv > 0.0:
-        return math.nan
-    return 0.5 * (x0 + x1) - d1 / (2.0 * curv)
-
-
 def _polish(which, sign, P, mode, x0, f0, x1, f1, x2, f2, xtol, stop):
     """Minimise ``sign * _feval(which)`` from a bracket ``x0 < x1 < x2`` with ``f1 <= f0, f2`` (values known).
 
-    Safeguarded parabolic interpolation, as Brent's method: the vertex of the parabola through the bracket when
-    it is usable, a golden-section step into the larger side otherwise. Ends when the bracket is below
-    ``xtol``, the vertex is where we are, or ``f <= stop``. Returns the best ``(x, f)`` seen.
+    Brent's method: parabolic interpolation through the three best points when its step falls inside the
+    bracket and is less than half the step before last, a golden-section step into the larger part otherwise,
+    never a step shorter than ``tol = xtol / 4``; it stops when the bracket around the best point is ~``xtol``
+    wide (or ``f <= stop``). The first parabola is the one through the given bracket. Returns the best ``(x, f)``.
     """
-    for _ in range(60):
-        if x2 - x0 <= xtol or f1 <= stop:
+    a, b = x0, x2
+    x, fx = x1, f1
+    if f0 <= f2:
+        w, fw, v, fv = x0, f0, x2, f2
+    else:
+        w, fw, v, fv = x2, f2, x0, f0
+    step = b - a  # the step before last
+    last = b - a
+    for _ in range(100):
+        if fx <= stop:
             break
-        ends = math.isfinite(f0) and math.isfinite(f2)
-        xv = _vertex(x0, f0, x1, f1, x2, f2) if ends else math.nan
-        none = math.isnan(xv)
-        if none or not x0 < xv < x2 or abs(xv - x1) < 0.5 * xtol:
-            if not none and abs(xv - x1) < 0.5 * xtol and ends:
-                break  # converged: the parabola's vertex is where we already are
-            xv = x1 + _GOLD * (x2 - x1) if x2 - x1 > x1 - x0 else x1 - _GOLD * (x1 - x0)
-        fv = sign * _feval(which, xv, P, mode)
-        if fv < f1:
-            if xv < x1:
-                x2, f2 = x1, f1
+        xm = 0.5 * (a + b)
+        tol = 0.25 * xtol + 4.440892098500626e-16 * abs(x)
+        if abs(x - xm) <= 2.0 * tol - 0.5 * (b - a):
+            break
+        golden = True
+        if abs(step) > tol and math.isfinite(fw) and math.isfinite(fv):
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            pp = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                pp = -pp
+            q = abs(q)
+            if q > 0.0 and abs(pp) < abs(0.5 * q * step) and pp > q * (a - x) and pp < q * (b - x):
+                step = last
+                last = pp / q
+                u = x + last
+                if u - a < 2.0 * tol or b - u < 2.0 * tol:
+                    last = tol if xm >= x else -tol
+                golden = False
+        if golden:
+            step = (a - x) if x >= xm else (b - x)
+            last = _GOLD * step
+        u = x + (last if abs(last) >= tol else (tol if last > 0.0 else -tol))
+        fu = sign * _feval(which, u, P, mode)
+        if fu <= fx:
+            if u >= x:
+                a = x
             else:
-                x0, f0 = x1, f1
-            x1, f1 = xv, fv
-        elif xv < x1:
-            x0, f0 = xv, fv
+                b = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
         else:
-            x2, f2 = xv, fv
-    return x1, f1
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    return x, fx
 
 
 def _end_min(P, mode, xe, ge, xn, gn):
@@ -701,7 +720,7 @@ def _solve(x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, 
 
 #: The helpers numba compiles into the entry point (registered with ``register_jitable``).
 _JITABLE = (_wrap_pi, _far, _terms, _v_interval, _best_q, _least_w_q, _margin_ab, _cost_ab, _feval, _values_at,
-            _root, _jump, _vertex, _polish, _end_min, _window_min, _hidden, _samples, _cell_points, _decide,
+            _root, _jump, _polish, _end_min, _window_min, _hidden, _samples, _cell_points, _decide,
             _search)
 #: A w_bound instance solved once when the kernel is built (compiles every branch's callees, checks it runs).
 _WARM_ARGS = (-2.8765195519860645, -2.9697451936338677, -1.457046829717547, -2.87548435217006,
