@@ -238,6 +238,40 @@ def test_minimum_just_inside_the_window_edge_is_found():
     check_solution(p, sol)
 
 
+# Instances the search once got wrong (random_instance, seed 0), with what it returned then: a minimum at a wrap
+# jump of b never located; windows next to a fast-turning heading (robot near pd(n+1) - kv e) in cells that were
+# never refined, one of them the only feasible window (then reported infeasible_w); a minimum just inside a
+# window's edge.
+_MISSED = {
+    "wrap-jump minimum (was 4.2e-4 above the grid)": GainProblem(
+        pose=(-0.5047768193561212, 0.4606972664648322, -2.6923843929355353),
+        ref=((-0.7741137959104165, 1.2503190963983666), (-0.7245184861914018, 1.2518491517696002),
+             (-0.6749126623884245, 1.252988476302823)), sample_time=0.1, v_max=0.5, w_max=0.45),
+    "only window unrefined (was infeasible_w)": GainProblem(
+        pose=(-1.5975715157412615, 1.8713223124493157, -0.8128214117133712),
+        ref=((-2.061406521434262, 1.8518420093370789), (-2.0409397302873606, 1.852807886309811),
+             (-2.0208118152507444, 1.856640573938106)), sample_time=0.05, v_max=0.5, w_max=0.45),
+    "window unrefined (was 9.4e-3 above the grid)": GainProblem(
+        pose=(-0.5757995880164468, 1.9300930541946317, 0.35243269842902203),
+        ref=((-0.9150702948266867, 1.1846618874772614), (-0.9150646089769682, 1.1846770467170769),
+             (-0.9150591597738866, 1.1846922926222512)), sample_time=0.01, v_max=0.5, w_max=0.45),
+    "inside a window's edge (was 2.3e-7 above the grid)": GainProblem(
+        pose=(-1.291461571492508, 0.18941400025301033, -2.5360202213912846),
+        ref=((-1.3225960134900177, 0.09036839143053488), (-1.3218567457814083, 0.0814214085975704),
+             (-1.321121567407804, 0.07247408881356032)), sample_time=0.1, v_max=0.5, w_max=0.45),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_MISSED))
+def test_once_missed_minima_are_found(name):
+    p = _MISSED[name]
+    sol = solve_gains(p)
+    grid = grid_competitor(p, 200001)  # kv spacing 4e-7, each with its exactly feasible best kw
+    assert sol.status == "w_bound", sol
+    assert sol.objective <= grid[0] + 1e-12, (sol, grid)
+    check_solution(p, sol)
+
+
 def test_smooth_minimum_is_polished_until_its_bracket_is_small():
     """Regression (make exactness, 1 instance in 5 x 10^5): the polish stopped when the parabola's vertex fell on
     the current point, with the bracket still 1.7e-3 wide and the minimum 2.2e-7 away in kv (f'' ~ 300 there):

@@ -34,9 +34,9 @@ the side where it is feasible ``g = (1-s)^2 + const`` falls in s), and the **wra
 4. splits the swept points (samples and breakpoint sides) into smooth pieces at the breakpoints and polishes
    every local minimum of each piece: a sampled minimum inside a piece from its neighbours, and a minimum at
    a piece's end (a window edge, a kink, a wrap jump, the end of the interval) when the slope there points
-   into the piece, from the end, a point 1e-6 of the way in, and the neighbour. The polish is a safeguarded
-   parabolic interpolation (Brent's method: parabolic steps, golden-section steps where the vertex is unusable)
-   to 1e-10 in s, where g is flat to O(1e-20);
+   into the piece, from the end, a point 1e-6 of the way in, and the neighbour. The polish is Brent's method
+   (safeguarded parabolic interpolation: parabolic steps while they shrink the bracket fast enough,
+   golden-section steps otherwise), run until the bracket is 1e-10 wide in s, where g is flat to O(1e-18);
 5. probes windows hidden inside a cell (a sampled local maximum of the margin within ``c`` of feasibility) by
    maximising the margin there, and minimises g over any window found.
 
