@@ -32,7 +32,8 @@ from boundtrack.solvers import exact, solve_gains
 N_EXACT = 2000  # instances timed for exact (compiled and interpreted) and slsqp
 N_TRUST = 40  # trust-constr costs ~50 ms a call: a subset of the same instances
 N_FRESH = 5  # fresh subprocesses for the first-step measurement
-COMPILED, INTERPRETED = "exact", "exact interpreted (py_func)"
+BLOCK = 100  # instances per block of the timing loop
+COMPILED, INTERPRETED, COLD = "exact", "exact interpreted (py_func)", "exact after an SLSQP call"
 SCENARIO_44 = [(0.3, 0.0, 30.0), (0.3, 0.25, 52.9)]
 
 
@@ -131,14 +132,22 @@ def main() -> str:
         solve_gains(p)
         solve_gains(p, "slsqp")
         exact._solve(*_kernel_args(p))
-    rows = []
-    for i, p in enumerate(probs):  # per instance, every method back to back: the same load for all
-        t_exact = _once(solve_gains, p)
-        t_py = _once(exact._solve, *_kernel_args(p))
-        t_sq = _once(solve_gains, p, "slsqp")
-        t_tc = _once(solve_gains, p, "trust-constr") if i < N_TRUST else math.nan
-        rows.append({"status": solve_gains(p).status, COMPILED: t_exact, INTERPRETED: t_py, "slsqp": t_sq,
-                     "trust-constr": t_tc})
+    rows = [{"status": solve_gains(p).status, "trust-constr": math.nan} for p in probs]
+    # Blocks of BLOCK instances: in each, every method runs over the block, each call timed on its own, so that
+    # machine drift hits all methods alike while each runs with its own code in the CPU caches, as a solver
+    # called at every sample of a control loop does. COLD: exact timed right after an SLSQP call instead.
+    for start in range(0, N_EXACT, BLOCK):
+        block = range(start, min(start + BLOCK, N_EXACT))
+        for i in block:
+            rows[i][COMPILED] = _once(solve_gains, probs[i])
+        for i in block:
+            rows[i][INTERPRETED] = _once(exact._solve, *_kernel_args(probs[i]))
+        for i in block:
+            rows[i]["slsqp"] = _once(solve_gains, probs[i], "slsqp")
+            rows[i][COLD] = _once(solve_gains, probs[i])
+        for i in block:
+            if i < N_TRUST:
+                rows[i]["trust-constr"] = _once(solve_gains, probs[i], "trust-constr")
     fresh = first_steps()
     rate, n_samples = closed_loop_rate()
     counts: dict[str, int] = {}
@@ -158,7 +167,7 @@ def main() -> str:
         return "n/a" if math.isnan(a) or math.isnan(b) else f"{a / b:.0f}x"
 
     def line(label: str, sel: list) -> str:
-        return (f"| {label} | {len(sel)} | {cell(sel, COMPILED, 1)} | {cell(sel, 'slsqp', 0)} | "
+        return (f"| {label} | {len(sel)} | {cell(sel, COMPILED, 1)} | {cell(sel, COLD, 1)} | {cell(sel, 'slsqp', 0)} | "
                 f"{cell(sel, 'trust-constr', 0)} | {cell(sel, INTERPRETED, 0)} | {ratio(sel, 'slsqp')} | "
                 f"{ratio(sel, 'trust-constr')} | {ratio(sel, INTERPRETED)} |")
 
@@ -168,6 +177,8 @@ def main() -> str:
     e_closed = _stats([r[COMPILED] for r in closed])
     e_all = _stats([r[COMPILED] for r in rows])
     s_all = _stats([r["slsqp"] for r in rows])
+    c_closed = _stats([r[COLD] for r in closed])
+    c_all = _stats([r[COLD] for r in rows])
     step1 = float(np.median([f["steps"][0] for f in fresh])) * 1e6
     step10 = float(np.median([f["steps"][9] for f in fresh])) * 1e6
     again1 = float(np.median([f["again"][0] for f in fresh])) * 1e6
@@ -180,14 +191,16 @@ def main() -> str:
         "",
         (f"{N_EXACT} random `predict`-mode instances (seed 2024; statuses: "
          + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-         + f"), every method on the same instances, back to back per instance, each call timed once on its own "
-         f"(no best-of); trust-constr on the first {N_TRUST}. Times in µs, median / p99, through `solve_gains` "
-         f"(the interpreted kernel through `exact._solve` directly); speed-ups are ratios of medians against "
-         f"`{COMPILED}`."),
+         + f"), every method on the same instances in one run, each call timed once on its own (no best-of), in "
+         f"blocks of {BLOCK} instances where each method runs over the block in turn; trust-constr on the first "
+         f"{N_TRUST}. `{COLD}`: exact timed again right after each SLSQP call, with SLSQP's working set in the "
+         f"CPU caches (the cost of a solver called among other work). Times in µs, median / p99, through "
+         f"`solve_gains` (the interpreted kernel through `exact._solve` directly); speed-ups are ratios of "
+         f"medians against `{COMPILED}`."),
         "",
-        (f"| instances | n | {COMPILED} | slsqp | trust-constr (n) | {INTERPRETED} | slsqp / exact | "
+        (f"| instances | n | {COMPILED} | {COLD} | slsqp | trust-constr (n) | {INTERPRETED} | slsqp / exact | "
          f"trust-constr / exact | interpreted / exact |"),
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
         line("closed-form path (interior / v_bound)", closed),
         line("1-D search (w_bound)", wb),
         line("1-D search, nothing feasible (infeasible_w)", iw),
@@ -208,7 +221,9 @@ def main() -> str:
          f"{'met' if s_all[0] / e_all[0] >= 100 else 'missed'}); first step <= 10th "
          f"({'met' if step1 <= step10 else 'missed'}: {step1:.1f} vs {step10:.1f} µs; compiling or loading the kernel "
          f"is done by the constructor, what remains is cold CPU caches); closed loop through "
-         f"`step` >= 50,000 samples/s ({'met' if rate >= 50_000 else 'missed'})."),
+         f"`step` >= 50,000 samples/s ({'met' if rate >= 50_000 else 'missed'}). Right after an SLSQP call: "
+         f"closed-form median {c_closed[0]:.1f} µs, p99 over all {c_all[1]:.0f} µs, {s_all[0] / c_all[0]:.0f}x "
+         f"faster than SLSQP."),
         "",
     ]
     return "\n".join(out)

@@ -6,7 +6,7 @@ from boundtrack.control.base import Command, Pose, Status, check_pose, check_ref
 from boundtrack.core.law import LOOKAHEADS, GainProblem, angular_terms
 from boundtrack.core.params import GainBounds, Limits, check_positive
 from boundtrack.core.reference import Reference, from_velocities
-from boundtrack.solvers import METHODS, exact, solve_gains
+from boundtrack.solvers import METHODS, GainSolution, exact, solve_gains
 
 
 def _check_lookahead(heading_lookahead: str) -> str:
@@ -46,6 +46,11 @@ class ConstrainedController:
         self.keep_curvature = bool(keep_curvature)
         self.name = name
         self._th_prev: float | None = None
+        # The sample's NLP with this controller's settings, validated once; step() fills in pose and window.
+        self._problem = GainProblem(
+            pose=(0.0, 0.0, 0.0), ref=((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)), sample_time=self.sample_time,
+            v_max=limits.v_max, w_max=limits.w_max, kv_min=gains.kv_min, kw_min=gains.kw_min, kv_max=gains.kv_max,
+            kw_max=gains.kw_max, heading_lookahead=self.heading_lookahead)
         self.warmup()
 
     def reset(self) -> None:
@@ -72,12 +77,10 @@ class ConstrainedController:
 
     def _solve(self, pose: tuple[float, float, float],
                window: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
-               th_prev: float | None):
-        lim, g = self.limits, self.gains
-        problem = GainProblem(
-            pose=pose, ref=window, sample_time=self.sample_time, v_max=lim.v_max, w_max=lim.w_max,
-            kv_min=g.kv_min, kw_min=g.kw_min, kv_max=g.kv_max, kw_max=g.kw_max,
-            heading_lookahead=self.heading_lookahead, th_ez_prev=th_prev)
+               th_prev: float | None) -> GainSolution:
+        problem = self._problem._at(pose, window, th_prev)
+        if self.method == "exact":
+            return exact.solve(problem, keep_curvature=self.keep_curvature)
         return solve_gains(problem, self.method, keep_curvature=self.keep_curvature)
 
     def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:

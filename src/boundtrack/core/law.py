@@ -75,7 +75,7 @@ def _point(name: str, p: Any) -> tuple[float, float]:
     return check_finite(f"{name}.x", px), check_finite(f"{name}.y", py)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class GainProblem:
     """The NLP of Section 3.2 at one sample (SPEC §3)::
 
@@ -104,39 +104,49 @@ class GainProblem:
     heading_lookahead: str = "predict"
     th_ez_prev: float | None = None
 
-    def __post_init__(self) -> None:
-        # Fast path (one sample of a control loop): plain, finite, in-range values are only normalised to
-        # floats; anything else goes through _validate, which names the field that is wrong.
+    def __init__(
+        self, pose: Any, ref: Any, sample_time: float, v_max: float, w_max: float, kv_min: float = 0.92,
+        kw_min: float = 0.94, kv_max: float = 1.0, kw_max: float = 1.0, heading_lookahead: str = "predict",
+        th_ez_prev: float | None = None,
+    ) -> None:
+        # Written out (not the dataclass's __init__ + __post_init__) because a control loop builds one problem per
+        # sample: plain, finite, in-range values are normalised to floats and set once; anything else goes
+        # through _validate, which names the field that is wrong.
+        setattr_ = object.__setattr__
         try:
-            x, y, th = self.pose
-            (x0, y0), (x1, y1), (x2, y2) = self.ref
-            pose = (float(x), float(y), float(th))
-            ref = ((float(x0), float(y0)), (float(x1), float(y1)), (float(x2), float(y2)))
-            t0, vm, wm = float(self.sample_time), float(self.v_max), float(self.w_max)
-            kv0, kw0, kv1, kw1 = float(self.kv_min), float(self.kw_min), float(self.kv_max), float(self.kw_max)
-            prev = self.th_ez_prev
-            ok = (math.isfinite(pose[0] + pose[1] + pose[2] + ref[0][0] + ref[0][1] + ref[1][0] + ref[1][1]
-                                + ref[2][0] + ref[2][1])
+            x, y, th = pose
+            (x0, y0), (x1, y1), (x2, y2) = ref
+            pose_f = (float(x), float(y), float(th))
+            ref_f = ((float(x0), float(y0)), (float(x1), float(y1)), (float(x2), float(y2)))
+            t0, vm, wm = float(sample_time), float(v_max), float(w_max)
+            kv0, kw0, kv1, kw1 = float(kv_min), float(kw_min), float(kv_max), float(kw_max)
+            prev = None if th_ez_prev is None else float(th_ez_prev)
+            ok = (math.isfinite(pose_f[0] + pose_f[1] + pose_f[2] + ref_f[0][0] + ref_f[0][1] + ref_f[1][0]
+                                + ref_f[1][1] + ref_f[2][0] + ref_f[2][1])
                   and 0.0 < t0 < math.inf and 0.0 < vm < math.inf and 0.0 < wm < math.inf
                   and 0.0 <= kv0 <= kv1 <= 1.0 and 0.0 <= kw0 <= kw1 <= 1.0
-                  and self.heading_lookahead in LOOKAHEADS
-                  and (prev is None or math.isfinite(prev := float(prev))))
+                  and heading_lookahead in LOOKAHEADS and (prev is None or math.isfinite(prev)))
         except (TypeError, ValueError):
             ok = False
-        if not ok:
-            self._validate()
+        if ok:
+            setattr_(self, "pose", pose_f)
+            setattr_(self, "ref", ref_f)
+            setattr_(self, "sample_time", t0)
+            setattr_(self, "v_max", vm)
+            setattr_(self, "w_max", wm)
+            setattr_(self, "kv_min", kv0)
+            setattr_(self, "kw_min", kw0)
+            setattr_(self, "kv_max", kv1)
+            setattr_(self, "kw_max", kw1)
+            setattr_(self, "heading_lookahead", heading_lookahead)
+            setattr_(self, "th_ez_prev", prev)
             return
-        setattr_ = object.__setattr__
-        setattr_(self, "pose", pose)
-        setattr_(self, "ref", ref)
-        setattr_(self, "sample_time", t0)
-        setattr_(self, "v_max", vm)
-        setattr_(self, "w_max", wm)
-        setattr_(self, "kv_min", kv0)
-        setattr_(self, "kw_min", kw0)
-        setattr_(self, "kv_max", kv1)
-        setattr_(self, "kw_max", kw1)
-        setattr_(self, "th_ez_prev", prev)
+        for name, value in (("pose", pose), ("ref", ref), ("sample_time", sample_time), ("v_max", v_max),
+                            ("w_max", w_max), ("kv_min", kv_min), ("kw_min", kw_min), ("kv_max", kv_max),
+                            ("kw_max", kw_max), ("heading_lookahead", heading_lookahead),
+                            ("th_ez_prev", th_ez_prev)):
+            setattr_(self, name, value)
+        self._validate()
 
     def _validate(self) -> None:
         """Check every field, raising ``ValueError`` naming the first one that is wrong; normalise to floats."""
@@ -162,6 +172,30 @@ class GainProblem:
                 f"heading_lookahead: expected one of {', '.join(LOOKAHEADS)}, got {self.heading_lookahead!r}")
         if self.th_ez_prev is not None:
             object.__setattr__(self, "th_ez_prev", check_finite("th_ez_prev", self.th_ez_prev))
+
+    def _at(self, pose: tuple[float, float, float],
+            ref: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
+            th_ez_prev: float | None) -> GainProblem:
+        """This problem at another sample of the same run: same T0, bounds, gains and look-ahead.
+
+        Nothing is re-validated: ``pose`` and ``ref`` must be finite plain floats (a controller's ``check_pose``
+        and a ``Reference`` give them), ``th_ez_prev`` a finite float or None. For the controller's loop, where
+        the validating constructor would be 40 % of the cost of a sample.
+        """
+        new = object.__new__(GainProblem)
+        setattr_ = object.__setattr__
+        setattr_(new, "pose", pose)
+        setattr_(new, "ref", ref)
+        setattr_(new, "sample_time", self.sample_time)
+        setattr_(new, "v_max", self.v_max)
+        setattr_(new, "w_max", self.w_max)
+        setattr_(new, "kv_min", self.kv_min)
+        setattr_(new, "kw_min", self.kw_min)
+        setattr_(new, "kv_max", self.kv_max)
+        setattr_(new, "kw_max", self.kw_max)
+        setattr_(new, "heading_lookahead", self.heading_lookahead)
+        setattr_(new, "th_ez_prev", th_ez_prev)
+        return new
 
     @property
     def flat(self) -> tuple[float, float, float, float, float, float, float, float, float]:
