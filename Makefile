@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
 
-.PHONY: reproduce test docs docs-check bench clean
+.PHONY: reproduce test docs docs-check bench exactness clean
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,7 @@ reproduce: $(VENV)/.installed
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks tools
 	$(BIN)/lint-imports
+	$(BIN)/mypy
 	$(MAKE) --no-print-directory docs-check
 	MPLBACKEND=Agg $(BIN)/python -m pytest
 
@@ -37,6 +38,10 @@ docs-check: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/run.py
+
+# The exact gain solver against SLSQP and a grid on 10^5 random instances of every status (1-3 h on 2 cores).
+exactness: $(VENV)/.installed-test
+	$(BIN)/python benchmarks/exactness.py --per-status 100000 --workers 2
 
 clean:
 	rm -rf $(VENV) $(OUT) site

@@ -2,8 +2,8 @@
 
 ``main()`` prints (and returns) a Markdown section: median and p99 wall time per control sample
 (microseconds) of each controller, pooled over the same closed-loop runs (arc plant, default parameters),
-and the ratio of each median to boundtrack's. All controllers are timed through the same ``Controller.step``
-call (reference look-up and input checks included), as the simulator calls them. Runs are interleaved controller by
+and the ratio of each median to boundtrack's. All controllers are timed through ``Controller.step``, the only
+call the simulator makes (reference look-up and input checks included). Runs are interleaved controller by
 controller within each scenario so that machine drift hits all of them alike.
 """
 
@@ -55,7 +55,7 @@ def main() -> str:
         med = float(np.median(us))
         lines.append(f"| `{key}` | {med:.3g} | {float(np.percentile(us, 99)):.3g} | {med / ref:.2f} |")
     mpc = float(np.median(times["mpc"]))
-    lines += ["", f"MPC / boundtrack median: {mpc / ref:.1f}x through `step`.", ""]
+    lines += ["", f"MPC / boundtrack median: {mpc / ref:.1f}x through `step`; target >= 100x.", ""]
     text = "\n".join(lines)
     print(text)
     return text

@@ -89,7 +89,7 @@ def test_the_walk_sees_the_public_api() -> None:
         if inspect.isclass(obj) or inspect.isfunction(obj):
             assert f"{obj.__module__}.{obj.__qualname__}" in objects, name
     assert "boundtrack.control.base.Controller.step" in objects
-    assert "boundtrack.control.tracker._LawController.step" in objects  # inherited by ConstrainedController
+    assert "boundtrack.control.tracker.ConstrainedController.step" in objects
     assert "boundtrack.solvers.exact" in objects and "boundtrack.solvers._kernel" not in objects
     assert len(objects) > 150
 

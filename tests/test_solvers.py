@@ -1,6 +1,8 @@
 """The gain solvers of SPEC §3: bounds always held, statuses consistent, exact never beaten.
 
-The brute-force references are the independent vectorised helpers of conftest.py (SPEC §2 formulas).
+The brute-force references are the independent vectorised helpers of conftest.py (SPEC §2 formulas) and the
+judges of judge.py (SLSQP's point and a grid, each made exactly feasible before they count). The same check on
+10^5 instances of every status is ``make exactness`` (benchmarks/exactness.py).
 """
 
 from __future__ import annotations
@@ -15,7 +17,8 @@ from hypothesis import strategies as st
 
 from boundtrack.core.law import LOOKAHEADS, GainProblem
 from boundtrack.solvers import solve_gains
-from conftest import examples, grid_best, random_problem, v_tol, w_tol
+from conftest import grid_best, random_problem, v_tol, w_tol
+from judge import STATUSES, grid_competitor, point_competitor, random_instance
 
 FEASIBLE = ("interior", "v_bound", "w_bound")
 
@@ -124,7 +127,7 @@ def check_solution(p: GainProblem, sol) -> None:
         pytest.fail(f"unknown status {sol.status!r}")
 
 
-@settings(max_examples=examples(250))
+@settings(max_examples=250)
 @given(problems())
 def test_exact_sent_command_inside_bounds_and_status_consistent(p):
     sol = solve_gains(p)
@@ -132,7 +135,7 @@ def test_exact_sent_command_inside_bounds_and_status_consistent(p):
     assert sol.method == "exact"
 
 
-@settings(max_examples=examples(120))
+@settings(max_examples=120)
 @given(problems(), st.booleans())
 def test_exact_never_infeasible_when_a_coarse_grid_finds_a_point(p, keep_curvature):
     sol = solve_gains(p, keep_curvature=keep_curvature)
@@ -144,7 +147,7 @@ def test_exact_never_infeasible_when_a_coarse_grid_finds_a_point(p, keep_curvatu
         assert sol.v * sol.w_cmd == pytest.approx(min(sol.v_cmd, p.v_max) * sol.w, rel=1e-9, abs=1e-300)
 
 
-@settings(max_examples=examples(25))
+@settings(max_examples=25)
 @given(problems())
 def test_slsqp_sent_command_inside_bounds(p):
     sol = solve_gains(p, "slsqp")
@@ -194,28 +197,93 @@ def test_exact_finds_the_kw_min_kink_of_predict_mode():
     assert sol.kv == pytest.approx(0.99958, abs=1e-4)
 
 
-def test_exact_never_worse_than_slsqp():
-    """On 150 random instances (100 predict, 50 previous/same): whenever SLSQP's point is feasible within 1e-7,
-    exact objective <= SLSQP's + 1e-9. SPEC §3 [measured]: SLSQP stops worse or misses in 2-10 % of cases."""
-    rng = np.random.default_rng(7)
-    modes = ["predict"] * 100 + ["previous"] * 25 + ["same"] * 25
-    compared = worse_slsqp = 0
-    n_wb = 0
-    for i, mode in enumerate(modes):
-        p = random_problem(rng, mode)
+def test_exact_is_never_beaten_by_slsqp_or_a_grid_on_random_instances_of_every_status():
+    """2000 instances of every status and heading mode: the number of instances where SLSQP's point or the best
+    point of a 4001-value grid over kv (each made exactly feasible, judge.py) beats exact by more than 1e-12 in
+    the objective, or is feasible where exact says infeasible, is 0. (Before the end-of-piece polish and the
+    refinement of wrap-jump cells, the same generator gave 10 such instances in 3000.)"""
+    rng = np.random.default_rng(2025)
+    statuses: Counter[str] = Counter()
+    judged = Counter()
+    beaten: list[str] = []
+    for _ in range(2000):
+        p = random_instance(rng)
         ex = solve_gains(p)
+        statuses[ex.status] += 1
         sq = solve_gains(p, "slsqp")
-        n_wb += ex.status == "w_bound"
-        v, w = p.commands(sq.kv, sq.kw)
-        in_box = p.kv_min - 1e-7 <= sq.kv <= p.kv_max + 1e-7 and p.kw_min - 1e-7 <= sq.kw <= p.kw_max + 1e-7
-        if not (in_box and v <= p.v_max + 1e-7 and abs(w) <= p.w_max + 1e-7):
-            continue
-        compared += 1
-        assert ex.status in FEASIBLE, f"instance {i}: SLSQP feasible at ({sq.kv}, {sq.kw}), exact {ex.status}: {p}"
-        assert ex.objective <= sq.objective + 1e-9, f"instance {i}: exact {ex.objective} > slsqp {sq.objective}: {p}"
-        worse_slsqp += sq.objective > ex.objective + 1e-9
-    assert compared >= 100
-    assert n_wb >= 50
+        for name, comp in (("slsqp", point_competitor(p, sq.kv)), ("grid", grid_competitor(p, 4001))):
+            if comp is None:
+                continue
+            judged[name] += 1
+            if ex.status not in FEASIBLE or ex.objective > comp[0] + 1e-12:
+                beaten.append(f"{name} {comp} vs exact {ex.status} {ex.objective!r}: {p!r}")
+    assert len(beaten) == 0, "\n".join(beaten[:5])
+    assert min(statuses[s] for s in STATUSES) >= 100, statuses  # every status exercised
+    assert judged["slsqp"] >= 1000 and judged["grid"] >= 1100, judged
+
+
+def test_minimum_just_inside_the_window_edge_is_found():
+    """Regression (issue 7): exact returned kv = 0.92 (the end of the V interval), f = 1.7507874, where SLSQP found
+    kv = 0.92056, f = 1.7507867: the minimum is inside the last cell of the search, next to its end."""
+    p = GainProblem(pose=(-2.8765195519860645, -2.9697451936338677, -1.457046829717547),
+                    ref=((-2.87548435217006, -2.9685958236213854), (-2.878635856795259, -2.9801146124245523),
+                         (-2.8817528689466183, -2.991642782797291)), sample_time=0.1, v_max=0.5, w_max=0.45)
+    sol = solve_gains(p)
+    assert sol.status == "w_bound"
+    # SLSQP's point of the issue (f = 1.7507867461613), and the best of a fine grid made exactly feasible.
+    assert sol.objective <= 1.7507867461614 + 1e-12
+    grid = grid_competitor(p, 200001)
+    assert sol.objective <= grid[0] + 1e-12
+    assert sol.kv == pytest.approx(0.9205565, abs=2e-7)
+    check_solution(p, sol)
+
+
+# Instances the search once got wrong (random_instance, seed 0), with what it returned then: a minimum at a wrap
+# jump of b never located; windows next to a fast-turning heading (robot near pd(n+1) - kv e) in cells that were
+# never refined, one of them the only feasible window (then reported infeasible_w); a minimum just inside a
+# window's edge.
+_MISSED = {
+    "wrap-jump minimum (was 4.2e-4 above the grid)": GainProblem(
+        pose=(-0.5047768193561212, 0.4606972664648322, -2.6923843929355353),
+        ref=((-0.7741137959104165, 1.2503190963983666), (-0.7245184861914018, 1.2518491517696002),
+             (-0.6749126623884245, 1.252988476302823)), sample_time=0.1, v_max=0.5, w_max=0.45),
+    "only window unrefined (was infeasible_w)": GainProblem(
+        pose=(-1.5975715157412615, 1.8713223124493157, -0.8128214117133712),
+        ref=((-2.061406521434262, 1.8518420093370789), (-2.0409397302873606, 1.852807886309811),
+             (-2.0208118152507444, 1.856640573938106)), sample_time=0.05, v_max=0.5, w_max=0.45),
+    "window unrefined (was 9.4e-3 above the grid)": GainProblem(
+        pose=(-0.5757995880164468, 1.9300930541946317, 0.35243269842902203),
+        ref=((-0.9150702948266867, 1.1846618874772614), (-0.9150646089769682, 1.1846770467170769),
+             (-0.9150591597738866, 1.1846922926222512)), sample_time=0.01, v_max=0.5, w_max=0.45),
+    "inside a window's edge (was 2.3e-7 above the grid)": GainProblem(
+        pose=(-1.291461571492508, 0.18941400025301033, -2.5360202213912846),
+        ref=((-1.3225960134900177, 0.09036839143053488), (-1.3218567457814083, 0.0814214085975704),
+             (-1.321121567407804, 0.07247408881356032)), sample_time=0.1, v_max=0.5, w_max=0.45),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_MISSED))
+def test_once_missed_minima_are_found(name):
+    p = _MISSED[name]
+    sol = solve_gains(p)
+    grid = grid_competitor(p, 200001)  # kv spacing 4e-7, each with its exactly feasible best kw
+    assert sol.status == "w_bound", sol
+    assert sol.objective <= grid[0] + 1e-12, (sol, grid)
+    check_solution(p, sol)
+
+
+def test_smooth_minimum_is_polished_until_its_bracket_is_small():
+    """Regression (make exactness, 1 instance in 5 x 10^5): the polish stopped when the parabola's vertex fell on
+    the current point, with the bracket still 1.7e-3 wide and the minimum 2.2e-7 away in kv (f'' ~ 300 there):
+    SLSQP beat exact by 7.5e-12. Brent's method stops on the bracket's width."""
+    p = GainProblem(pose=(1.1060925565973005, 1.8964856891353175, 5.628271993767195),
+                    ref=((1.3081285574507404, 0.6640381105517229), (1.2804270871159804, 0.6842932088364587),
+                         (1.2522997013055455, 0.7039525738491655)), sample_time=0.1, v_max=0.5, w_max=0.45)
+    sol = solve_gains(p)
+    slsqp = point_competitor(p, 0.9841896552491961)  # SLSQP's kv of that run, made exactly feasible
+    assert sol.status == "w_bound"
+    assert sol.objective <= slsqp[0] + 1e-12
+    assert sol.kv == pytest.approx(0.98418966, abs=1e-8)
 
 
 def test_exact_never_worse_than_trust_constr():

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -107,6 +107,7 @@ class Reference:
     v: np.ndarray
     w: np.ndarray
     end: str = "hold"
+    _points: list[Point] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         check_positive("sample_time", self.sample_time)
@@ -127,6 +128,8 @@ class Reference:
         grid = self.t[0] + self.sample_time * np.arange(n)
         if not np.allclose(self.t, grid, rtol=0.0, atol=1e-9 * max(1.0, float(np.max(np.abs(grid))))):
             raise ValueError(f"t: expected one sample every sample_time = {self.sample_time} s from t[0] = {self.t[0]}")
+        # pd(n) as plain floats, for point() and window(), which a control loop calls at every sample.
+        object.__setattr__(self, "_points", [(x, y) for x, y in self.xy.tolist()])
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -155,8 +158,7 @@ class Reference:
 
     def point(self, n: int) -> Point:
         """``pd(n)`` (m); past the last sample the end policy applies (held, or ``ValueError``)."""
-        x, y = self.xy[self._index(n)]
-        return float(x), float(y)
+        return self._points[self._index(n)]
 
     def window(self, n: int) -> tuple[Point, Point, Point]:
         """``(pd(n), pd(n+1), pd(n+2))``, the three points the law of SPEC §2 needs at sample n.
@@ -176,8 +178,7 @@ class Reference:
         """``pd(k)`` for the law's look-ahead: past the last sample, the last step extrapolated (SPEC §2)."""
         last = len(self) - 1
         if k <= last:
-            x, y = self.xy[k]
-            return float(x), float(y)
+            return self._points[k]
         j = k - last
         x1, y1 = self.xy[last]
         x0, y0 = self.xy[last - 1]

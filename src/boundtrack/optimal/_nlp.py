@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from boundtrack.control.base import Command, Status, check_pose
+from boundtrack.control.base import Command, Pose, Status, check_pose
 from boundtrack.control.tracker import ConstrainedController
 from boundtrack.core.params import Limits, check_positive
 from boundtrack.core.reference import Reference
@@ -151,7 +151,7 @@ class _Replay:
     def reset(self) -> None:
         pass
 
-    def step(self, pose: tuple[float, float, float], reference: Reference, n: int = 0) -> Command:
+    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
         v, w = self._v[n], self._w[n]
         return Command(v, w, v, w, math.nan, math.nan, Status.FREE)
 
