@@ -189,7 +189,8 @@ def test_compare_and_reach_campaign_run_on_the_executor_and_resume(tmp_path):
         one = run_compare(tmp_path / "c0", s, executor=ex)
     assert rows(two) == rows(one) == rows(again)
     assert [t.label for t in two.throughput] == ["tuning", "compare"]
-    assert [(t.resumed, t.computed) for t in again.throughput] == [(4, 0), (4, 0)]  # boundtrack and kanayama-clip tuned: 2 x 2 candidates
+    # tuning: boundtrack and kanayama-clip, 2 candidates each; then 4 runs
+    assert [(t.resumed, t.computed) for t in again.throughput] == [(4, 0), (4, 0)]
     assert two.tuning["controllers"] == one.tuning["controllers"]
 
     world = builtin("free")
