@@ -21,6 +21,9 @@ def _check_lookahead(heading_lookahead: str) -> str:
 class ConstrainedController:
     """Eq. 11 with ``(kv, kw)`` re-chosen at every sample by the NLP of Section 3.2 (SPEC §3).
 
+    ``step`` sends a command inside the bounds at every sample, whatever the state. The constructor calls
+    :meth:`warmup`, so the first ``step`` of a control loop does not compile or load the solver.
+
     Parameters
     ----------
     limits : the bounds |V| <= v_max (m/s), |W| <= w_max (rad/s).
@@ -29,9 +32,6 @@ class ConstrainedController:
     heading_lookahead : ``predict`` (default), ``previous`` or ``same`` (SPEC §2).
     method : ``exact`` (default), ``slsqp`` or ``trust-constr``.
     keep_curvature : on an infeasible sample, scale V by W's saturation factor (keeps the curvature).
-
-    ``step`` sends a command inside the bounds at every sample, whatever the state. The constructor calls
-    :meth:`warmup`, so the first ``step`` of a control loop is as fast as the others.
     """
 
     def __init__(
