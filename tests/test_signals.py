@@ -43,20 +43,17 @@ def staging(final: Path) -> list[Path]:
     return sorted(final.parent.glob(f".{final.name}.*"))
 
 
-def interrupt(argv: list[str], final: Path, sig: int, ready: Callable[[Path], bool]) -> tuple[int, str]:
-    """Start ``boundtrack argv``, wait until its staging folder for ``final`` exists and ``ready(staging)``,
-    send ``sig``; return the exit code and stderr once it has stopped."""
+def signal_when(argv: list[str], sig: int, ready: Callable[[], bool]) -> tuple[int, str]:
+    """Start ``boundtrack argv``, wait until ``ready()``, send ``sig``; return the exit code and stderr once it
+    has stopped."""
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen([sys.executable, "-m", "boundtrack", *argv], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, env=env, preexec_fn=_default_signals, text=True)
     try:
         deadline = time.monotonic() + START_WITHIN
-        while True:
-            tmp = [p for p in staging(final) if p.name.endswith(".partial")]
-            if tmp and ready(tmp[0]):
-                break
+        while not ready():
             assert proc.poll() is None, f"ended before it could be interrupted: {proc.communicate()[1]}"
-            assert time.monotonic() < deadline, "never reached its staging folder"
+            assert time.monotonic() < deadline, "never got to the point of the interruption"
             time.sleep(0.01)
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=STOP_WITHIN)
@@ -65,6 +62,16 @@ def interrupt(argv: list[str], final: Path, sig: int, ready: Callable[[Path], bo
             proc.kill()
             proc.communicate()
     return proc.returncode, err
+
+
+def interrupt(argv: list[str], final: Path, sig: int, ready: Callable[[Path], bool]) -> tuple[int, str]:
+    """:func:`signal_when` its staging folder for ``final`` exists and ``ready(staging)``."""
+
+    def staged() -> bool:
+        tmp = [p for p in staging(final) if p.name.endswith(".partial")]
+        return bool(tmp) and ready(tmp[0])
+
+    return signal_when(argv, sig, staged)
 
 
 def check_stopped(rc: int, err: str, sig: int, final: Path, before: dict[str, bytes]) -> None:
@@ -164,13 +171,9 @@ def test_interrupted_compare_keeps_the_previous_comparison(sig: int, old_compare
     # results stay as they were, and no temporary file is left anywhere in the folder.
     out, before = old_compare
     results = {k: v for k, v in before.items() if not k.startswith("tasks/")}
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.Popen([sys.executable, "-m", "boundtrack", "compare", "--quick", "--restart", "--workers", "1",
-                             "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
-                            preexec_fn=_default_signals, text=True)
     started = time.time_ns()
 
-    def new_task() -> bool:
+    def new_tasks() -> bool:
         # Two finished tasks: the worker pool is up (a signal while it is still spawning is a known race that
         # can make a half-started worker print a traceback; the outputs are right either way).
         try:
@@ -178,19 +181,8 @@ def test_interrupted_compare_keeps_the_previous_comparison(sig: int, old_compare
         except FileNotFoundError:  # a task file replaced while we look
             return False
 
-    try:
-        deadline = time.monotonic() + START_WITHIN
-        while not new_task():
-            assert proc.poll() is None, f"ended before it could be interrupted: {proc.communicate()[1]}"
-            assert time.monotonic() < deadline, "never finished a first task"
-            time.sleep(0.01)
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=STOP_WITHIN)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == CODES[sig], err
+    rc, err = signal_when(["compare", "--quick", "--restart", "--workers", "1", "--out", str(out)], sig, new_tasks)
+    assert rc == CODES[sig], err
     assert "Traceback" not in err, err
     now = snapshot(out)
     assert {k: v for k, v in now.items() if not k.startswith("tasks/")} == results
