@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from boundtrack.cli.parallel import add_options, executor_from_args, print_throughput
+from boundtrack.cli.parallel import add_options, print_throughput, run_with_executor
 
 
 def _split(values: list[str] | None) -> tuple[str, ...] | None:
@@ -92,19 +92,12 @@ def settings_from_args(args: argparse.Namespace) -> Any:
 def handle(args: argparse.Namespace) -> int:
     """Run the comparison; print where the outputs are and the verdict of each target. Exit code 0."""
     from boundtrack.cli.paths import check_out_dir
-    from boundtrack.cli.progress import TaskBars
     from boundtrack.experiments.compare import run_compare
 
     settings = settings_from_args(args)
     resumable = (Path(args.out) / "tasks").is_dir()  # an interrupted run's finished tasks, kept to resume
     check_out_dir("--out", args.out, marker=None if resumable else "comparison.csv")
-    executor = executor_from_args(args)
-    bars = TaskBars()
-    try:
-        with executor:
-            out = run_compare(args.out, settings, executor=executor, progress=bars, restart=args.restart)
-    finally:
-        bars.close()
+    out = run_with_executor(args, lambda **ex: run_compare(args.out, settings, **ex))
     v = out.verdict
     print(f"{out.out_dir}: {len(out.rows)} runs -> comparison.csv, comparison.md, tuning.json"
           + ("" if args.no_figures else ", figures/"))

@@ -4,7 +4,10 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 def add_options(parser: argparse.ArgumentParser) -> None:
@@ -28,6 +31,20 @@ def executor_from_args(args: argparse.Namespace) -> Any:
         return Executor(workers=args.workers, scheduler=args.scheduler)
     except ValueError as exc:
         raise ValueError(f"--{exc}") from None
+
+
+def run_with_executor(args: argparse.Namespace, job: Callable[..., T]) -> T:
+    """``job(executor=..., progress=..., restart=...)`` on the executor of the options, with one progress bar
+    per stage on stderr; the executor and the bars are closed whatever happens."""
+    from boundtrack.cli.progress import TaskBars
+
+    executor = executor_from_args(args)  # starts nothing yet
+    bars = TaskBars()
+    try:
+        with executor:
+            return job(executor=executor, progress=bars, restart=args.restart)
+    finally:
+        bars.close()
 
 
 def print_throughput(throughput: Any) -> None:

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from boundtrack.cli.parallel import add_options, executor_from_args
+from boundtrack.cli.parallel import add_options, run_with_executor
 
 WORLD_HELP = "a built-in world (free, room, corridor) or a world TOML file (default: free)"
 
@@ -92,22 +92,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
     from boundtrack.cli.paths import check_out_dir, load_world_option
-    from boundtrack.cli.progress import TaskBars
     from boundtrack.experiments.reach import run_campaign
 
     time_limit = _positive_time(args.time_limit)
     resumable = (Path(args.out) / "tasks").is_dir()  # an interrupted campaign's finished episodes
     check_out_dir("--out", args.out, marker=None if resumable else "episodes.csv")
     world = load_world_option("--world", args.world)
-    executor = executor_from_args(args)
-    bars = TaskBars()
-    try:
-        with executor:
-            folder, result, throughput = run_campaign(
-                world, args.out, episodes=args.episodes, seed=args.seed, use_slam=not args.no_slam,
-                faults=args.faults, time_limit=time_limit, executor=executor, progress=bars, restart=args.restart)
-    finally:
-        bars.close()
+    folder, result, throughput = run_with_executor(args, lambda **ex: run_campaign(
+        world, args.out, episodes=args.episodes, seed=args.seed, use_slam=not args.no_slam, faults=args.faults,
+        time_limit=time_limit, **ex))
     a = result.aggregate
     brief = {k: a[k] for k in ("success_rate", "time_to_reach_median", "time_to_reach_p90", "worst_clearance",
                                "max_abs_v", "max_abs_w", "precision", "recall")}

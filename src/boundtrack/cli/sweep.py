@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from boundtrack.cli.parallel import add_options, executor_from_args, print_throughput
+from boundtrack.cli.parallel import add_options, print_throughput, run_with_executor
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -67,17 +67,10 @@ def settings_from_args(args: argparse.Namespace) -> Any:
 
 def handle(args: argparse.Namespace) -> int:
     """Run the sweep; print where the outputs are, the throughput and the best settings. Exit code 0."""
-    from boundtrack.cli.progress import TaskBars
     from boundtrack.experiments.sweep import run_sweep
 
     settings = settings_from_args(args)
-    executor = executor_from_args(args)  # starts nothing yet: run_sweep validates every run first
-    bars = TaskBars()
-    try:
-        with executor:
-            out = run_sweep(args.out, settings, executor=executor, progress=bars, restart=args.restart)
-    finally:
-        bars.close()
+    out = run_with_executor(args, lambda **ex: run_sweep(args.out, settings, **ex))  # validates every run first
     plan = out.plan
     print(f"{out.out_dir}: {len(out.rows)} runs ({len(plan.scenarios)} scenarios x {plan.points} settings x "
           f"{settings.seeds or 1} seed(s)) -> {', '.join(out.files)}")
