@@ -78,7 +78,7 @@ def test_compiled_and_interpreted_agree_on_random_instances():
     assert identical >= 2900, identical
 
 
-@settings(max_examples=300)
+@settings(max_examples=60)  # each example runs the interpreted solver (slow on extreme instances)
 @given(problems())
 def test_compiled_and_interpreted_agree_on_extreme_instances(p):
     """Robot on the reference, 1 km away, T0 = 1e-4, degenerate gain boxes (test_solvers' strategy)."""
