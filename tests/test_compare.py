@@ -323,3 +323,20 @@ def test_ratio_strip_marks_each_controller_s_geometric_mean():
     assert [float(b.get_ydata()[0]) for b in bars] == pytest.approx([2.0, 8.0])
     assert [len(c.get_offsets()) for c in ax.collections] == [2, 3]  # one point per group
     assert ax.get_yscale() == "log"
+
+
+def test_tuning_set_has_corners_so_the_corner_preview_is_judged():
+    # The random references never turn faster than Wmax, so without tune-corners every preview value scored the
+    # same and the search picked one at random (0.48 in the 2026-12-15 run: 0.50 m off the square's corners).
+    tuning = tuning_scenarios(quick=True)
+    corners = [s for s in tuning if s.name == "tune-corners"]
+    assert len(corners) == 1
+    ref = corners[0].reference
+    turn = np.abs(np.diff(np.unwrap(ref.theta))) / ref.sample_time
+    assert turn.max() > 10 * corners[0].limits.w_max  # heading jumps, like the square's corners
+    square = scenario_catalogue()["paper-4.1-square"].reference
+    assert ref.xy.shape != square.xy.shape or not np.allclose(ref.xy, square.xy)
+    from boundtrack.experiments.compare.tuning import evaluate as objective
+
+    wide, tight = (objective("boundtrack", corners, ("arc",), {"preview": p})["objective"] for p in (0.5, 1.0))
+    assert tight < wide

@@ -51,7 +51,7 @@ def test_turn_windows_by_hand():
 
 
 @given(x=st.floats(-3, 3), y=st.floats(-3, 3), th=st.floats(-np.pi, np.pi), n=st.integers(0, 500),
-       margin=st.floats(0.2, 1.0))
+       margin=st.floats(0.2, 2.0))
 def test_previewed_commands_stay_inside_the_bounds(x, y, th, n, margin):
     lim = Limits(0.5, W_MAX)
     ctl = PreviewController(ConstrainedController(lim, T0), W_MAX, margin=margin)
@@ -75,3 +75,5 @@ def test_margin_is_checked():
     ref = square((0.0, 0.0), 4.0, 0.3, T0)
     with pytest.raises(ValueError, match="margin: must lie in"):
         corner_preview(ref, W_MAX, margin=0.0)
+    with pytest.raises(ValueError, match=r"margin: must lie in \(0, 2\]"):
+        corner_preview(ref, W_MAX, margin=2.5)

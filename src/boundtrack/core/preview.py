@@ -7,6 +7,12 @@ look further ahead: :func:`corner_preview` replaces the reference, around each s
 that turn at ``margin * w_max`` (the path then cuts the corner, symmetrically, instead of overshooting it).
 Where the reference is within the turn-rate bound it is left exactly as it is.
 
+``margin`` may exceed 1 (up to :data:`MARGIN_MAX`): the previewed corner then still asks more than ``w_max``
+and the bounded controller cuts the rest. The cut, which is the error at the corner's apex, shrinks with a
+narrower window, and the controller's own overshoot grows. On the square of Sec. 4.1 (tuned options, arc plant),
+the largest error after the first lap was 0.25 m at margin 1, 0.20 m at 1.2, 0.16 m at 1.5 and 0.22 m at 2
+(2026-12-15).
+
 For sample n, with the cumulative heading change ``C(n) = sum_k |theta(k+1) - theta(k)|``, the half-window is
 the smallest ``h`` (samples) with ``C(n + h) - C(n - h) <= margin * w_max * 2 h T0`` (the turn around n takes
 at least that long); the Gaussian's standard deviation is ``h / 2`` samples, and the map of standard deviations
@@ -21,6 +27,8 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from boundtrack.core.params import check_positive
 from boundtrack.core.reference import Reference, _heading_of_motion, _make
 
+#: The largest ``margin``: beyond about 2 the previewed corner is barely wider than the reference's.
+MARGIN_MAX = 2.0
 #: Standard deviations are rounded to this many samples (one smoothing pass per distinct value).
 _SIGMA_STEP = 0.5
 
@@ -60,15 +68,15 @@ def corner_preview(reference: Reference, w_max: float, *, margin: float = 0.9, t
                    max_window_s: float = 10.0) -> Reference:
     """``reference`` averaged over time around its corners, the rest untouched (see the module doc).
 
-    ``w_max`` (rad/s): the robot's turn-rate bound; ``margin`` in (0, 1]: the fraction of it the previewed
-    corners may ask for; ``trigger`` in (0, 1]: the fraction of it above which a stretch counts as a corner;
+    ``w_max`` (rad/s): the robot's turn-rate bound; ``margin`` in (0, :data:`MARGIN_MAX`]: the multiple of it
+    the previewed corners may ask for; ``trigger`` in (0, 1]: the fraction of it above which a stretch counts as a corner;
     ``max_window_s`` (s): the longest half-window. The result has the same samples and
     times (``t`` kept, absolute); its heading is the direction of motion of the averaged path.
     """
     check_positive("w_max", w_max)
-    for name, val in (("margin", margin), ("trigger", trigger)):
-        if not 0.0 < val <= 1.0:
-            raise ValueError(f"{name}: must lie in (0, 1], got {val}")
+    for name, val, top in (("margin", margin, MARGIN_MAX), ("trigger", trigger, 1.0)):
+        if not 0.0 < val <= top:
+            raise ValueError(f"{name}: must lie in (0, {top:g}], got {val}")
     t0 = reference.sample_time
     hmax = max(1, int(round(max_window_s / t0)))
     h = turn_windows(reference.theta, w_max, t0, margin=margin, trigger=trigger, max_half_window=hmax)

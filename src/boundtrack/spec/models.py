@@ -26,6 +26,7 @@ from boundtrack.baselines.smoother import VelocitySmoother
 from boundtrack.control import ConstrainedController, FixedGainController
 from boundtrack.control.base import Controller
 from boundtrack.control.preview import PreviewController
+from boundtrack.core.preview import MARGIN_MAX
 from boundtrack.control.tracker import PAPER_FIXED_GAIN
 from boundtrack.core import reference as refs
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS
@@ -271,9 +272,9 @@ class ConstrainedSpec(Kind):
     ``kv_min..kv_max``, ``kw_min..kw_max``: the gain intervals of Eqs. 23-24 (paper: 0.92, 0.94, 1, 1).
     ``method``: the NLP solver; ``heading_lookahead``: how th_ez(n+1) is formed (SPEC §2);
     ``keep_curvature``: on an infeasible sample, scale V with the saturated W.
-    ``preview`` (beyond the paper; None: off): track the reference averaged over time around its corners, with
-    turns at ``preview * w_max`` (:func:`boundtrack.core.preview.corner_preview`), so the robot starts turning
-    before a corner instead of looping after it.
+    ``preview`` (beyond the paper; None: off; at most 2): track the reference averaged over time around its
+    corners, with turns at ``preview * w_max`` (:func:`boundtrack.core.preview.corner_preview`), so the robot
+    starts turning before a corner instead of looping after it.
     ``speed_law`` (beyond the paper): ``paper`` (Eq. 11, V = |Delta|/T0) or ``projected`` (Eq. 7,
     V = Delta . (cos th, sin th)/T0, slower while the heading is wrong); ``direction``: ``forward``
     (V in [0, v_max]) or ``reverse`` (V in [-v_max, v_max], backwards while the reference is behind the robot).
@@ -291,7 +292,7 @@ class ConstrainedSpec(Kind):
     method: Method = "exact"
     heading_lookahead: Lookahead = "predict"
     keep_curvature: bool = False
-    preview: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
+    preview: Annotated[float, Field(gt=0.0, le=MARGIN_MAX)] | None = None
     speed_law: SpeedLawName = "paper"
     direction: DirectionName = "forward"
     observer: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0

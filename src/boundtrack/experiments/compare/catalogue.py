@@ -19,6 +19,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pydantic import ValidationError
 
 from boundtrack.control.base import Controller
@@ -46,6 +47,12 @@ TUNING_SEED = 19_900_513
 RANDOM_COUNT = 10
 QUICK_RANDOM_COUNT = 2
 TUNING_RANDOM_COUNT = 4
+#: The tuning set's polygon with corners (:func:`corner_scenario`): sides, their length (m) and the speed range.
+CORNER_SIDES = 8
+CORNER_SIDE_RANGE: tuple[float, float] = (1.5, 3.5)
+CORNER_SPEED_RANGE: tuple[float, float] = (0.2, 0.4)
+#: The range of its turns at the corners (deg), each to the left or the right.
+CORNER_TURN_RANGE: tuple[float, float] = (45.0, 150.0)
 
 GROUPS: tuple[str, ...] = ("paper", "extra", "far", "random", "limits", "user")
 
@@ -171,6 +178,35 @@ def random_scenarios(prefix: str, group: str, seed: int, count: int, duration: f
     return out
 
 
+def corner_scenario(name: str, group: str, seed: int) -> Scenario:
+    """A random polygon with sharp corners on the paper's bounds, robot at (0, 0, 0) on its first point.
+
+    :data:`CORNER_SIDES` straight sides of length U(:data:`CORNER_SIDE_RANGE`) m at one speed
+    U(:data:`CORNER_SPEED_RANGE`) m/s; between them the heading jumps by U(:data:`CORNER_TURN_RANGE`) deg to the
+    left or the right within one sample (like the square's corners, Sec. 4.1, which ask far more than Wmax).
+    Drawn from ``default_rng(SeedSequence([seed, 1]))``. A reference of kind ``segments``: the turns are
+    one-sample segments with V = 0.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+    t0 = 0.1
+    speed = round(float(rng.uniform(*CORNER_SPEED_RANGE)), 3)
+    segments: list[list[float]] = []
+    for i in range(CORNER_SIDES):
+        side = float(rng.uniform(*CORNER_SIDE_RANGE))
+        segments.append([speed, 0.0, round(side / speed, 1)])
+        if i < CORNER_SIDES - 1:
+            turn = math.radians(float(rng.uniform(*CORNER_TURN_RANGE))) * float(rng.choice((-1.0, 1.0)))
+            segments.append([0.0, turn / t0, t0])
+    spec = spec_from_dict({
+        "name": name,
+        "description": (f"random polygon (SeedSequence([{seed}, 1])): {CORNER_SIDES} sides at {speed:g} m/s, "
+                        "heading jumps at the corners"),
+        "sample_time": t0, "start": [0.0, 0.0, 0.0], "allow_infeasible_reference": True,
+        "limits": {"v_max": 0.5, "w_max": 0.45},
+        "reference": {"kind": "segments", "segments": segments, "start": [0.0, 0.0], "theta0": 0.0}})
+    return Scenario(spec, group)
+
+
 def far(name: str, base: Scenario, offset: tuple[float, float], text: str, group: str = "far") -> Scenario:
     """``base``'s reference with the robot 3 m from pd(0) (``offset`` in the reference's frame at n = 0),
     heading reversed."""
@@ -245,12 +281,17 @@ def scenario_catalogue(*, quick: bool = False, seed: int = EVAL_SEED) -> dict[st
 
 
 def tuning_scenarios(*, quick: bool = False, seed: int = TUNING_SEED) -> list[Scenario]:
-    """The tuning set, disjoint from the evaluation set: random references of another root seed, plus one of
-    them started 3 m away with the heading reversed (so tuned gains also have to cope with large errors)."""
+    """The tuning set, disjoint from the evaluation set: random references of another root seed, one of them
+    started 3 m away with the heading reversed (so tuned gains also have to cope with large errors), and a
+    random polygon with sharp corners (:func:`corner_scenario`; so what a controller does at an infeasible
+    corner counts: the random references never ask more than the bounds). ``quick``: two random references
+    of 30 s instead of :data:`TUNING_RANDOM_COUNT` of 60 s."""
     count, duration = (2, 30.0) if quick else (TUNING_RANDOM_COUNT, 60.0)
     scen = random_scenarios("tune-random", "tuning", seed, count, duration)
-    return [*scen, far("tune-far", scen[0], (0.0, 3.0), "tuning reference 1, robot 3 m to the left, reversed",
-                       group="tuning")]
+    scen.append(far("tune-far", scen[0], (0.0, 3.0), "tuning reference 1, robot 3 m to the left, reversed",
+                    group="tuning"))
+    scen.append(corner_scenario("tune-corners", "tuning", seed))
+    return scen
 
 
 def user_scenario(item: str) -> Scenario:

@@ -52,7 +52,7 @@ class SearchParam:
 #: MPC: r_v stays at its default 0.1 (only the weights' ratios matter); horizon fixed at 10 samples (1 s).
 SEARCH_SPACES: dict[str, tuple[SearchParam, ...]] = {
     "boundtrack": (SearchParam("kv_min", 0.5, 0.97, log=False), SearchParam("kw_min", 0.5, 0.97, log=False),
-                   SearchParam("preview", 0.3, 1.0, log=False),
+                   SearchParam("preview", 0.5, 2.0, log=False),
                    SearchParam("speed_law", choices=("paper", "projected")),
                    SearchParam("direction", choices=("forward", "reverse")),
                    SearchParam("observer", 0.0, 0.8, log=False)),
