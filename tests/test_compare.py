@@ -340,3 +340,13 @@ def test_tuning_set_has_corners_so_the_corner_preview_is_judged():
 
     wide, tight = (objective("boundtrack", corners, ("arc",), {"preview": p})["objective"] for p in (0.5, 1.0))
     assert tight < wide
+
+
+def test_tuning_objective_is_the_geometric_mean_of_the_runs_mean_errors():
+    from boundtrack.experiments.compare.tuning import evaluate as objective
+
+    a, b = tuning_scenarios(quick=True)[0], tuning_scenarios(quick=True)[-1]  # a smooth one, the polygon
+    one = [objective("kanayama-clip", [s], ("arc",), {})["objective"] for s in (a, b)]
+    both = objective("kanayama-clip", [a, b], ("arc",), {})["objective"]
+    assert one[1] > 2 * one[0]  # the corners' error is larger: an arithmetic mean would be dominated by it
+    assert both == pytest.approx(math.sqrt(one[0] * one[1]), rel=1e-12)

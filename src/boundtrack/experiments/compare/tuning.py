@@ -23,6 +23,8 @@ TUNING_BUDGET = 40
 QUICK_TUNING_BUDGET = 4
 #: Penalty (m of mean error per unit fraction of out-of-bound samples) in the tuning objective.
 VIOLATION_PENALTY = 1.0
+#: Floor of one run's term in the objective's geometric mean (m): a run exactly on the reference counts as this.
+MIN_TERM = 1e-9
 #: Plants the tuning runs on.
 TUNING_PLANTS: tuple[str, ...] = ("arc", "pioneer")
 
@@ -69,10 +71,11 @@ TUNING_PROCEDURE = (
     "drawn from the search box (log-uniform for gains and weights, uniform for kv/kw and speed_gain; values "
     "rounded to 4 significant digits) by numpy.random.default_rng(SeedSequence([tuning_seed, crc32(name)])), "
     "name the controller's name in the line-up. Each candidate runs on every tuning scenario (random "
-    "references of a root seed different from the evaluation set's, plus one of them started 3 m away with "
-    "the heading reversed) on the arc and pioneer plants without disturbance. Objective = mean over those runs "
-    "of (IAE / duration), i.e. the mean position error in m, plus 1.0 x the fraction of samples whose sent "
-    "command is out of bounds. The candidate with the lowest objective is kept. boundtrack is tuned the same way "
+    "references of a root seed different from the evaluation set's, one of them started 3 m away with the "
+    "heading reversed, and a random polygon with sharp corners) on the arc and pioneer plants without "
+    "disturbance. Objective = geometric mean over those runs of (IAE / duration, i.e. the mean position error "
+    "in m, plus 1.0 x the fraction of samples whose sent command is out of bounds): like the comparison's "
+    "IAE / best, every run counts by its ratio, so no scenario dominates by its scale. The candidate with the lowest objective is kept. boundtrack is tuned the same way "
     "over its options (gain intervals, corner preview, speed law paper/projected, direction forward/reverse, "
     "drift observer gain; candidate 0: the paper's settings); controllers without a search space keep their "
     "defaults ('boundtrack-paper': the paper's controller as published; the unclipped 'fixed': kv = kw = 0.94)."
@@ -115,7 +118,8 @@ def evaluate(controller: str, scenarios: Sequence[Scenario], plants: Sequence[st
             mean_err = row["iae"] / (row["samples"] * sc.reference.sample_time)
             terms.append(mean_err + VIOLATION_PENALTY * row["violations"] / row["samples"])
             samples += int(row["samples"])
-    obj = float(np.mean(terms))
+    # Geometric: a run's error counts by its ratio (the corners' errors are ~5x the smooth references').
+    obj = float(np.exp(np.mean(np.log(np.maximum(terms, MIN_TERM))))) if np.all(np.isfinite(terms)) else math.nan
     return {"objective": obj if math.isfinite(obj) else None, "samples": samples}
 
 
