@@ -27,6 +27,7 @@ nav:
       - Design and conventions: design.md
       - The exact solver: solver.md
       - Speed laws and driving direction: speed-laws.md
+      - Corners, the corner preview: corners.md
       - Robot limits in the NLP: robot-limits-nlp.md
       - The batched engine: batched.md
       - Optimal bounded tracking: optimal.md

@@ -17,7 +17,9 @@ from hypothesis import strategies as st
 
 pytest.importorskip("casadi")
 
-from boundtrack.core.params import Limits  # noqa: E402
+from boundtrack.control import ConstrainedController  # noqa: E402
+from boundtrack.core.limits import violations  # noqa: E402
+from boundtrack.core.params import Limits, PathLimits  # noqa: E402
 from boundtrack.core.reference import (  # noqa: E402
     Reference,
     from_samples,
@@ -35,6 +37,7 @@ from boundtrack.optimal import scenario as optimal_scenario  # noqa: E402
 from boundtrack.sim import make_plant, simulate  # noqa: E402
 from boundtrack.sim.disturbance import GaussianNoise, ProportionalToReference, WheelSlip  # noqa: E402
 from boundtrack.sim.metrics import summarize  # noqa: E402
+from boundtrack.sim.plants import ActuatorPlant  # noqa: E402
 
 T0 = 0.1
 PAPER = Limits(0.5, 0.45)  # SPEC §5
@@ -304,6 +307,43 @@ def test_cache_hit_returns_identical_arrays_without_solving(tmp_path, monkeypatc
         optimal_for_scenario(sc, "euler", cache=cache, **FEW)
     with pytest.raises(AssertionError, match="must not solve"):  # other solver options: another problem
         optimal_for_scenario(sc, "arc", cache=cache, starts=("boundtrack",), hops=0)
+
+
+# --- robot limits (acceleration, wheel speeds) on the applied commands ---------------------------------------
+
+ROBOT = PathLimits(0.5, 0.45, a_max=0.3, alpha_max=0.5, wheel_speed_max=0.45, track_width=0.33)
+
+
+@pytest.mark.parametrize("plant", ["arc", "pioneer"])
+def test_robot_limits_hold_and_tighten_the_bound(plant):
+    # A reference that starts at 0.4 m/s while turning at 0.3 rad/s: from rest, a_max = 0.3 m/s^2 needs 1.3 s
+    # to reach its speed, and 0.4 + 0.3 * 0.165 = 0.45 m/s is the outer wheel's bound.
+    sc = Scn("robot", from_segments((0.0, 0.0), [(0.4, 0.3, 6.0)], T0), (0.0, 0.0, 0.0))
+    d = ProportionalToReference()
+    res = optimal_tracking(sc.reference, sc.start, plant, ROBOT, disturbance=d, **FEW)
+    free = optimal_tracking(sc.reference, sc.start, plant, PAPER, disturbance=d, **FEW)
+    assert res.success, res.message
+    assert res.limits == ROBOT
+    applied = np.array([d.apply(n, v, w, sc.reference) for n, (v, w) in enumerate(zip(res.v, res.w, strict=True))])
+    bad = violations(applied[:, 0], applied[:, 1], ROBOT, T0)
+    assert all(b["count"] == 0 for b in bad.values()), bad  # the applied commands hold every limit
+    assert res.iae > free.iae * (1 + 1e-3)  # the limits cost IAE here: the relaxation is a looser bound
+    # Every controller's run through the actuators is a feasible point of the problem.
+    ctl = ConstrainedController(ROBOT, T0)
+    run = simulate(ctl, ActuatorPlant(make_plant(plant, T0), ROBOT), sc.reference, sc.start, disturbance=d)
+    assert res.iae <= float(summarize(run)["iae"])
+
+
+def test_cache_keeps_robot_limits(tmp_path):
+    sc = Scn("c", from_segments((0.0, 0.0), [(0.3, 0.1, 4.0)], T0), (0.0, 0.2, 0.0), limits=ROBOT)
+    cache = OptimalCache(tmp_path)
+    first = optimal_for_scenario(sc, "arc", cache=cache, **FEW)
+    again = optimal_for_scenario(sc, "arc", cache=OptimalCache(tmp_path), **FEW)
+    assert again.limits == ROBOT and np.array_equal(first.v, again.v)
+    k = [cache_key(sc.reference, sc.start, "arc", lim) for lim in (PAPER, ROBOT, PathLimits(0.5, 0.45),
+                                                                     dataclasses.replace(ROBOT, a_max=0.31))]
+    assert k[0] == k[2]  # no robot limit: the key of the bounds alone (cached optima stay valid)
+    assert len({k[0], k[1], k[3]}) == 3
 
 
 def test_cache_key_changes_with_every_input():

@@ -69,7 +69,8 @@ def corner_preview(reference: Reference, w_max: float, *, margin: float = 0.9, t
     """``reference`` averaged over time around its corners, the rest untouched (see the module doc).
 
     ``w_max`` (rad/s): the robot's turn-rate bound; ``margin`` in (0, :data:`MARGIN_MAX`]: the multiple of it
-    the previewed corners may ask for; ``trigger`` in (0, 1]: the fraction of it above which a stretch counts as a corner;
+    the previewed corners may ask for; ``trigger`` in (0, 1]: the fraction of it above which a stretch counts
+    as a corner;
     ``max_window_s`` (s): the longest half-window. The result has the same samples and
     times (``t`` kept, absolute); its heading is the direction of motion of the averaged path.
     """

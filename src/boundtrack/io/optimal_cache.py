@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack._version import __version__
-from boundtrack.core.params import Limits
+from boundtrack.core.params import Limits, PathLimits
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.optimal import Attempt, OptimalResult
 
@@ -59,8 +59,10 @@ class OptimalCache:
                              for a in meta["attempts"])
             scal = {k: meta[k] for k in _SCALARS}
             scal["iae"], scal["iae_nlp"] = _nan(scal["iae"]), _nan(scal["iae_nlp"])
-            return OptimalResult(**arrays, **scal, attempts=attempts,
-                                 limits=Limits(meta["limits"]["v_max"], meta["limits"]["w_max"]))
+            lim = meta["limits"]
+            limits = (Limits(lim["v_max"], lim["w_max"]) if set(lim) == {"v_max", "w_max"}
+                      else PathLimits(**lim))
+            return OptimalResult(**arrays, **scal, attempts=attempts, limits=limits)
         except (OSError, ValueError, KeyError, TypeError):
             return None
 
@@ -69,12 +71,21 @@ class OptimalCache:
         entry = self._entry(key)
         meta: dict[str, Any] = {k: getattr(result, k) for k in _SCALARS}
         meta.update(key=key, attempts=[asdict(a) for a in result.attempts],
-                    limits={"v_max": result.limits.v_max, "w_max": result.limits.w_max},
+                    limits=_limits_json(result.limits),
                     samples=int(result.v.size), versions=_versions())
         with staged_dir(entry) as tmp:
             arrays: dict[str, Any] = {k: np.asarray(getattr(result, k), dtype=np.float64) for k in _ARRAYS}
             np.savez(tmp / "result.npz", **arrays)
             write_json(tmp / "result.json", meta)
+
+
+def _limits_json(limits: Limits | PathLimits) -> dict[str, float]:
+    """The bounds, and the robot limits that are set (a PathLimits), by field name."""
+    out = {"v_max": limits.v_max, "w_max": limits.w_max}
+    if isinstance(limits, PathLimits):
+        out.update({k: getattr(limits, k) for k in ("a_max", "alpha_max", "wheel_speed_max", "track_width")
+                    if getattr(limits, k) is not None})
+    return out
 
 
 def _versions() -> dict[str, Any]:

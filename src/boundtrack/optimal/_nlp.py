@@ -9,7 +9,15 @@ The problem, for a reference ``pd(0..N-1)``, a start pose ``p(0)``, sample time 
                 |V(n)| <= v_max, |W(n)| <= w_max, q(0) = the plant's initial state at the start pose
 
 where ``q`` is the plant state (its first three entries the pose ``p, theta``) and ``d_n`` the (deterministic)
-disturbance on the applied velocities. The last command ``V(N-1), W(N-1)`` moves the robot to ``p(N)``, which
+disturbance on the applied velocities. With robot limits (a :class:`~boundtrack.core.params.PathLimits` with
+``a_max``, ``alpha_max`` or ``wheel_speed_max``), the applied commands ``a_n = d_n(V(n), W(n))`` also hold them,
+as linear constraints from the robot at rest (``a_{-1} = (0, 0)``)::
+
+                |a_n,V - a_{n-1},V| <= a_max T0,  |a_n,W - a_{n-1},W| <= alpha_max T0,
+                |a_n,V +- a_n,W b/2| <= wheel_speed_max
+
+so the actuators of the ``actuator`` plant (which hold them for every controller) pass the commands unchanged,
+and the replay runs through that plant. The last command ``V(N-1), W(N-1)`` moves the robot to ``p(N)``, which
 no IAE sample sees; it is set to ``V(N-2), W(N-2)``.
 
 The non-smooth ``|.|`` is replaced by an exact smooth lifting: a slack ``e_n >= 0`` and a direction
@@ -51,12 +59,12 @@ import numpy as np
 
 from boundtrack.control.base import Command, Pose, Status, check_pose
 from boundtrack.control.tracker import ConstrainedController
-from boundtrack.core.params import Limits, check_positive
+from boundtrack.core.params import Limits, PathLimits, check_positive
 from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance, ProportionalToReference, WheelSlip
 from boundtrack.sim.loop import simulate
 from boundtrack.sim.metrics import summarize
-from boundtrack.sim.plants import ArcPlant, EulerPlant, PioneerPlant, make_plant
+from boundtrack.sim.plants import ActuatorPlant, ArcPlant, EulerPlant, PioneerPlant, make_plant
 
 #: IPOPT return statuses that count as solved (anything else is a failure, reported as such).
 SOLVED: frozenset[str] = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
@@ -118,7 +126,8 @@ class OptimalResult:
         *and* the replay verified the objective; ``message`` explains a failure.
     iterations : IPOPT iterations of the kept solve; ``solve_seconds`` wall time of the whole call (s).
     start : name of the warm start that gave the kept solve; ``attempts`` every solve, in order.
-    plant, sample_time, limits : what the problem was solved for.
+    plant, sample_time, limits : what the problem was solved for (``limits`` as given: a ``PathLimits`` when
+        robot limits were held).
     """
 
     v: np.ndarray
@@ -136,7 +145,7 @@ class OptimalResult:
     message: str
     plant: str
     sample_time: float
-    limits: Limits
+    limits: Limits | PathLimits
 
 
 class _Replay:
@@ -154,6 +163,26 @@ class _Replay:
     def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
         v, w = self._v[n], self._w[n]
         return Command(v, w, v, w, math.nan, math.nan, Status.FREE)
+
+
+def robot_limits_of(limits: Limits | PathLimits) -> PathLimits | None:
+    """``limits`` when it is a :class:`PathLimits` with a robot limit (acceleration, wheel speeds), else None."""
+    if isinstance(limits, PathLimits) and (limits.a_max is not None or limits.alpha_max is not None
+                                           or limits.wheel_speed_max is not None):
+        return limits
+    return None
+
+
+def _bounds(limits: Limits | PathLimits) -> Limits:
+    """The |V|, |W| bounds of ``limits``."""
+    return limits if isinstance(limits, Limits) else Limits(limits.v_max, limits.w_max)
+
+
+def _sim_plant(plant_name: str, sample_time: float, limits: Limits | PathLimits) -> Any:
+    """The simulator's plant of the problem: ``plant_name``, inside the actuators when robot limits are held."""
+    base = make_plant(plant_name, sample_time)
+    robot = robot_limits_of(limits)
+    return base if robot is None else ActuatorPlant(base, robot)
 
 
 def _check_disturbance(disturbance: Disturbance | None) -> None:
@@ -228,11 +257,12 @@ def _rollout(plant: Any, start: tuple[float, float, float], v: np.ndarray, w: np
 
 
 def _replay(v: np.ndarray, w: np.ndarray, reference: Reference, start: tuple[float, float, float], plant_name: str,
-            limits: Limits, disturbance: Disturbance | None) -> tuple[float, np.ndarray, np.ndarray]:
-    """IAE (m s) by ``summarize``, error (N,) and poses (N+1, 3) of the commands run through ``simulate``."""
+            limits: Limits | PathLimits, disturbance: Disturbance | None) -> tuple[float, np.ndarray, np.ndarray]:
+    """IAE (m s) by ``summarize``, error (N,) and poses (N+1, 3) of the commands run through ``simulate`` (in
+    the actuators when robot limits are held: they pass commands that hold the limits unchanged)."""
     t0 = reference.sample_time
-    run = simulate(_Replay(v, w, t0), make_plant(plant_name, t0), reference, start, disturbance=disturbance,
-                   name="optimal-replay")
+    run = simulate(_Replay(v, w, t0), _sim_plant(plant_name, t0, limits), reference, start,
+                   disturbance=disturbance, name="optimal-replay")
     iae = float(summarize(run, v_max=limits.v_max, w_max=limits.w_max)["iae"])
     final = np.asarray(run.meta["final_state"], dtype=float)[:3]
     poses = np.vstack((np.column_stack((run["x"], run["y"], run["theta"])), final))
@@ -242,11 +272,12 @@ def _replay(v: np.ndarray, w: np.ndarray, reference: Reference, start: tuple[flo
 class _Problem:
     """The transcribed NLP for one (reference, start, plant, limits, disturbance); solved from many starts."""
 
-    def __init__(self, reference: Reference, start: tuple[float, float, float], plant_name: str, limits: Limits,
-                 disturbance: Disturbance | None, options: Mapping[str, Any]) -> None:
+    def __init__(self, reference: Reference, start: tuple[float, float, float], plant_name: str,
+                 limits: Limits | PathLimits, disturbance: Disturbance | None, options: Mapping[str, Any]) -> None:
         ca = _import_casadi()
         self.ca = ca
         self.reference, self.start, self.limits, self.disturbance = reference, start, limits, disturbance
+        self.plant_name = plant_name
         self.plant = make_plant(plant_name, reference.sample_time)
         step, nx = _symbolic_step(ca, self.plant)
         n = len(reference)
@@ -269,13 +300,15 @@ class _Problem:
         dirs = ca.MX.sym("c", 2, m)
         q0 = ca.DM(list(self.plant.initial(start)))
         prev = ca.horzcat(q0, q[:, :-1]) if m > 1 else q0
-        dyn = q - step.map(m)(prev, apply(u))
+        applied = apply(u)
+        dyn = q - step.map(m)(prev, applied)
         ref = reference.xy[1:]
         # |pd - p| <= e as p - pd = e (c, s), c^2 + s^2 <= 1, e >= 0 (see the module doc).
         lift = q[0:2, :] - ca.DM(ref.T) - ca.repmat(e.T, 2, 1) * dirs
         disc = ca.sum1(dirs * dirs).T
         z = ca.vertcat(ca.vec(q), ca.vec(u), e, ca.vec(dirs))
-        g = ca.vertcat(ca.vec(dyn), ca.vec(lift), disc)
+        rows, lo, hi = self._robot_rows(ca, applied, m, reference.sample_time)
+        g = ca.vertcat(ca.vec(dyn), ca.vec(lift), disc, *rows)
         self.e0 = float(np.hypot(*(reference.xy[0] - np.asarray(start[:2]))))
         opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                 "expand": not isinstance(self.plant, PioneerPlant)}
@@ -286,15 +319,39 @@ class _Problem:
                                    np.zeros(m), np.full(2 * m, -inf)))
         self.ubz = np.concatenate((np.full(nx * m, inf), np.tile([limits.v_max, limits.w_max], m),
                                    np.full(3 * m, inf)))
-        self.lbg = np.concatenate((np.zeros((nx + 2) * m), np.full(m, -inf)))
-        self.ubg = np.concatenate((np.zeros((nx + 2) * m), np.ones(m)))
+        self.lbg = np.concatenate((np.zeros((nx + 2) * m), np.full(m, -inf), *lo))
+        self.ubg = np.concatenate((np.zeros((nx + 2) * m), np.ones(m), *hi))
+
+    def _robot_rows(self, ca: Any, applied: Any, m: int, t0: float) -> tuple[list[Any], list[Any], list[Any]]:
+        """The robot limits on the applied commands (2, m) as constraint rows and their bounds (module doc)."""
+        robot = robot_limits_of(self.limits)
+        rows: list[Any] = []
+        lo: list[np.ndarray] = []
+        hi: list[np.ndarray] = []
+        if robot is None:
+            return rows, lo, hi
+        prev = ca.horzcat(ca.DM.zeros(2, 1), applied[:, :-1]) if m > 1 else ca.DM.zeros(2, 1)
+        step = applied - prev  # from the robot at rest before sample 0
+        for k, bound in ((0, robot.a_max), (1, robot.alpha_max)):
+            if bound is not None:
+                rows.append(step[k, :].T)
+                lo.append(np.full(m, -bound * t0))
+                hi.append(np.full(m, bound * t0))
+        if robot.wheel_speed_max is not None and robot.track_width is not None:
+            half = 0.5 * robot.track_width
+            for sign in (1.0, -1.0):
+                rows.append((applied[0, :] + sign * half * applied[1, :]).T)
+                lo.append(np.full(m, -robot.wheel_speed_max))
+                hi.append(np.full(m, robot.wheel_speed_max))
+        return rows, lo, hi
 
     def solve(self, name: str, v: np.ndarray, w: np.ndarray) -> tuple[Attempt, np.ndarray, np.ndarray]:
         """Solve from the warm start ``(v, w)`` (N,) (clipped to the bounds); returns the attempt and (v, w)."""
-        lim, ref, t0, m = self.limits, self.reference, self.reference.sample_time, self.m
+        lim, ref, t0, m = _bounds(self.limits), self.reference, self.reference.sample_time, self.m
         v = np.clip(np.asarray(v, dtype=float), -lim.v_max, lim.v_max)
         w = np.clip(np.asarray(w, dtype=float), -lim.w_max, lim.w_max)
-        states = _rollout(self.plant, self.start, v[:m], w[:m], ref, self.disturbance)
+        states = _rollout(self.plant, self.start, v[:m], w[:m], ref, self.disturbance)  # warm start: may break
+        # a robot limit (IPOPT starts from infeasible points); the replay below runs through the actuators
         err = np.hypot(ref.xy[1:, 0] - states[1:, 0], ref.xy[1:, 1] - states[1:, 1])
         warm_iae = t0 * (self.e0 + float(np.sum(err)))
         e0 = err + 1e-3
@@ -312,7 +369,7 @@ class _Problem:
         iae_nlp = t0 * (self.e0 + float(np.asarray(sol["f"]).item()))
         if not np.all(np.isfinite(zs)):  # IPOPT diverged: keep the (clipped, feasible) warm start's commands
             vs, ws = v, w
-        iae, _, _ = _replay(vs, ws, ref, self.start, self.plant.name, lim, self.disturbance)
+        iae, _, _ = _replay(vs, ws, ref, self.start, self.plant_name, self.limits, self.disturbance)
         tol = VERIFY_RTOL * abs(iae) + VERIFY_ATOL * self.n * t0
         verified = bool(math.isfinite(iae) and math.isfinite(iae_nlp) and abs(iae - iae_nlp) <= tol)
         att = Attempt(start=name, status=status, success=status in SOLVED and verified, verified=verified,
@@ -322,7 +379,8 @@ class _Problem:
 
 
 def _builtin_start(name: str, reference: Reference, start: tuple[float, float, float], plant_name: str,
-                   limits: Limits, disturbance: Disturbance | None) -> tuple[np.ndarray, np.ndarray] | None:
+                   limits: Limits | PathLimits,
+                   disturbance: Disturbance | None) -> tuple[np.ndarray, np.ndarray] | None:
     """The warm start ``name`` of :data:`STARTS` as commands (N,), or None when it would repeat another."""
     t0 = reference.sample_time
     if name.endswith("-reversed") and name in STARTS:
@@ -351,15 +409,17 @@ def _builtin_start(name: str, reference: Reference, start: tuple[float, float, f
     raise ValueError(f"starts: expected names from {', '.join(STARTS)}, got {name!r}")
 
 
-def _closed_loop(reference: Reference, start: tuple[float, float, float], plant_name: str, limits: Limits,
-                 disturbance: Disturbance | None, k: int) -> tuple[np.ndarray, np.ndarray]:
+def _closed_loop(reference: Reference, start: tuple[float, float, float], plant_name: str,
+                 limits: Limits | PathLimits, disturbance: Disturbance | None, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Commands of the constrained controller run from sample ``k`` on (the disturbance shifted with it)."""
     t0 = reference.sample_time
     ref = reference if k == 0 else reference.shifted(k)
     dist = disturbance
     if disturbance is not None and k:
         dist = _Shifted(disturbance, reference, k)
-    run = simulate(ConstrainedController(limits, t0), make_plant(plant_name, t0), ref, start, disturbance=dist,
+    # With robot limits the controller holds them in its NLP (and starts at rest, like the actuators).
+    run = simulate(ConstrainedController(limits, t0), _sim_plant(plant_name, t0, limits), ref, start,
+                   disturbance=dist,
                    name="optimal-warm-start")
     return np.asarray(run["v"], dtype=float), np.asarray(run["w"], dtype=float)
 
@@ -381,7 +441,7 @@ class _Shifted:
 
 
 def optimal_tracking(
-    reference: Reference, start: Sequence[float], plant_name: str, limits: Limits, *,
+    reference: Reference, start: Sequence[float], plant_name: str, limits: Limits | PathLimits, *,
     disturbance: Disturbance | None = None, warm_start: Mapping[str, tuple[Any, Any]] | None = None,
     starts: Sequence[str] = STARTS, hops: int = 2, seed: int = 0, max_iter: int = 3000, tol: float = 1e-10,
     ipopt_options: Mapping[str, Any] | None = None,
@@ -394,7 +454,9 @@ def optimal_tracking(
     start : the robot's pose at sample 0, ``(x m, y m, theta rad)``.
     plant_name : a plant of :func:`boundtrack.sim.make_plant` (``arc``, ``euler``, ``pioneer``,
         ``pioneer-p3dx``); the NLP integrates exactly the same model.
-    limits : ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s) on every command.
+    limits : ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s) on every command; a
+        :class:`~boundtrack.core.params.PathLimits` with robot limits adds them on the applied commands (module
+        doc), and the replay runs through the ``actuator`` plant.
     disturbance : applied to the commands as in :func:`boundtrack.sim.simulate`; only deterministic ones
         (:class:`~boundtrack.sim.disturbance.ProportionalToReference`, :class:`~boundtrack.sim.disturbance.WheelSlip`).
     warm_start : extra named warm starts ``{name: (v (N,), w (N,))}`` (clipped to the bounds), tried after
@@ -423,8 +485,9 @@ def optimal_tracking(
     """
     tic = time.perf_counter()
     pose = check_pose(tuple(start))  # type: ignore[arg-type]
-    if not isinstance(limits, Limits):
-        raise ValueError(f"limits: expected a boundtrack Limits, got {type(limits).__name__}")
+    if not isinstance(limits, (Limits, PathLimits)):
+        raise ValueError(f"limits: expected a boundtrack Limits or PathLimits, got {type(limits).__name__}")
+    bounds = _bounds(limits)
     _check_disturbance(disturbance)
     if int(max_iter) != max_iter or max_iter < 0:
         raise ValueError(f"max_iter: must be an integer >= 0, got {max_iter!r}")
@@ -466,8 +529,8 @@ def optimal_tracking(
     for i in range(int(hops)):
         assert best is not None
         noise = rng.standard_normal((2, n))
-        att, vs, ws = prob.solve(f"hop-{i + 1}", best[1] + HOP_SCALE[0] * limits.v_max * noise[0],
-                                 best[2] + HOP_SCALE[1] * limits.w_max * noise[1])
+        att, vs, ws = prob.solve(f"hop-{i + 1}", best[1] + HOP_SCALE[0] * bounds.v_max * noise[0],
+                                 best[2] + HOP_SCALE[1] * bounds.w_max * noise[1])
         attempts.append(att)
         if _better(att, best[0]):
             best = (att, vs, ws)

@@ -16,9 +16,9 @@ from typing import Any, Protocol
 import numpy as np
 
 from boundtrack._version import __version__
-from boundtrack.core.params import Limits
+from boundtrack.core.params import Limits, PathLimits
 from boundtrack.core.reference import Reference
-from boundtrack.optimal._nlp import FORMULATION_VERSION, STARTS, OptimalResult, optimal_tracking
+from boundtrack.optimal._nlp import FORMULATION_VERSION, STARTS, OptimalResult, optimal_tracking, robot_limits_of
 from boundtrack.sim.disturbance import Disturbance
 
 
@@ -53,14 +53,15 @@ class ResultCache(Protocol):
         ...
 
 
-def cache_key(reference: Reference, start: Sequence[float], plant_name: str, limits: Limits, *,
+def cache_key(reference: Reference, start: Sequence[float], plant_name: str, limits: Limits | PathLimits, *,
               disturbance: Disturbance | None = None, options: Mapping[str, Any] | None = None) -> str:
     """SHA-256 (hex) of everything that fixes the solution of :func:`optimal_tracking`.
 
     Hashed: the reference's arrays (``t, xy, theta, v, w`` as float64 bytes) and T0, the start pose, the
-    plant, the limits, the disturbance's ``repr`` (its type and every field), the solver options (``starts``,
-    ``max_iter``, ``tol``, ...; JSON, keys sorted), :data:`~boundtrack.optimal.FORMULATION_VERSION` and the
-    package version. Floats enter by their exact hex form, so equal keys mean bit-identical problems.
+    plant, the limits (with the robot limits of a PathLimits), the disturbance's ``repr`` (its type and every
+    field), the solver options (``starts``, ``max_iter``, ``tol``, ...; JSON, keys sorted),
+    :data:`~boundtrack.optimal.FORMULATION_VERSION` and the package version. Floats enter by their exact hex
+    form, so equal keys mean bit-identical problems.
     """
     h = hashlib.sha256()
     for name in ("t", "xy", "theta", "v", "w"):
@@ -68,12 +69,23 @@ def cache_key(reference: Reference, start: Sequence[float], plant_name: str, lim
         h.update(name.encode() + str(arr.shape).encode() + arr.tobytes())
     head = {
         "sample_time": float(reference.sample_time).hex(), "start": [float(x).hex() for x in start],
-        "plant": plant_name, "limits": [float(limits.v_max).hex(), float(limits.w_max).hex()],
+        "plant": plant_name, "limits": _limits_key(limits),
         "disturbance": repr(disturbance), "options": _jsonable(dict(options or {})),
         "formulation": FORMULATION_VERSION, "boundtrack": __version__,
     }
     h.update(json.dumps(head, sort_keys=True).encode())
     return h.hexdigest()
+
+
+def _limits_key(limits: Limits | PathLimits) -> list[Any]:
+    """``[v_max, w_max]`` in hex, then, for robot limits, ``{name: hex}`` of those set (so a problem without
+    them keeps the key it always had)."""
+    out: list[Any] = [float(limits.v_max).hex(), float(limits.w_max).hex()]
+    robot = robot_limits_of(limits)
+    if robot is not None:
+        out.append({k: float(getattr(robot, k)).hex() for k in ("a_max", "alpha_max", "wheel_speed_max", "track_width")
+                    if getattr(robot, k) is not None})
+    return out
 
 
 def _jsonable(obj: Any) -> Any:
@@ -91,22 +103,26 @@ def _jsonable(obj: Any) -> Any:
 def optimal_for_scenario(scenario: ScenarioLike, plant: str = "arc", *, disturbance: Disturbance | None = None,
                          cache: ResultCache | None = None, starts: Sequence[str] = STARTS, hops: int = 2,
                          seed: int = 0, max_iter: int = 3000, tol: float = 1e-10,
-                         ipopt_options: Mapping[str, Any] | None = None) -> OptimalResult:
+                         ipopt_options: Mapping[str, Any] | None = None,
+                         limits: Limits | PathLimits | None = None) -> OptimalResult:
     """:func:`optimal_tracking` on ``scenario``'s reference, start and limits, looked up in ``cache`` first.
 
+    ``limits``: instead of ``scenario.limits``, e.g. a :class:`~boundtrack.core.params.PathLimits` with the
+    robot limits the scenario's runs hold (acceleration, wheel speeds; the comparison passes them).
     A miss is solved and stored (successful or not: a failure is a result too, with ``success=False``, and is
     reported from the cache the same way). No ``warm_start`` here: the key covers only the named ``starts``.
     """
     options = {"starts": list(starts), "hops": hops, "seed": seed, "max_iter": max_iter, "tol": tol,
                "ipopt": dict(ipopt_options or {})}
+    lim = scenario.limits if limits is None else limits
     key = None
     if cache is not None:
-        key = cache_key(scenario.reference, scenario.start, plant, scenario.limits, disturbance=disturbance,
+        key = cache_key(scenario.reference, scenario.start, plant, lim, disturbance=disturbance,
                         options=options)
         hit = cache.get(key)
         if hit is not None:
             return hit
-    result = optimal_tracking(scenario.reference, scenario.start, plant, scenario.limits, disturbance=disturbance,
+    result = optimal_tracking(scenario.reference, scenario.start, plant, lim, disturbance=disturbance,
                               starts=starts, hops=hops, seed=seed, max_iter=max_iter, tol=tol,
                               ipopt_options=ipopt_options)
     if cache is not None and key is not None:

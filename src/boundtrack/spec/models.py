@@ -26,11 +26,11 @@ from boundtrack.baselines.smoother import VelocitySmoother
 from boundtrack.control import ConstrainedController, FixedGainController
 from boundtrack.control.base import Controller
 from boundtrack.control.preview import PreviewController
-from boundtrack.core.preview import MARGIN_MAX
 from boundtrack.control.tracker import PAPER_FIXED_GAIN
 from boundtrack.core import reference as refs
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS
 from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits, PathLimits
+from boundtrack.core.preview import MARGIN_MAX
 from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance, GaussianNoise, ProportionalToReference, WheelSlip
 from boundtrack.sim.plants import ActuatorLimits, ActuatorPlant, Plant, make_plant

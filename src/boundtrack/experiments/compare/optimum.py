@@ -4,8 +4,9 @@ For every group of the comparison (one scenario, one plant, one disturbance) the
 :func:`boundtrack.optimal.optimal_for_scenario` on the scenario's reference, start, T0 and bounds, **on the
 same plant model and under the same disturbance** as the group's runs: the ``pioneer`` groups are solved on the
 Pioneer's dynamic model, the ``eq26`` groups with Eq. 26 applied to the commands (known in advance, as the
-whole reference is). So every causal controller's run of that group is a feasible point of the problem, and
-its IAE is >= the optimum (up to IPOPT being local: see :func:`bound_misses`).
+whole reference is), and the ``limits`` groups with the scenario's robot limits held on the applied commands
+(what the ``actuator`` plant enforces on every controller). So every causal controller's run of that group is
+a feasible point of the problem, and its IAE is >= the optimum (up to IPOPT being local: see :func:`bound_misses`).
 
 Each problem is one task of the campaign's executor (so it runs in parallel and resumes from ``DIR/tasks``),
 looked up first in an :class:`~boundtrack.io.optimal_cache.OptimalCache`. A failed solve is a result too:
@@ -81,6 +82,7 @@ def optimal_task(scenario: Scenario, plant: str, disturbance: str, cache_dir: st
     cache = _Recording(OptimalCache(cache_dir)) if cache_dir else None
     try:
         res = optimal_for_scenario(scenario, plant, disturbance=dist, cache=cache,
+                                   limits=spec.limits.path_limits() if scenario.robot_limits else None,
                                    **dict(OPTIMAL_OPTIONS if options is None else options))
     except ImportError:
         return {"iae": math.nan, "status": NOT_INSTALLED, "success": False, "message": INSTALL_HINT,
