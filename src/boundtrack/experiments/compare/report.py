@@ -154,8 +154,10 @@ def _optimal_section(op: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], s
     """``## The limit``: what the optimum is, why a row may lack it, and IAE / optimum per scenario."""
     lines = ["", "## The limit: the open-loop optimum", "", NON_CAUSAL, "",
              "Each group's optimum is solved on that group's plant model (the `pioneer` groups on the Pioneer's "
-             "dynamic model) and, in the `eq26` groups, with Eq. 26 applied to its commands as to every "
-             "controller's: the same rules as the runs, with the future known. IPOPT is local, so the value is "
+             "dynamic model), in the `eq26` groups with Eq. 26 applied to its commands as to every "
+             "controller's, and in the robot-limit groups with the acceleration and wheel-speed limits held on "
+             "its applied commands, as the actuators hold them for every controller: the same rules as the runs, "
+             "with the future known. IPOPT is local, so the value is "
              "an upper estimate of the true optimum (several warm starts, the best verified one kept); a failed "
              "solve is listed in the verdict and its ratio left empty. `fixed` sends out-of-bound commands: "
              "the bound does not apply to it and it is left out of the geometric means."]
