@@ -14,7 +14,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from boundtrack.control import ConstrainedController
@@ -82,12 +82,24 @@ def check_limited(p: GainProblem, sol) -> None:
             assert sol.kw == pytest.approx(p.kw_min, abs=1e-12), (sol, p)
             v2, w2 = p.commands(sol.kv - 1e-9, sol.kw)
             lo, hi = w_limits(p, np.array([v2]))
-            # A jump: W lands outside its window, further than the window is wide (not a slope).
-            assert not lo[0] <= w2 <= hi[0] and abs(w2 - sol.w_cmd) > hi[0] - lo[0], (sol, p)
+            assert not lo[0] <= w2 <= hi[0], (sol, p)  # just below the optimum's kv, W is outside its window
+            # ... by a jump, not a slope: on the feasible side W barely moves (hypothesis found a jump of 20
+            # rad/s in a window 21 wide, at the law's |Delta| ~ 0 branch, which an earlier width test refused).
+            if sol.kv + 1e-9 <= p.kv_max:
+                _, w3 = p.commands(sol.kv + 1e-9, sol.kw)
+                assert abs(w3 - sol.w_cmd) < 1e-2 * abs(w2 - sol.w_cmd), (sol, p)
+
+
+#: Found by hypothesis in CI (2026-12-15): the robot 1e-9 m from a standing reference, W jumps from -20 rad/s to 0
+#: at the optimum's kv, inside an alpha window of +-10.5 rad/s.
+JUMP_AT_REST = GainProblem(pose=(-1e-09, 0.0, 2.0), ref=((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)), sample_time=0.1,
+                           v_max=0.001, w_max=14.0, kv_min=0.92, kw_min=0.0, kv_max=1.0, kw_max=1.0,
+                           heading_lookahead="predict", alpha_max=105.0)
 
 
 @settings(max_examples=400)
 @given(limited_problems(), st.booleans())
+@example(JUMP_AT_REST, False)
 def test_sent_command_satisfies_every_enabled_limit(p, keep_curvature):
     sol = exact.solve(p, keep_curvature=keep_curvature)
     assert sol.status in exact.STATUSES
