@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
 
-.PHONY: reproduce test docs docs-check bench bench-batched bench-long exactness clean
+.PHONY: reproduce test explore docs docs-check bench bench-batched bench-long exactness clean
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ test: $(VENV)/.installed-test
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory docs-check
 	MPLBACKEND=Agg $(BIN)/python -m pytest
+
+# Property tests from a fresh random seed (CI's are derandomized): keep each failure found as an @example.
+explore: $(VENV)/.installed-test
+	MPLBACKEND=Agg HYPOTHESIS_PROFILE=explore $(BIN)/python -m pytest -m "not slow" -q $(ARGS)
 
 # The documentation site (mkdocs.yml): strict, so a broken link or anchor, or a docstring griffe cannot parse,
 # fails it. No --quiet: it hides the warnings that strict mode counts.

@@ -17,17 +17,20 @@ from hypothesis import HealthCheck, settings
 from boundtrack.core.law import GainProblem
 from boundtrack.core.reference import from_segments, square
 
-# Hypothesis profiles: random examples in both (no derandomize: a property must hold for examples nobody chose).
-# `ci` (HYPOTHESIS_PROFILE=ci, or whenever CI is set; .ci/run sets it): SCALE x the examples each test asks for,
-# one fresh seed per run printed in pytest's header (rerun with --hypothesis-seed=N), and the failing example's
+# Hypothesis profiles. `ci` (HYPOTHESIS_PROFILE=ci, or whenever CI is set; .ci/run sets it): SCALE x the examples
+# each test asks for, derandomized, so a submission's CI never passes or fails by luck; every failing example
+# found by exploration is kept as an @example. `explore` (`make explore`): the same number of examples from a
+# fresh random seed per run, printed in pytest's header (rerun with --hypothesis-seed=N), the failing example's
 # @reproduce_failure blob printed. `dev` (default): Hypothesis's defaults, the example database replays failures.
-# No deadline in either: a deadline is a timing check, and this machine is shared (COMMON.md: no timed tests).
-settings.register_profile("ci", max_examples=300, derandomize=False, print_blob=True, deadline=None,
+# No deadline in any: a deadline is a timing check, and this machine is shared (no timed tests).
+settings.register_profile("ci", max_examples=300, derandomize=True, database=None, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("explore", max_examples=300, derandomize=False, print_blob=True, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("dev", deadline=None)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev")
 settings.load_profile(PROFILE)
-SCALE = 3 if PROFILE == "ci" else 1
+SCALE = 3 if PROFILE in ("ci", "explore") else 1
 
 
 def examples(n: int) -> int:
@@ -37,13 +40,15 @@ def examples(n: int) -> int:
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_configure(config: pytest.Config) -> None:
-    # Before Hypothesis's own plugin reads --hypothesis-seed: in ci, draw the run's seed here so it can be printed.
-    if PROFILE == "ci" and config.getoption("hypothesis_seed", None) is None:
+    # Before Hypothesis's own plugin reads --hypothesis-seed: in explore, draw the run's seed here to print it.
+    if PROFILE == "explore" and config.getoption("hypothesis_seed", None) is None:
         config.option.hypothesis_seed = str(secrets.randbelow(2**32))
 
 
 def pytest_report_header(config: pytest.Config) -> str:
     seed = config.getoption("hypothesis_seed", None)
+    if PROFILE == "ci":
+        return "hypothesis profile 'ci': derandomized (make explore draws fresh seeds)"
     if seed is None:
         return f"hypothesis profile {PROFILE!r}: random seeds, failures replayed from .hypothesis/"
     return (f"hypothesis profile {PROFILE!r}, seed {seed}: rerun with "

@@ -12,7 +12,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from boundtrack.core.law import LOOKAHEADS, GainProblem
@@ -151,6 +151,10 @@ def check_solution(p: GainProblem, sol) -> None:
 
 @settings(max_examples=250)
 @given(problems())
+# Found by exploration: 512 m from the origin at T0 = 1e-4 s, the window edge's root sat inside a fixed 1e-12
+# slack in q, which is 1e-8 rad/s in W there (now the slack is a few ulps of the edge: _best_q).
+@example(GainProblem(pose=(-1.0, 512.0, 1.0), ref=((0.0, 512.0),) * 3, sample_time=1e-4, v_max=0.45,
+                     w_max=0.001, kv_min=0.92, kw_min=1.0))
 def test_exact_sent_command_inside_bounds_and_status_consistent(p):
     sol = solve_gains(p)
     check_solution(p, sol)

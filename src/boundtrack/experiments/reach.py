@@ -178,7 +178,7 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
     eps = [r["row"] for r in res.results]
     traces = [(np.asarray(r["t"], dtype=float), np.asarray(r["distance"], dtype=float)) for r in res.results]
     result = cs_campaign.CampaignResult(eps, traces, cs_campaign.aggregate(eps))
-    agg = dict(result.aggregate, world=world.name, seed=int(seed), slam=use_slam, faults=faults,
+    agg: dict[str, Any] = dict(result.aggregate, world=world.name, seed=int(seed), slam=use_slam, faults=faults,
                limits={"v_max": cfg.limits.v_max, "w_max": cfg.limits.w_max})
     # The campaign folder may hold other results: each file is replaced atomically, the folder is kept.
     write_rows(final / "episodes.csv", result.episodes)

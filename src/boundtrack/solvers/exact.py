@@ -103,6 +103,7 @@ LAWS: dict[str, int] = {"paper": PAPER, "projected": PROJECTED}
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _DELTA_EPS = 1e-12  # boundtrack.core.law.DELTA_EPS: below this |Delta| the heading keeps th
+_Q_ULPS = 8.0 * 2.220446049250313e-16  # _best_q's slack: 8 ulps of the window edge and a
 _GRID = 65  # first sampling of the 1-D search
 _REFINE_ROUNDS = 48  # each halves the cells where a + q b still moves more than c/2
 _MIN_CELL = 1e-12  # cells are not refined below this width in s
@@ -251,12 +252,15 @@ def _window(r, P):
 def _best_q(a, b, lo, hi, q_lo, q_hi):
     """Largest q in [q_lo, q_hi] with ``lo <= a + q b <= hi``: ``(exists, q)``.
 
-    The 1e-12 slack absorbs the rounding of the divisions at a window edge found by root finding on
-    the margin itself; the command sent is projected into the limits in any case. With ``[lo, hi] = [-c, c]``
-    this is the paper's ``|a + q b| <= c`` bit for bit.
+    The slack absorbs the rounding of ``(edge - a) / b`` at a window edge found by root finding on the margin
+    itself: a few ulps of ``|edge| + |a|`` over ``|b|``, so that ``a + q b`` is then outside the window by at
+    most ``8 eps (|edge| + |a|)``, rounding level in W (a fixed slack in q would be ``slack |b| / T0`` in W:
+    1e-8 rad/s at T0 = 1e-4 s). The command sent is projected into the limits in any case. With
+    ``[lo, hi] = [-c, c]`` this is the paper's ``|a + q b| <= c`` up to that rounding.
     """
     if b == 0.0:
         return lo <= a <= hi, q_hi
+    slack = _Q_ULPS * (max(abs(lo), abs(hi)) + abs(a)) / abs(b)
     if b > 0.0:
         lo = (lo - a) / b
         hi = (hi - a) / b
@@ -264,7 +268,7 @@ def _best_q(a, b, lo, hi, q_lo, q_hi):
         lo, hi = (hi - a) / b, (lo - a) / b
     lo = max(lo, q_lo)
     hi = min(hi, q_hi)
-    return lo <= hi + 1e-12, (hi if hi >= q_lo else q_lo)
+    return lo <= hi + slack, (hi if hi >= q_lo else q_lo)
 
 
 def _least_w_q(a, b, lo, hi, q_lo, q_hi):
