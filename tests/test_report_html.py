@@ -32,7 +32,8 @@ CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
                   "--window-size=1280,1600")
 #: Schemes a self-contained page may load from (chrome:// is the browser's own UI, never the page's).
-LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:", "chrome:", "chrome-extension:", "devtools:")
+# chrome-untrusted: is the browser's own new-tab page (seen with Chromium 150 before the report loads), not network.
+LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:", "chrome:", "chrome-untrusted:", "chrome-extension:", "devtools:")
 
 
 def _binary(name: str) -> str | None:
