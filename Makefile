@@ -39,11 +39,11 @@ docs-check: $(VENV)/.installed-test
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/run.py
 
-# The batched closed loop: robot-samples/s for 1..10^5 robots, the scalar loop, a 10^4-run sweep (issue 10).
+# The batched closed loop: robot-samples/s for 1..10^5 robots, the scalar loop, a 10^4-run sweep.
 bench-batched: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_batched.py
 
-# A 10^6-row reference through `boundtrack run` (CSV, CSV with figures, Parquet): wall, CPU, peak RSS (issue 8).
+# A 10^6-row reference through `boundtrack run` (CSV, CSV with figures, Parquet): wall, CPU, peak RSS.
 bench-long: $(VENV)/.installed-test
 	MPLBACKEND=Agg $(BIN)/python benchmarks/bench_long.py
 

@@ -1,4 +1,4 @@
-"""Benchmark of ``boundtrack export`` (issue 11): a 10^4-sample case-study run with its scans to a ROS 2 bag.
+"""Benchmark of ``boundtrack export``: a 10^4-sample case-study run with its scans to a ROS 2 bag.
 
 A real episode (room, seed 0) is repeated end to end to 10^4 samples (t = 0.2 n s), written as a run folder
 by :func:`boundtrack.experiments.reach.write_episode_data`, then exported to MCAP and to sqlite3 with the
@@ -57,7 +57,7 @@ def markdown(results: dict[str, tuple[float, int]], samples: int = SAMPLES) -> s
              "| storage | export s | MB |", "|---|---|---|"]
     for storage, (el, size) in results.items():
         lines.append(f"| {storage} | {el:.2f} | {size / 1e6:.1f} |")
-    lines += ["", "Target: <= 10 s for 10^4 samples with scans, progress shown (issue 11)."]
+    lines += ["", "Target: <= 10 s for 10^4 samples with scans, progress shown."]
     return "\n".join(lines) + "\n"
 
 

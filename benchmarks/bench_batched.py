@@ -1,4 +1,4 @@
-"""The batched closed loop (issue 10, item 4): robot-samples/s for N = 1 .. 10^5 robots, the scalar loop's rate
+"""The batched closed loop: robot-samples/s for N = 1 .. 10^5 robots, the scalar loop's rate
 beside it, and a 10^4-run ``boundtrack sweep`` end to end on 2 local workers.
 
 Scenario ``paper-4.4-nlp`` (830 samples, constrained controller, exact solver, arc plant). The robots start
@@ -124,7 +124,7 @@ def main(max_robots: int = 100_000, sweep_runs: int = 10_000) -> str:
     (OUT / "batched.json").write_text(json.dumps(data, indent=1) + "\n")
     figure(rows, scalar, OUT / "batched.png")
     lines = [
-        "## Batched closed loop (issue 10)",
+        "## Batched closed loop",
         "",
         f"{data['machine']}, load average {load[0]:.1f} before, {load_after[0]:.1f} after (shared with other "
         f"sessions). Scenario {SCENARIO}, robots within 2 cm / 0.02 rad of the paper's start, metrics only, all "

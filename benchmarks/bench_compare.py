@@ -1,10 +1,10 @@
-"""Compute per sample of every controller of ``boundtrack compare`` (issues 4, 12), side by side in one run.
+"""Compute per sample of every controller of ``boundtrack compare``, side by side in one run.
 
 ``main()`` prints (and returns) two Markdown sections:
 
 1. median and p99 wall time per control sample (microseconds) of each controller, pooled over the same
    closed-loop runs (arc plant, default parameters), and the ratio of each median to boundtrack's;
-2. **tuned boundtrack against the MPC** (issue 12's target ``<= 1/20``): median and p95 latency of single
+2. **tuned boundtrack against the MPC** (target ``<= 1/20``): median and p95 latency of single
    timed ``Controller.step`` calls (``time.perf_counter_ns`` around each call, nothing else inside the timed
    region), in a closed loop driven here on the arc plant, both controllers stepped alternately on the same
    scenarios, and the ratio boundtrack / MPC. Parameters from ``--tuning DIR/tuning.json`` of a ``boundtrack
@@ -35,7 +35,7 @@ from boundtrack.io.atomic import write_json
 from boundtrack.sim import make_plant, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
-#: The two controllers of the latency benchmark (issue 12: tuned boundtrack / MPC, both through ``step``).
+#: The two controllers of the latency benchmark (tuned boundtrack / MPC, both through ``step``).
 PAIR = ("boundtrack", "mpc")
 
 SCENARIOS = ("paper-4.1-square", "paper-4.4-nlp", "figure-eight", "far-figure-eight", "random-01", "random-02")

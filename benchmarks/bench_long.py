@@ -1,4 +1,4 @@
-"""Long inputs (issue 8 item 4): ``boundtrack run --reference`` on a 10^6-row reference CSV.
+"""Long inputs: ``boundtrack run --reference`` on a 10^6-row reference CSV.
 
 Builds the CSV in a temporary folder (a figure-eight of :func:`boundtrack.core.reference.figure_eight` at
 0.3 m/s, T0 = 0.1 s: 10^6 samples, 27.8 h of reference), then runs the CLI in a fresh subprocess three times
@@ -74,7 +74,7 @@ def main(rows: int = ROWS) -> str:
     res = measure(rows)
     load = os.getloadavg()
     lines = [
-        "## Long inputs: a 10^6-row reference CSV through `boundtrack run` (issue 8 item 4)",
+        "## Long inputs: a 10^6-row reference CSV through `boundtrack run`",
         "",
         f"{platform.machine()}, {os.cpu_count()} cores, load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} "
         f"(1 / 5 / 15 min) at the end; {rows} rows; each run a fresh process, its peak RSS from os.wait4.",
@@ -85,7 +85,7 @@ def main(rows: int = ROWS) -> str:
     for r in res:
         lines.append(f"| {r['label']} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['peak_mb']:.0f} "
                      f"| {r['input_mb']:.0f} | {r['table_mb']:.0f} | {'yes' if r['progress'] else 'no'} | {r['rc']} |")
-    lines += ["", f"Targets: <= {TARGET_S:g} s and <= {TARGET_MB:g} MB per run (issue 8). CPU is the child's user + "
+    lines += ["", f"Targets: <= {TARGET_S:g} s and <= {TARGET_MB:g} MB per run. CPU is the child's user + "
               "system time: on a loaded machine it is the better guide to what an idle one would take."]
     text = "\n".join(lines) + "\n"
     sys.stdout.write(text)

@@ -1,4 +1,4 @@
-"""How far every controller of ``boundtrack compare`` is from the limit (issue 12, item 3).
+"""How far every controller of ``boundtrack compare`` is from the limit.
 
 For each scenario of :func:`boundtrack.experiments.compare.scenario_catalogue` (twins removed, as the comparison
 does), on the ``arc`` plant without disturbance: the open-loop optimum (:func:`boundtrack.optimal.optimal_for_scenario`,
@@ -105,7 +105,7 @@ def render(res: dict[str, Any], *, params_mode: str, extra_starts: bool) -> str:
     rows = res["rows"]
     ok = [r for r in rows if r["optimum"].success]
     lines = [
-        "## Distance to the limit: IAE / open-loop optimum (issue 12)",
+        "## Distance to the limit: IAE / open-loop optimum",
         "",
         f"{platform.machine()}, {os.cpu_count()} cores (shared with other jobs: times are indicative only); "
         f"plant `{PLANT}`, no disturbance; controllers with {params_mode} parameters; optimum by CasADi + IPOPT "

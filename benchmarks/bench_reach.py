@@ -1,4 +1,4 @@
-"""Benchmark of the case study's per-sample pipeline (issue 3 item 9): scan, SLAM, detection, planning,
+"""Benchmark of the case study's per-sample pipeline: scan, SLAM, detection, planning,
 control. Runs seeded episodes in each built-in world and reports the median and p99 of the whole sample
 and each stage's share of the time, as a Markdown section. ``python benchmarks/bench_reach.py``.
 """

@@ -1,4 +1,4 @@
-"""Gain-solver and closed-loop benchmark (issue 7 item 4), every method side by side in one run.
+"""Gain-solver and closed-loop benchmark, every method side by side in one run.
 
 ``main()`` returns a Markdown section:
 
@@ -278,7 +278,7 @@ def main() -> str:
         (f"Closed loop, scenario 4.4 (NLP gains, exact solver, arc plant, {n_samples} samples, through "
          f"`Controller.step`, median of 5 runs): **{rate:,.0f} samples/s**."),
         "",
-        (f"Targets (issue 7): closed-form path median <= 5 µs ({'met' if e_closed[0] <= 5 else 'missed'}: "
+        (f"Targets: closed-form path median <= 5 µs ({'met' if e_closed[0] <= 5 else 'missed'}: "
          f"{e_closed[0]:.1f} µs); p99 <= 100 µs over random instances ({'met' if e_all[1] <= 100 else 'missed'}: "
          f"{e_all[1]:.0f} µs); median >= 100x faster than slsqp ({s_all[0] / e_all[0]:.0f}x, "
          f"{'met' if s_all[0] / e_all[0] >= 100 else 'missed'}); first step <= 10th "

@@ -1,4 +1,4 @@
-"""Sweeps on the executor (issue 10): 2 local workers against 1 on a 200-run sweep, and a 10^4-run sweep.
+"""Sweeps on the executor: 2 local workers against 1 on a 200-run sweep, and a 10^4-run sweep.
 
 ``main()`` prints (and returns) a Markdown section. Both sweeps run ``paper-4.4-nlp`` (830 samples per run,
 constrained controller, exact solver, arc plant):
@@ -103,7 +103,7 @@ def main(big: int = 10_000) -> str:
     tp = b["tp"]
     per_run = b["cpu"] / b["runs"]
     lines = [
-        "## Sweeps on the executor (issue 10)",
+        "## Sweeps on the executor",
         "",
         f"{platform.machine()}, {os.cpu_count()} cores; load average {load[0]:.1f} before, {load_after[0]:.1f} "
         f"after; the kernel's autogroup scheduling is {_autogroup()} (with it on, all the processes of one "

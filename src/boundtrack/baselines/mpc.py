@@ -82,7 +82,7 @@ class MPCController:
     bounds the **total** command (feed-forward plus feedback). ``c_0 = cos(e_th,0)``, so at k = 0 the bound is
     exactly on the command sent; for k >= 1 ``c_k = 1`` (the linearization point).
 
-    With ``robot`` limits (issue 9; docs/limits.md), the same total commands ``v_k, w_k`` are also constrained,
+    With ``robot`` limits (docs/limits.md), the same total commands ``v_k, w_k`` are also constrained,
     all linear in ``u``: ``|v_k - v_{k-1}| <= a_max T0`` and ``|w_k - w_{k-1}| <= alpha_max T0`` from the command
     sent at the previous sample (``v_{-1}, w_{-1}``; at rest after :meth:`reset`), and the wheel speeds
     ``|v_k +- w_k b/2| <= wheel_speed_max`` (two rows each: the polytope of the wheel limit). The QP stays

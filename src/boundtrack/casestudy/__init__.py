@@ -1,5 +1,5 @@
 """The case study of Section 4.5: reaching a walking person with a laser, scan-differencing detection,
-EKF-SLAM and a Monte-Carlo arc planner, all feeding the constrained tracker (SPEC §6).
+EKF-SLAM and a Monte-Carlo arc planner, all feeding the constrained tracker (Section 4.5).
 
 Pure numerics: no I/O, no printing, no plotting; randomness only from generators passed in.
 """

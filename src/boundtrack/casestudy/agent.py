@@ -1,4 +1,4 @@
-"""The moving agent: a person on a random, wall-avoiding walk (SPEC §6 "Agent model").
+"""The moving agent: a person on a random, wall-avoiding walk (Section 4.5; docs/casestudy.md).
 
 Speed is drawn in ``[speed_min, speed_max]`` m/s (0.2-0.6, slower than the robot's 1 m/s) and the heading
 changes every ``turn_interval`` s on average (about 1 s) by a Gaussian turn. A step that would bring the person

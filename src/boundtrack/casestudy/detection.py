@@ -1,4 +1,4 @@
-"""Detection of the moving agent by scan differencing, and its constant-velocity track (SPEC §6).
+"""Detection of the moving agent by scan differencing, and its constant-velocity track (Section 4.5).
 
 1. **Ego-motion compensation**: each stored past scan (its returns, and its no-return beams as free space up
    to max range) is moved into the current robot frame with the estimated pose increment.

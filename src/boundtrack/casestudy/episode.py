@@ -18,7 +18,7 @@ Each sample n (time ``t = n T0``):
    the agent walks.
 
 The episode ends when the *true* robot-agent distance is within ``reach_radius`` (1 m; the experimenter's
-criterion of Fig. 18) or at ``time_limit``. Row n of every array is sample n (SPEC §7).
+criterion of Fig. 18) or at ``time_limit``. Row n of every array is sample n (docs/design.md).
 Random streams: the generator passed in is split (``Generator.spawn``) into independent streams for the
 agent, the laser, the odometry, the planner and the faults, so e.g. the agent walks the same path with and
 without SLAM for one seed.

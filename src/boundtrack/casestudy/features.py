@@ -1,4 +1,4 @@
-"""Line (wall) and corner features extracted from one scan, in the robot frame (SPEC §6).
+"""Line (wall) and corner features extracted from one scan, in the robot frame (Section 4.5).
 
 Pipeline: adaptive-breakpoint segmentation (Borges & Aldon) -> split-and-merge -> total-least-squares (TLS)
 line fits with their covariance -> corners where consecutive lines of one segment meet at 60-120 deg.

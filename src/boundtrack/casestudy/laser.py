@@ -1,4 +1,4 @@
-"""A SICK LMS200-like range laser: a vectorised ray caster against walls and a person (SPEC §6).
+"""A SICK LMS200-like range laser: a vectorised ray caster against walls and a person (Section 4.5).
 
 Beams are spread over ``fov`` rad centred on the robot heading (bearing ``-fov/2 .. +fov/2`` in the robot
 frame, counter-clockwise positive). A beam returns the distance to the first wall or person leg it hits,
@@ -18,7 +18,7 @@ from boundtrack.core.params import check_finite, check_positive
 
 @dataclass(frozen=True, slots=True)
 class LaserConfig:
-    """Laser parameters (SPEC §6).
+    """Laser parameters (Section 4.5).
 
     fov : field of view, rad (pi: 180 deg).
     beams : number of beams, 181 (1 deg) or 361 (0.5 deg, the default **[choice]**: at 1 deg a person 5 m away

@@ -1,4 +1,4 @@
-"""Monte-Carlo planner of circle-shaped trajectories, replanned at every sample (SPEC §6, ref. [14]).
+"""Monte-Carlo planner of circle-shaped trajectories, replanned at every sample (Section 4.5, ref. [14]).
 
 At each sample, in the frame of the estimated robot pose:
 
@@ -74,7 +74,8 @@ class PlannerConfig:
         if int(self.candidates) < 1:
             raise ValueError(f"candidates: must be >= 1, got {self.candidates}")
         if not 0.0 < self.speed_fraction <= 0.9:
-            raise ValueError(f"speed_fraction: must lie in (0, 0.9] (SPEC §6), got {self.speed_fraction}")
+            raise ValueError("speed_fraction: must lie in (0, 0.9] (a margin that keeps the V bound feasible), "
+                             f"got {self.speed_fraction}")
         if not 0.0 <= self.explore_fraction < 1.0:
             raise ValueError(f"explore_fraction: must lie in [0, 1), got {self.explore_fraction}")
         check_positive("accel", self.accel)

@@ -1,4 +1,4 @@
-"""EKF-SLAM with wall (line) and corner features (SPEC §6), as pure functions on an immutable state.
+"""EKF-SLAM with wall (line) and corner features (Section 4.5), as pure functions on an immutable state.
 
 State ``mu = [x, y, th, f_1 (2), f_2 (2), ...]`` with covariance ``P``; a feature is a global line
 ``(rho, alpha)`` with ``x cos(alpha) + y sin(alpha) = rho`` or a corner point ``(xc, yc)`` tagged convex /

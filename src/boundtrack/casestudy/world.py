@@ -1,4 +1,4 @@
-"""2-D worlds made of wall segments, and the geometric queries the case study needs (SPEC §6).
+"""2-D worlds made of wall segments, and the geometric queries the case study needs (Section 4.5).
 
 A wall is a segment ``[x1, y1, x2, y2]`` in metres, world frame. A :class:`World` holds ``walls (M, 4)``,
 the robot's start pose ``(x, y, theta)`` (default ``(-9, 2, 0)``, Section 4.5), an optional agent start

@@ -1,4 +1,4 @@
-"""``boundtrack export``: a run folder as a ROS 2 bag (issue 11 item 1); ``--bag`` of ``run`` and ``reach``."""
+"""``boundtrack export``: a run folder as a ROS 2 bag; ``--bag`` of ``run`` and ``reach``."""
 
 from __future__ import annotations
 

@@ -302,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "fixed gains; kanayama, mpc, pure-pursuit: baselines)")
     sp.add_argument("--method", choices=METHODS, help="gain solver of the constrained controller (default: exact)")
     sp.add_argument("--heading-lookahead", choices=LOOKAHEADS,
-                    help="how th_ez(n+1) is formed (SPEC §2; default: predict)")
+                    help="how Eq. 11's th_ez(n+1) is formed (default: predict; docs/design.md)")
     sp.add_argument("--plant", choices=kinds("plant"), help="plant (default: arc)")
     sp.add_argument("--actuator-limits", metavar="V,W", help="clip what the plant applies at |V| <= V, |W| <= W")
     sp.add_argument("--sample-time", type=float, metavar="T0", help="sample time T0 in s")

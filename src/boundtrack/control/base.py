@@ -16,7 +16,7 @@ Pose = Union[tuple[float, float, float], np.ndarray]
 
 
 class Status:
-    """Per-sample status of the gain selection (SPEC §3); baselines use ``clipped``/``scaled``/``free``."""
+    """Per-sample status of the gain selection (docs/design.md); baselines use ``clipped``/``scaled``/``free``."""
 
     INTERIOR = "interior"  # both gains at their lower bounds
     V_BOUND = "v_bound"  # the V bound is active

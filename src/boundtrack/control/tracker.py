@@ -10,7 +10,7 @@ from boundtrack.core.reference import Reference, from_velocities
 from boundtrack.solvers import METHODS, GainSolution, exact, solve_gains
 from boundtrack.solvers.exact import STATUSES
 
-#: Fixed gains of the original controller that reproduce Table I best (SPEC §2; the paper gives none).
+#: Fixed gains of the original controller that reproduce Table I best (the paper gives none).
 PAPER_FIXED_GAIN = 0.94
 
 
@@ -21,7 +21,7 @@ def _check_lookahead(heading_lookahead: str) -> str:
 
 
 class ConstrainedController:
-    """Eq. 11 with ``(kv, kw)`` re-chosen at every sample by the NLP of Section 3.2 (SPEC §3).
+    """Eq. 11 with ``(kv, kw)`` re-chosen at every sample by the NLP of Section 3.2.
 
     ``step`` sends a command inside the bounds at every sample, whatever the state. The constructor calls
     :meth:`warmup`, so the first ``step`` of a control loop does not compile or load the solver.
@@ -35,7 +35,8 @@ class ConstrainedController:
         the wheel speeds ``|V +- W track_width/2| <= wheel_speed_max``.
     sample_time : T0, s.
     gains : the gain intervals of Eqs. 23-24.
-    heading_lookahead : ``predict`` (default), ``previous`` or ``same`` (SPEC §2).
+    heading_lookahead : ``predict`` (default), ``previous`` or ``same``: how Eq. 11's th_ez(n+1) is formed
+        (docs/design.md).
     method : ``exact`` (default), ``slsqp`` or ``trust-constr``.
     keep_curvature : on an infeasible sample, scale V by W's saturation factor (keeps the curvature).
     speed_law : ``paper`` (default; Eq. 11, V = |Delta|/T0) or ``projected`` (Eq. 7, V = Delta . (cos th,
@@ -158,7 +159,7 @@ class ConstrainedController:
 class FixedGainController:
     """The original controller of refs [1], [6] (Section 4.4): Eq. 11 with fixed ``kv``, ``kw``.
 
-    The paper does not give its gains; ``kv = kw = 0.94`` reproduces Table I best (SPEC §2). With
+    The paper does not give its gains; ``kv = kw = 0.94`` reproduces Table I best (to 2 decimals). With
     ``limits=None`` the law's output is sent as is (status ``fixed``); with limits, it is clipped per axis
     (status ``clipped`` where it had to be) — the fixed-gain controller "with the actuators' clipping".
     """

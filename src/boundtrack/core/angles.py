@@ -1,4 +1,4 @@
-"""Angle conventions (SPEC §1): every angle *difference* is wrapped to [-pi, pi); W itself never is."""
+"""Angle conventions: every angle *difference* is wrapped to [-pi, pi); W itself never is."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ TWO_PI = 2.0 * math.pi
 
 
 def wrap(a: float) -> float:
-    """Wrap an angle difference to [-pi, pi), rad: ``((a + pi) mod 2pi) - pi`` (SPEC §1)."""
+    """Wrap an angle difference to [-pi, pi), rad: ``((a + pi) mod 2pi) - pi``."""
     return (a + math.pi) % TWO_PI - math.pi
 
 

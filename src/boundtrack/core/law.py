@@ -1,6 +1,6 @@
-"""The linear-algebra tracking law of Eqs. 10, 11 and 22 (SPEC §2), and the per-sample gain problem (SPEC §3).
+"""The linear-algebra tracking law of Eqs. 10, 11 and 22, and the per-sample gain problem of Section 3.2.
 
-Notation (SPEC §1-2), with ``s = 1 - kv`` and ``q = 1 - kw``::
+Notation (docs/design.md), with ``s = 1 - kv`` and ``q = 1 - kw``::
 
     e = pd(n) - p(n),  d = pd(n+1) - pd(n)
     Delta(kv) = d + s e,    th_ez = atan2(Delta),    V = |Delta| / T0          (Eqs. 10-11)
@@ -48,7 +48,7 @@ DIRECTIONS: tuple[str, ...] = ("forward", "reverse")
 #: more than pi/2 + REVERSE_BAND behind the heading, and back to forwards when it is less than pi/2 - REVERSE_BAND.
 REVERSE_BAND = 0.35
 
-#: Below this |Delta| (m) the heading is undefined; th_ez keeps the robot heading (SPEC §2).
+#: Below this |Delta| (m) the heading is undefined; th_ez keeps the robot heading.
 DELTA_EPS = 1e-12
 
 _PI = math.pi
@@ -138,13 +138,13 @@ def _point(name: str, p: Any) -> tuple[float, float]:
 
 @dataclass(frozen=True, slots=True, init=False)
 class GainProblem:
-    """The NLP of Section 3.2 at one sample (SPEC §3)::
+    """The NLP of Section 3.2 at one sample (Eqs. 20-25)::
 
         minimise kv^2 + kw^2  s.t. V(kv) in [v_lo, v_max], |W(kv, kw)| <= w_max, kv in [kv_min, kv_max],
                                    kw in [kw_min, kw_max]
 
     with ``v_lo = 0`` (``direction="forward"``) or ``-v_max`` (``"reverse"``); see :attr:`v_range`. The optional
-    robot limits (issue 9, ``docs/robot-limits-nlp.md``) add, from the command ``(v_prev, w_prev)`` sent at n-1::
+    robot limits (``docs/robot-limits-nlp.md``) add, from the command ``(v_prev, w_prev)`` sent at n-1::
 
         |V - v_prev| <= a_max T0,  |W - w_prev| <= alpha_max T0,  |V| + |W| track_width / 2 <= wheel_speed_max
 
@@ -157,7 +157,7 @@ class GainProblem:
     sample_time : T0, s.
     v_max, w_max : bounds, m/s and rad/s.
     kv_min, kw_min, kv_max, kw_max : gain intervals (Eqs. 23-24, closed).
-    heading_lookahead : "predict" | "previous" | "same" (SPEC §2).
+    heading_lookahead : "predict" | "previous" | "same" (docs/design.md).
     th_ez_prev : th_ez of the previous sample (rad), for ``previous``; None means "first sample".
     speed_law : "paper" (Eq. 11, T0 V = |Delta|) or "projected" (Eq. 7, T0 V = Delta . (cos th, sin th)).
     direction : "forward" (V >= 0) or "reverse" (V may be negative).
@@ -389,7 +389,7 @@ class GainProblem:
     def _prev(self, s: float) -> float:
         if self.th_ez_prev is not None:
             return self.th_ez_prev
-        # First sample of the causal mode: th_ez_prev := th_ez (SPEC §2).
+        # First sample of the causal mode: th_ez_prev := th_ez (no earlier th_ez).
         return angular_terms(s, *self.flat, "same", 0.0, self.speed_law, self.backward)[3]
 
     def terms(self, kv: float) -> tuple[float, float, float, float]:

@@ -1,5 +1,5 @@
 """The robot limits beyond |V| and |W| as numerics: what a command sequence asks, and the three projections that
-bring one command inside them (issue 9; docs/limits.md).
+bring one command inside them (docs/limits.md).
 
 A differential-drive robot with track width ``b`` has wheel speeds ``V +- W b/2``; with ``h = b/2`` the wheel
 limit ``|V +- W h| <= u`` is the *diamond* ``|V| + h |W| <= u`` of the (V, W) plane. The acceleration limits

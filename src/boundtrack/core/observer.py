@@ -6,7 +6,7 @@ The law is dead-beat on its own model, the Euler step of Eq. 3::
 
 and reaches ``pd(n+1) - p(n+1) = kv (pd(n) - p(n))`` when the robot moves as the model says. A robot that
 does not (Eq. 26's constant disturbance, a slower actuator, the arc of a turn) leaves a steady error of
-``drift / (1 - kv)`` (SPEC §5: about 0.037 m at T0 = 0.1 under Eq. 26). The observer measures, at every
+``drift / (1 - kv)`` (about 0.037 m at T0 = 0.1 under Eq. 26, Section 4.2). The observer measures, at every
 sample, the model's prediction error (m, world frame)::
 
     eps(n) = p(n) - [p(n-1) + T0 V(n-1) (cos th(n-1), sin th(n-1))]

@@ -44,7 +44,8 @@ class Limits:
 class GainBounds:
     """Closed intervals for the gains, Eqs. 23-24: ``kv in [kv_min, kv_max]``, ``kw in [kw_min, kw_max]``.
 
-    The paper writes open intervals ``0.92 < kv < 1`` and ``0.94 < kw < 1``; SPEC §3 closes them.
+    The paper writes open intervals ``0.92 < kv < 1`` and ``0.94 < kw < 1``; they are closed here, so a
+    gain may sit on its bound.
     """
 
     kv_min: float = 0.92
@@ -70,7 +71,7 @@ def _optional_positive(name: str, value: float | None) -> float | None:
 
 @dataclass(frozen=True, slots=True)
 class PathLimits:
-    """What a timed reference may ask of a differential-drive robot (issue 9).
+    """What a timed reference may ask of a differential-drive robot (docs/paths.md).
 
     ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s), and when given ``|dV/dt| <= a_max`` (m/s^2),
     ``|dW/dt| <= alpha_max`` (rad/s^2) and the wheel speeds ``|V +- W b/2| <= wheel_speed_max`` (m/s) with

@@ -1,4 +1,4 @@
-"""Geometric paths to timed references: smoothing spline, curvature, and the time-optimal speed profile (issue 9).
+"""Geometric paths to timed references: smoothing spline, curvature, and the time-optimal speed profile.
 
 A planner or a recording gives points ``(x, y)`` without time. :func:`from_path` turns them into the fastest
 :class:`~boundtrack.core.reference.Reference` a differential-drive robot can follow within

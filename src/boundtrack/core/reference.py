@@ -1,4 +1,4 @@
-"""Reference trajectories sampled at the controller's sample time (SPEC §5).
+"""Reference trajectories sampled at the controller's sample time.
 
 A :class:`Reference` holds, one row per sample n = 0..N-1, the absolute time ``t`` (s), the position ``pd(n)``
 (m), the heading ``theta_d(n)`` (rad) and the feed-forward velocities of Eqs. 13-14 (m/s, rad/s), with a
@@ -96,8 +96,8 @@ class Reference:
     - ``"error"``: ``ValueError`` naming the sample (a client that must never run past its plan).
 
     The law's look-ahead at the last two samples, ``pd(N)`` and ``pd(N+1)`` in ``window(N-2)`` and
-    ``window(N-1)``, is not a step past the end: it continues the last step (SPEC §2), as it always did, so a
-    run of N samples is the same under both policies.
+    ``window(N-1)``, is not a step past the end: it continues the last step (the law's look-ahead
+    needs pd(n+2)), as it always did, so a run of N samples is the same under both policies.
     """
 
     sample_time: float
@@ -174,10 +174,10 @@ class Reference:
         return self._flat[k], self._flat[k + 1]
 
     def window(self, n: int) -> tuple[Point, Point, Point]:
-        """``(pd(n), pd(n+1), pd(n+2))``, the three points the law of SPEC §2 needs at sample n.
+        """``(pd(n), pd(n+1), pd(n+2))``, the three points the law of Eq. 11 needs at sample n.
 
         For a sample n of the reference (n <= N-1) the look-ahead past the last sample follows the last step,
-        ``pd(N) = 2 pd(N-1) - pd(N-2)`` (SPEC §2: the law's prediction needs a direction at the last two samples).
+        ``pd(N) = 2 pd(N-1) - pd(N-2)`` (the law's prediction needs a direction at the last two samples).
         Stepping past the end (n > N-1) follows the end policy: ``hold`` gives the last point three times (zero
         feed-forward), ``error`` raises ``ValueError``.
         """
@@ -190,7 +190,7 @@ class Reference:
         return self.point(n), self._ahead(n + 1), self._ahead(n + 2)
 
     def _ahead(self, k: int) -> Point:
-        """``pd(k)`` for the law's look-ahead: past the last sample, the last step extrapolated (SPEC §2)."""
+        """``pd(k)`` for the law's look-ahead: past the last sample, the last step extrapolated."""
         last = self._last
         if k <= last:
             return self._flat[2 * int(k)], self._flat[2 * int(k) + 1]
@@ -280,7 +280,7 @@ def from_velocities(
 ) -> Reference:
     """Integrate Eq. 12 from ``start`` (m) with per-sample ``v`` (m/s) and ``w`` (rad/s), shapes (N-1,).
 
-    Returns N samples; ``theta_d(0) = theta0`` (SPEC §5 choice: 0).
+    Returns N samples; ``theta_d(0) = theta0`` (the paper gives none; its scenarios use 0).
     """
     t0 = check_positive("sample_time", sample_time)
     v = np.asarray(v, dtype=float)

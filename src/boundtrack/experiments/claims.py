@@ -1,14 +1,14 @@
 """The paper's claims of Sections 4.1-4.4 as one table: the report of ``boundtrack reproduce`` and
 ``tests/test_paper_numbers.py`` both read it, so a claim and its tolerance are written once (docs/claims.md).
 
-Each :class:`Claim` names its source (section, figure, table of the paper, or SPEC §5 where the paper gives no
-number), the value printed there, how our value is computed from the runs (``measure``, a function of the runs
-of :data:`boundtrack.spec.PAPER_SCENARIOS` keyed by ``(scenario, plant)``), the interval that counts as
-reproduced and why it is that wide. Tolerances are as tight as the source's own precision allows: a number
-printed as 1.7 is read as 1.7 +- 0.05 (half a unit of its last digit).
+Each :class:`Claim` names its source (section, figure, table of the paper, or the project's own prototype
+measurement where the paper gives no number), the value printed there, how our value is computed from the runs
+(``measure``, a function of the runs of :data:`boundtrack.spec.PAPER_SCENARIOS` keyed by ``(scenario, plant)``),
+the interval that counts as reproduced and why it is that wide. Tolerances are as tight as the source's own
+precision allows: a number printed as 1.7 is read as 1.7 +- 0.05 (half a unit of its last digit).
 
-``fitted`` marks claims about numbers SPEC calibrates to the paper: the fixed gains kv = kw = 0.94 (SPEC §2) and
-the circle's duration 52.9 s (SPEC §5) were chosen to reproduce Table I, so matching Table I is a check of the
+``fitted`` marks claims about numbers calibrated to the paper: the fixed gains kv = kw = 0.94 and the
+circle's duration 52.9 s were chosen to reproduce Table I, so matching Table I is a check of the
 calibration, not independent evidence. The report counts the two kinds apart.
 """
 
@@ -27,14 +27,14 @@ from boundtrack.sim.metrics import first_time_at_bound, table1_cost
 RunKey = tuple[str, str]
 Runs = Mapping[RunKey, RunResult]
 
-# SPEC §5: the bounds and sample time of every paper scenario, the lower gain bound of kv (SPEC §3).
+# Sections 4.1-4.4: the bounds and sample time of every paper scenario; Eq. 23: the lower gain bound of kv.
 V_MAX, W_MAX, T0, KV_MIN = 0.5, 0.45, 0.1, 0.92
 #: The bounds are on the sent command; 1e-9 relative covers only the float rounding of the limits.
 BOUND_REL = 1e-9
 #: Start of the window "after convergence", s: the scenarios' ``[metrics] steady_after`` (the 4.4 approach at
 #: Vmax ends at ~8.7 s, the 4.1 one at ~3.4 s).
 STEADY_AFTER = 20.0
-#: Reference speed and turn rate of the line-circle reference (SPEC §5), m/s and rad/s.
+#: Reference speed and turn rate of the line-circle reference (Section 4.1), m/s and rad/s.
 VD, WD = 0.3, 0.25
 
 # Source: paper, Table I.
@@ -43,7 +43,7 @@ PAPER_C2 = 61.583
 #: Cost of one sample of the circle, 0.5 (Vd^2 + Wd^2) (Table I's sum): the circle's duration is fitted to
 #: Table I to one sample (0.1 s), so a cost can be matched to half of this at best.
 SAMPLE_COST = 0.5 * (VD**2 + WD**2)
-#: How much C1 can move when the fixed gain moves by 0.005 (half of the 0.01 step SPEC §2 fits it to): the larger
+#: How much C1 can move when the fixed gain moves by 0.005 (half of the 0.01 step it is fitted to): the larger
 #: side of 0.94 (72.654 at 0.935, 69.837 at 0.945, from 71.234); tests/test_paper_numbers.py re-measures it.
 C1_PER_HALF_GAIN_STEP = 1.42
 C1_TOL = C1_PER_HALF_GAIN_STEP + 0.5 * SAMPLE_COST
@@ -304,26 +304,26 @@ CLAIMS: tuple[Claim, ...] = (
           "none allowed; 1e-9 relative slack for the float rounding of the limits",
           _bounds("arc"), tuple((n, "arc") for n in NLP_SCENARIOS), "samples"),
     Claim("bounds-pioneer", "NLP gains: |V| <= 0.5 m/s and |W| <= 0.45 rad/s at every sample (pioneer plant)",
-          "Secs. 4.1-4.4 (real Pioneer); SPEC §5", "never exceeded",
+          "Secs. 4.1-4.4 (real Pioneer)", "never exceeded",
           "as bounds-arc, on the pioneer dynamic plant", 0, 0,
           "none allowed; 1e-9 relative slack for the float rounding of the limits",
           _bounds("pioneer"), tuple((n, "pioneer") for n in NLP_SCENARIOS), "samples"),
     Claim("no-saturation", "4.1 and 4.4 need no saturation: every sample's optimal gains are feasible",
-          "Secs. 4.1, 4.4 (Figs. 5, 13b); SPEC §3", "no saturation",
+          "Secs. 4.1, 4.4 (Figs. 5, 13b)", "no saturation",
           "samples of 4.1 line-circle and 4.4 NLP (arc) with a status other than interior / v_bound, or whose "
           "law output (v_cmd, w_cmd) exceeds a bound", 0, 0,
-          "none allowed (SPEC §3: the case at every sample of 4.1 and 4.4)",
+          "none allowed (the optimum is interior or v_bound at every sample of 4.1 and 4.4)",
           _no_saturation, ((_41, "arc"), (_44N, "arc")), "samples"),
     Claim("table1-c1", "Table I C1: cost of the original controller (fixed gains kv = kw = 0.94)",
           "Table I", f"{PAPER_C1}", "sum of 0.5 V^2 + 0.5 W^2 over the samples of 4.4 fixed (arc)",
           PAPER_C1 - C1_TOL, PAPER_C1 + C1_TOL,
-          f"+-{C1_TOL:.2f}: SPEC §2 fits the gains to 2 decimals and C1 moves by {C1_PER_HALF_GAIN_STEP} per "
+          f"+-{C1_TOL:.2f}: the gains are fitted to 2 decimals and C1 moves by {C1_PER_HALF_GAIN_STEP} per "
           f"0.005 of the gain, plus half a sample's cost ({0.5 * SAMPLE_COST:.3f}) for the fitted duration",
           _cost(_44F), ((_44F, "arc"),), fitted=True),
     Claim("table1-c2", "Table I C2: cost of the NLP controller",
           "Table I", f"{PAPER_C2}", "sum of 0.5 V^2 + 0.5 W^2 over the samples of 4.4 NLP (arc)",
           PAPER_C2 - C2_TOL, PAPER_C2 + C2_TOL,
-          f"+-{C2_TOL:.3f}: half the cost of one sample of the circle, whose duration SPEC §5 fits to Table I "
+          f"+-{C2_TOL:.3f}: half the cost of one sample of the circle, whose duration is fitted to Table I "
           "to one sample (0.1 s)",
           _cost(_44N), ((_44N, "arc"),), fitted=True),
     Claim("table1-ratio", "C2/C1: the NLP controller needs less effort than the original",
@@ -332,55 +332,55 @@ CLAIMS: tuple[Claim, ...] = (
           f"+-{RATIO_TOL:.3f}: the C1 and C2 tolerances propagated to the ratio",
           _ratio, ((_44N, "arc"), (_44F, "arc")), fitted=True),
     Claim("v-at-vmax", "4.4, NLP gains: V sits at Vmax from the start for ~8.7 s",
-          "Sec. 4.4, Fig. 13b; SPEC §5 [measured]", "~8.7 s",
+          "Sec. 4.4, Fig. 13b; prototype [measured]", "~8.7 s",
           "time until V first leaves 0.5 m/s (within 1e-6 relative) in 4.4 NLP (arc)", 8.6, 8.8,
           "+-0.1 s: one sample; the time is a count of samples", _time_at_vmax, ((_44N, "arc"),), "s"),
-    Claim("kv-start", "4.4, NLP gains: kv starts at ~0.99", "Fig. 14; SPEC §5 [measured]", "~0.99",
+    Claim("kv-start", "4.4, NLP gains: kv starts at ~0.99", "Fig. 14; prototype [measured]", "~0.99",
           "kv of the first sample of 4.4 NLP (arc)", 0.985, 0.995, _HALF_DIGIT.format(p="2 decimals"),
           _kv_start, ((_44N, "arc"),)),
-    Claim("kv-falls", "4.4, NLP gains: kv falls while V is at Vmax", "Fig. 14; SPEC §5", "falls 0.99 -> 0.92",
+    Claim("kv-falls", "4.4, NLP gains: kv falls while V is at Vmax", "Fig. 14", "falls 0.99 -> 0.92",
           "largest increase of kv from one sample to the next while V is at Vmax (4.4 NLP, arc)", 0, 1e-12,
           "monotone up to float rounding (1e-12)", _kv_rise_during_approach, ((_44N, "arc"),)),
     Claim("kv-floor", "4.4, NLP gains: kv is at its lower bound 0.92 once V leaves Vmax, and stays there",
-          "Fig. 14; SPEC §5", "0.92", "largest |kv - 0.92| from the end of the approach at Vmax to the end",
+          "Fig. 14", "0.92", "largest |kv - 0.92| from the end of the approach at Vmax to the end",
           0, 1e-12, "the lower bound is hit exactly; 1e-12 for float rounding",
           _kv_after_approach, ((_44N, "arc"),)),
     Claim("fixed-v-peak", "Original controller (fixed gains) saturates: peak V ~1.7 m/s at the start",
-          "Sec. 4.4, Fig. 13a; SPEC §5", "~1.7 m/s", "max |V| of 4.4 fixed (arc)", 1.65, 1.75,
+          "Sec. 4.4, Fig. 13a", "~1.7 m/s", "max |V| of 4.4 fixed (arc)", 1.65, 1.75,
           _HALF_DIGIT.format(p="1.7 (read from Fig. 13a)"), _fixed_peak("v"), ((_44F, "arc"),), "m/s"),
     Claim("fixed-w-peak", "Original controller (fixed gains) saturates: peak |W| ~0.83 rad/s",
-          "Sec. 4.4, Fig. 13a; SPEC §5", "~0.83 rad/s", "max |W| of 4.4 fixed (arc)", 0.825, 0.835,
+          "Sec. 4.4, Fig. 13a", "~0.83 rad/s", "max |W| of 4.4 fixed (arc)", 0.825, 0.835,
           _HALF_DIGIT.format(p="0.83 (read from Fig. 13a)"), _fixed_peak("w"), ((_44F, "arc"),), "rad/s"),
     Claim("error-arc", "Tracking error after convergence ~0.01 m on the arc plant (real robot: < 0.06 m)",
-          "Sec. 4.1, Fig. 4; SPEC §5 [measured]", "< 0.06 m (robot); ~0.01 m (arc)",
+          "Sec. 4.1, Fig. 4; prototype [measured]", "< 0.06 m (robot); ~0.01 m (arc)",
           f"max error for t >= {STEADY_AFTER:g} s over 4.1 line-circle and 4.4 NLP (arc)", 0.005, 0.015,
           _HALF_DIGIT.format(p="1 significant digit (0.01)"),
           _steady_error("arc"), ((_41, "arc"), (_44N, "arc")), "m"),
     Claim("error-pioneer", "Tracking error after convergence 0.003-0.010 m on the pioneer plant",
-          "Sec. 4.1, Fig. 4; SPEC §5 [measured]", "0.003-0.010 m",
+          "Sec. 4.1, Fig. 4; prototype [measured]", "0.003-0.010 m",
           f"max error for t >= {STEADY_AFTER:g} s over 4.1 line-circle and 4.4 NLP (pioneer)", 0.003, 0.010,
-          "SPEC §5's range as printed", _steady_error("pioneer"), ((_41, "pioneer"), (_44N, "pioneer")), "m"),
+          "the prototype's range as printed", _steady_error("pioneer"), ((_41, "pioneer"), (_44N, "pioneer")), "m"),
     Claim("eq26-t01", "Eq. 26 disturbance: steady error 0.1 Vd T0 / (1 - kv) = 0.0375 m at T0 = 0.1 s",
-          "Sec. 4.2, Fig. 9; SPEC §5", "~0.037 m",
+          "Sec. 4.2, Fig. 9", "~0.037 m",
           f"mean error on the straight stretch after convergence ({STEADY_AFTER:g} <= t < 30 s) of 4.2, where the "
           "arc plant is the Euler model the formula is derived on", 0.037, 0.038,
-          "0.0375 +- 0.0005: SPEC prints 0.037, half a unit of its last digit", _eq26_line(_42), ((_42, "arc"),),
+          "0.0375 +- 0.0005: quoted as 0.037, half a unit of its last digit", _eq26_line(_42), ((_42, "arc"),),
           "m"),
     Claim("eq26-t005", "Eq. 26 disturbance: steady error 0.01875 m at T0 = 0.05 s",
-          "Sec. 4.3, Fig. 11; SPEC §5", "~0.019 m", "as eq26-t01, on 4.3 (T0 = 0.05 s)", 0.01825, 0.01925,
-          "0.01875 +- 0.0005: SPEC prints 0.019, half a unit of its last digit", _eq26_line(_43), ((_43, "arc"),),
+          "Sec. 4.3, Fig. 11", "~0.019 m", "as eq26-t01, on 4.3 (T0 = 0.05 s)", 0.01825, 0.01925,
+          "0.01875 +- 0.0005: quoted as 0.019, half a unit of its last digit", _eq26_line(_43), ((_43, "arc"),),
           "m"),
     Claim("eq26-halving", "Halving T0 halves the error under the Eq. 26 disturbance",
-          "Sec. 4.3, Figs. 9 vs 11; SPEC §5", "\"considerably decreased\"; formula: x 0.5",
+          "Sec. 4.3, Figs. 9 vs 11", "\"considerably decreased\"; formula: x 0.5",
           f"mean error for t >= {STEADY_AFTER:g} s of 4.3 over that of 4.2 (line and circle)", 0.45, 0.55,
           "0.5 +- 0.05: the formula's factor, to one digit", _eq26_ratio, ((_42, "arc"), (_43, "arc"))),
     Claim("square-corners", "Square: no gains keep |W| <= Wmax through a 90-degree corner; W saturates there",
-          "Sec. 4.1, Figs. 6-8; SPEC §3, §5", "corners unavoidable (a 90-degree turn takes 3.5 s)",
+          "Sec. 4.1, Figs. 6-8", "corners unavoidable (a 90-degree turn takes 3.5 s)",
           f"fraction of the corners after {STEADY_AFTER:g} s with an infeasible_w sample and |W| = Wmax within "
           "0.3 s before to 0.5 s after the heading jump", 1, 1, "every corner", _square_infeasible,
           ((_SQ, "arc"),)),
     Claim("square-between", "Square: between corners the error returns near zero",
-          "Sec. 4.1, Fig. 7; SPEC §5", "remains close to zero", "max error in the last second before each "
+          "Sec. 4.1, Fig. 7", "remains close to zero", "max error in the last second before each "
           f"corner after {STEADY_AFTER:g} s (4.1 square, arc)", 0, 0.015,
           "the arc plant's converged band (error-arc: 0.01 +- 0.005)", _square_between, ((_SQ, "arc"),), "m"),
 )

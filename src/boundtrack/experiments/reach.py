@@ -45,7 +45,7 @@ def make_config(*, use_slam: bool = True, faults: bool = False, time_limit: floa
 
 
 def timeseries(res: EpisodeResult) -> dict[str, np.ndarray]:
-    """The columns of timeseries.csv (one row per sample, SPEC §7)."""
+    """The columns of timeseries.csv (one row per sample)."""
     a = res.arrays
     cov = a["pose_cov"]
     tm = 1e3 * a["timings"]

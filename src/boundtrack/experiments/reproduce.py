@@ -96,7 +96,7 @@ def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[s
         "",
         f"**{count}.**",
         "",
-        "*Fitted* claims are about numbers SPEC calibrates to the paper (the fixed gains kv = kw = 0.94 and the "
+        "*Fitted* claims are about numbers calibrated to the paper (the fixed gains kv = kw = 0.94 and the "
         "circle's duration are chosen to reproduce Table I), so they check the calibration and are not "
         "independent evidence. The accepted interval is as tight as the source's own precision allows; the "
         "reason is in the table. The table and its tolerances are documented in docs/claims.md.",

@@ -35,7 +35,7 @@ def _return_free_heap() -> None:
 
 def execute(spec: RunSpec, *, reference: Reference | None = None,
             progress: Callable[[int, int], None] | None = None) -> tuple[RunResult, dict[str, Any]]:
-    """Simulate ``spec``; return the run and its summary (SPEC §4 metrics, and the full resolved spec).
+    """Simulate ``spec``; return the run and its summary (the metrics of docs/outputs.md, and the full resolved spec).
 
     ``reference``: ``spec.build_reference()`` built already (a sweep builds each distinct one once).
     Deterministic: the only randomness is the run's generator, ``default_rng(spec.seed)``.

@@ -1,5 +1,5 @@
 """boundtrack's constrained tracker as the controller of an `ir-sim <https://github.com/hanruihua/ir-sim>`_
-differential-drive robot (issue 11 item 3). Needs the optional extra ``boundtrack[irsim]`` (PyPI ``ir-sim``).
+differential-drive robot. Needs the optional extra ``boundtrack[irsim]`` (PyPI ``ir-sim``).
 
 Two ways in, both driving the robot with :class:`~boundtrack.control.tracker.ConstrainedController` (Eq. 11
 with the gains of Section 3.2 re-chosen each sample, so ``|V| <= v_max`` and ``|W| <= w_max`` at every

@@ -1,4 +1,4 @@
-"""The limit (issue 12): open-loop optimal tracking with full preview, a bound on every controller's IAE.
+"""The limit: open-loop optimal tracking with full preview, a bound on every controller's IAE.
 
 :func:`optimal_tracking` solves it with CasADi + IPOPT (optional extra ``boundtrack[optimal]``) on the
 simulator's own plant and verifies it by replaying the commands through the simulator;

@@ -1,4 +1,4 @@
-"""Open-loop optimal tracking with full preview: the lowest IAE any controller could reach (issue 12, item 3).
+"""Open-loop optimal tracking with full preview: the lowest IAE any controller could reach.
 
 The problem, for a reference ``pd(0..N-1)``, a start pose ``p(0)``, sample time ``T0`` and bounds
 ``|V| <= v_max``, ``|W| <= w_max`` (see ``docs/optimal.md``)::

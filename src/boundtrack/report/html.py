@@ -1,4 +1,4 @@
-"""A self-contained HTML report: tables, figures inlined as base64 PNG, and interactive plots (issue 11 item 4).
+"""A self-contained HTML report: tables, figures inlined as base64 PNG, and interactive plots.
 
 One call, :func:`write_html_report` ``(path, title, sections)``, writes a single file that needs no network to
 open: the CSS is inline, every PNG is a ``data:`` URI, and with the optional extra ``boundtrack[report]``

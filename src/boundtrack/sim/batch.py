@@ -169,7 +169,7 @@ def _robot(pts, ref_v, ref_w, n_steps, t_ref, t_first, x, y, th, f, ip, buf, sta
     th_prev = 0.0
     last_above = -1
     for n in range(n_steps):
-        mode = SAME if (n == 0 and mode0 == PREVIOUS) else mode0  # th_ez_prev := th_ez at n = 0 (SPEC §2)
+        mode = SAME if (n == 0 and mode0 == PREVIOUS) else mode0  # th_ez_prev := th_ez at n = 0 (no earlier th_ez)
         x0, y0 = pts[n, 0], pts[n, 1]
         kv, kw, v, w, v_cmd, w_cmd, code, tez = _SOLVE(
             x, y, th, x0, y0, pts[n + 1, 0], pts[n + 1, 1], pts[n + 2, 0], pts[n + 2, 1], t0, f[_F_VMAX],
@@ -388,7 +388,7 @@ class Fleet:
         start : (N, 3) start poses (x m, y m, theta rad).
         limits : (2,) or (N, 2): ``v_max`` m/s, ``w_max`` rad/s (Eqs. 23-25).
         gains : (4,) or (N, 4): ``kv_min, kw_min, kv_max, kw_max`` (Eqs. 23-24).
-        heading_lookahead : ``predict``, ``previous`` or ``same`` (SPEC §2), or one per robot.
+        heading_lookahead : ``predict``, ``previous`` or ``same`` (docs/design.md), or one per robot.
         keep_curvature : bool or (N,).
         sample_time : T0 of the controller and plant, s (NaN: the reference's; ``simulate`` requires them to
             agree to 1e-12).
@@ -396,7 +396,7 @@ class Fleet:
         disturbance : ``none``, ``eq26`` (params: factor) or ``slip`` (params: slip_v, slip_w).
         disturbance_params : (2,) or (N, 2).
         actuator : (2,) or (N, 2): clipping of what is applied, m/s and rad/s (inf: none).
-        threshold : convergence threshold, m (SPEC §4).
+        threshold : convergence threshold, m.
         steady_after : start of the steady window, s (NaN: summarize's default).
         """
         ref = np.asarray(reference, dtype=np.int64).reshape(-1)

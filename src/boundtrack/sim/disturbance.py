@@ -1,4 +1,4 @@
-"""Disturbances on the applied velocities (SPEC §1)."""
+"""Disturbances on the applied velocities: Eq. 26 of Section 4.2, noise, bias, wheel slip."""
 
 from __future__ import annotations
 

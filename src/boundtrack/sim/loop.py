@@ -1,4 +1,4 @@
-"""The closed loop: controller, disturbance, actuator limits, plant, logged one row per sample (SPEC §7)."""
+"""The closed loop: controller, disturbance, actuator limits, plant, logged one row per sample (docs/design.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Metrics of a run (SPEC §4): Table I cost, errors, convergence and its physical lower bound, statuses."""
+"""Metrics of a run: Table I cost, errors, convergence and its physical lower bound, statuses."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def convergence_time(t: np.ndarray, error: np.ndarray, threshold: float) -> floa
 def reach_bound(t: np.ndarray, ref_xy: np.ndarray, start_xy: tuple[float, float], v_max: float) -> float | None:
     """Earliest time (s) at which a robot at ``v_max`` from ``start_xy`` could be on the moving reference.
 
-    ``min t : |pd(t) - p(0)| <= v_max t``, heading ignored (SPEC §4), on the sample grid.
+    ``min t : |pd(t) - p(0)| <= v_max t``, heading ignored, on the sample grid.
     """
     tt = t - t[0]
     dist = np.hypot(ref_xy[:, 0] - start_xy[0], ref_xy[:, 1] - start_xy[1])
@@ -42,7 +42,7 @@ def summarize(
     run: RunResult, *, v_max: float | None = None, w_max: float | None = None, threshold: float = 0.05,
     steady_after: float | None = None,
 ) -> dict[str, Any]:
-    """The summary of SPEC §4 as a JSON-ready dict.
+    """The run's summary (docs/outputs.md, ``summary.json``) as a JSON-ready dict.
 
     ``v_max``, ``w_max`` (m/s, rad/s) default to the run's own ``limits``; with neither, ValueError. When the
     run's limits are a :class:`~boundtrack.core.params.PathLimits`, its robot limits (a_max, alpha_max,

@@ -1,4 +1,4 @@
-"""Plants: the robot being controlled in simulation (SPEC §1).
+"""Plants: the robot being controlled in simulation.
 
 Each plant maps a state and the velocities *applied* over one sample (zero-order hold) to the next state.
 A state is a tuple of floats whose first three entries are the pose ``(x m, y m, theta rad)``; the Pioneer
@@ -16,7 +16,7 @@ from boundtrack.core.params import PathLimits, check_positive
 
 State = tuple[float, ...]
 
-#: Below this |W T0| (rad) the arc is integrated as a straight line (SPEC §1, singular limit).
+#: Below this |W T0| (rad) the arc is integrated as a straight line (the arc formula's 0/0 limit).
 ARC_EPS = 1e-9
 
 
@@ -95,7 +95,7 @@ class ArcPlant:
         return arc_step(state[0], state[1], state[2], self.sample_time, v, w)
 
 
-#: Identified parameters theta1..theta6 of the Pioneer 3-DX (SPEC §1).
+#: Identified parameters theta1..theta6 of the Pioneer 3-DX (De La Cruz & Carelli; Martins et al.).
 PIONEER_PARAMS: dict[str, tuple[float, float, float, float, float, float]] = {
     "p3dx-laser": (0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768),
     "p3dx": (0.5338, 0.2168, -0.0134, 0.9560, -0.0843, 1.0590),
@@ -104,7 +104,7 @@ PIONEER_PARAMS: dict[str, tuple[float, float, float, float, float, float]] = {
 
 @dataclass(frozen=True, slots=True)
 class PioneerPlant:
-    """Velocity-input dynamic model of De La Cruz & Carelli / Martins et al. (SPEC §1)::
+    """Velocity-input dynamic model of De La Cruz & Carelli / Martins et al.::
 
         xdot = u cos th, ydot = u sin th, thdot = omega
         udot = (t3/t1) omega^2 - (t4/t1) u + u_ref / t1
@@ -182,7 +182,7 @@ class ActuatedPlant(Plant, Protocol):
 @dataclass(frozen=True, slots=True)
 class ActuatorPlant:
     """``base`` driven through the actuators of a real differential drive, which hold the robot limits whatever
-    the controller sends (issue 9; docs/limits.md). From the command ``(v, w)`` sent at sample n:
+    the controller sends (docs/limits.md). From the command ``(v, w)`` sent at sample n:
 
     1. **wheel speeds**: both wheels scaled by one factor so that ``|V +- W b/2| <= wheel_speed_max``
        (:func:`~boundtrack.core.limits.wheel_scale`: the curvature is kept, as motor drivers do);

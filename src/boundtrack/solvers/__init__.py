@@ -1,4 +1,4 @@
-"""Solvers of the per-sample gain problem (SPEC §3): ``exact`` (structure-exploiting, numba-compiled) and the
+"""Solvers of the per-sample gain NLP of Section 3.2: ``exact`` (structure-exploiting, numba-compiled) and the
 scipy references. ``solve_gains(problem, method)`` returns a :class:`GainSolution`."""
 
 from boundtrack.solvers.api import METHODS, solve_gains

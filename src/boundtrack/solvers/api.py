@@ -1,4 +1,4 @@
-"""``solve_gains``: one entry point, one result type, three methods (SPEC §3).
+"""``solve_gains``: one entry point, one result type, three methods (the NLP of Section 3.2).
 
 * ``exact`` (default): :mod:`boundtrack.solvers.exact`, the global optimum by the problem's structure.
 * ``slsqp``: scipy's SLSQP, nearest to fmincon's sqp/active-set, started at (kv_max, kw_max).

@@ -1,4 +1,4 @@
-"""Exact solver of the gain NLP of Section 3.2 (SPEC §3): the global optimum, by the problem's structure.
+"""Exact solver of the gain NLP of Section 3.2 (Eqs. 20-25): the global optimum, by the problem's structure.
 
 The problem
 -----------
@@ -93,7 +93,7 @@ STATUSES: tuple[str, ...] = (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBL
 _S_INTERIOR, _S_V_BOUND, _S_W_BOUND, _S_INFEASIBLE_W, _S_INFEASIBLE_V, _S_STOP = 0, 1, 2, 3, 4, 5
 _S_ACCEL_V, _S_ACCEL_W, _S_WHEEL = 6, 7, 8
 
-#: Heading look-ahead modes as the kernel's int codes (SPEC §2).
+#: Heading look-ahead modes (how Eq. 11's th_ez(n+1) is formed) as the kernel's int codes.
 PREDICT, PREVIOUS, SAME = 0, 1, 2
 MODES: dict[str, int] = {"predict": PREDICT, "previous": PREVIOUS, "same": SAME}
 #: Speed laws as the kernel's int codes (core/law.py, docs/speed-laws.md).
@@ -1105,7 +1105,7 @@ def sampler(problem: GainProblem, *, keep_curvature: bool = False) -> Callable[.
     inf = math.inf
     t0, vm, wm, kv0, kw0, kv1, kw1 = p.sample_time, p.v_max, p.w_max, p.kv_min, p.kw_min, p.kv_max, p.kw_max
     mode0 = MODES[p.heading_lookahead]
-    first = SAME if mode0 == PREVIOUS else mode0  # at n = 0, th_ez_prev := th_ez: the pure P law (SPEC §2)
+    first = SAME if mode0 == PREVIOUS else mode0  # no th_ez before n = 0: th_ez_prev := th_ez, the P law
     keep, law, rev = bool(keep_curvature), LAWS[p.speed_law], p.direction == "reverse"
     a_max = inf if p.a_max is None else p.a_max
     alpha_max = inf if p.alpha_max is None else p.alpha_max
@@ -1125,7 +1125,7 @@ def sampler(problem: GainProblem, *, keep_curvature: bool = False) -> Callable[.
 
 
 def solve(problem: GainProblem, *, keep_curvature: bool = False) -> GainSolution:
-    """The globally optimal gains of one sample (SPEC §3), and the commands they give.
+    """The globally optimal gains of one sample (Section 3.2), and the commands they give.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The result type every gain-solving method returns (SPEC §3)."""
+"""The result type every gain-solving method returns (the NLP of Section 3.2)."""
 
 from __future__ import annotations
 

@@ -21,7 +21,7 @@ from boundtrack.spec.errors import Path as SpecPath
 from boundtrack.spec.errors import describe
 from boundtrack.spec.models import RunSpec
 
-#: The six experiments of Sections 4.1-4.4 (SPEC §5), in report order.
+#: The six experiments of Sections 4.1-4.4, in report order.
 PAPER_SCENARIOS: tuple[str, ...] = (
     "paper-4.1-line-circle", "paper-4.1-square", "paper-4.2-disturbance", "paper-4.3-disturbance-T0-0.05",
     "paper-4.4-nlp", "paper-4.4-fixed",

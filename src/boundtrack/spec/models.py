@@ -109,7 +109,7 @@ class LimitsSpec(Model):
 
 
 class MetricsSpec(Model):
-    """How a run is summarised (SPEC §4): convergence threshold (m); start of the steady window (s)."""
+    """How a run is summarised (docs/outputs.md): convergence threshold (m); start of the steady window (s)."""
 
     convergence_threshold: Positive = 0.05
     steady_after: NonNegative | None = None
@@ -270,7 +270,7 @@ class ConstrainedSpec(Kind):
     """The paper's controller: Eq. 11 with (kv, kw) re-chosen every sample by the NLP of Sec. 3.2.
 
     ``kv_min..kv_max``, ``kw_min..kw_max``: the gain intervals of Eqs. 23-24 (paper: 0.92, 0.94, 1, 1).
-    ``method``: the NLP solver; ``heading_lookahead``: how th_ez(n+1) is formed (SPEC §2);
+    ``method``: the NLP solver; ``heading_lookahead``: how Eq. 11's th_ez(n+1) is formed (docs/design.md);
     ``keep_curvature``: on an infeasible sample, scale V with the saturated W.
     ``preview`` (beyond the paper; None: off; at most 2): track the reference averaged over time around its
     corners, with turns at ``preview * w_max`` (:func:`boundtrack.core.preview.corner_preview`), so the robot
@@ -442,7 +442,7 @@ class _PlantKind(Kind):
 
 
 class ModelPlantSpec(_PlantKind):
-    """The simulated robot (SPEC §1): ``euler`` (Eq. 2), ``arc`` (exact Eq. 1), ``pioneer`` (3-DX with laser),
+    """The simulated robot: ``euler`` (Eq. 2), ``arc`` (exact Eq. 1), ``pioneer`` (3-DX with laser),
     ``pioneer-p3dx``; optional actuator clipping of what is applied (m/s, rad/s)."""
 
     kind: BasePlantKind = "arc"

@@ -1,10 +1,10 @@
 """What the comparison runs: its scenarios (run specifications with a group) and its line-up of controllers.
 
-Scenarios (:func:`scenario_catalogue`): the paper's six (SPEC §5); ``figure-eight``; two starts 3 m from the
+Scenarios (:func:`scenario_catalogue`): the paper's six (Sections 4.1-4.4); ``figure-eight``; two starts 3 m from the
 reference with the heading reversed; ``random-01..`` seeded random smooth references that respect the limits
 (reference kind ``random``); the ``limits`` group (:func:`limited_scenarios`): a Pioneer 3-DX's acceleration
-and wheel-speed limits on the ``actuator`` plant, and Section 4.4 with the limits of issue 9; and any scenario
-file or reference CSV a user names. ``paper-4.2-disturbance`` is
+and wheel-speed limits on the ``actuator`` plant, and Section 4.4 with acceleration and wheel-speed
+limits; and any scenario file or reference CSV a user names. ``paper-4.2-disturbance`` is
 ``paper-4.1-line-circle`` with Eq. 26, and ``paper-4.4-fixed`` is ``paper-4.4-nlp`` run by the fixed-gain
 controller; since the disturbance and the controller are axes of the comparison here, each is skipped when its
 twin is selected too (noted in the report).
@@ -61,9 +61,9 @@ GROUPS: tuple[str, ...] = ("paper", "extra", "far", "random", "limits", "user")
 #: controller's FLASH defaults), each wheel at most its 1.2 m/s top speed, wheels 0.33 m apart.
 P3DX_LIMITS: dict[str, float] = {"v_max": 0.75, "w_max": 5.236, "a_max": 0.3, "alpha_max": 1.745,
                                  "wheel_speed_max": 1.2, "track_width": 0.33}
-#: The limits of issue 9's target on Section 4.4 (a = 0.5 m/s^2, alpha = 1.5 rad/s^2, wheels 0.6 m/s) on the
+#: Acceleration and wheel-speed limits for Section 4.4 (a = 0.5 m/s^2, alpha = 1.5 rad/s^2, wheels 0.6 m/s) on the
 #: paper's bounds, with the Pioneer's track width.
-ISSUE9_LIMITS: dict[str, float] = {"v_max": 0.5, "w_max": 0.45, "a_max": 0.5, "alpha_max": 1.5,
+SEC44_ROBOT_LIMITS: dict[str, float] = {"v_max": 0.5, "w_max": 0.45, "a_max": 0.5, "alpha_max": 1.5,
                                    "wheel_speed_max": 0.6, "track_width": 0.33}
 
 #: What ``--quick`` runs when no scenario is named: one short random reference (30 s in quick mode).
@@ -219,7 +219,7 @@ def far(name: str, base: Scenario, offset: tuple[float, float], text: str, group
 
 
 def packaged_scenarios() -> list[Scenario]:
-    """The paper's six and the figure-eight from the packaged scenario files (SPEC §5), twins marked."""
+    """The paper's six and the figure-eight from the packaged scenario files, twins marked."""
     out: list[Scenario] = []
     seen: dict[str, str] = {}
     for name in (*PAPER_SCENARIOS, "figure-eight"):
@@ -244,7 +244,7 @@ def limited_scenarios(by_name: Mapping[str, Scenario]) -> list[Scenario]:
     """The ``limits`` group: a Pioneer 3-DX's limits (:data:`P3DX_LIMITS`) on the square (its corners need a
     turn the accelerations cannot give), a figure-eight at up to 0.6 m/s (feasible: the robot starts at rest
     0.5 m off it), the same from 3 m behind with the heading reversed; and Section 4.4 with
-    :data:`ISSUE9_LIMITS`. Baselines run with the velocity smoother and the MPC with the limits in its QP
+    :data:`SEC44_ROBOT_LIMITS`. Baselines run with the velocity smoother and the MPC with the limits in its QP
     (:func:`boundtrack.experiments.compare.runs.run_spec`). Short enough to run with ``--quick`` as well."""
     eight = limited("p3dx-figure-eight", by_name["figure-eight"], P3DX_LIMITS,
                     "figure-eight at up to 0.6 m/s, two laps, Pioneer 3-DX limits, robot 0.5 m off the start",
@@ -255,8 +255,8 @@ def limited_scenarios(by_name: Mapping[str, Scenario]) -> list[Scenario]:
         eight,
         far("p3dx-far-figure-eight", eight, (-3.0, 0.0),
             "p3dx-figure-eight, robot 3 m behind its start, heading reversed", group="limits"),
-        limited("limits-4.4-nlp", by_name["paper-4.4-nlp"], ISSUE9_LIMITS,
-                "Sec. 4.4 with a = 0.5 m/s^2, alpha = 1.5 rad/s^2, wheels 0.6 m/s (issue 9's target)"),
+        limited("limits-4.4-nlp", by_name["paper-4.4-nlp"], SEC44_ROBOT_LIMITS,
+                "Sec. 4.4 with a = 0.5 m/s^2, alpha = 1.5 rad/s^2, wheels 0.6 m/s"),
     ]
 
 

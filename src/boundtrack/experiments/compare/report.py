@@ -15,15 +15,15 @@ from boundtrack.experiments.compare.runs import ROW_COLUMNS
 
 #: Relative margin of "within 10 % of the best zero-violation controller" (reported beside the wins).
 IAE_TOLERANCE = 0.10
-#: Issue 12's IAE targets for tuned boundtrack: geometric mean of IAE / best at most this, below every
+#: The IAE targets for tuned boundtrack: geometric mean of IAE / best at most this, below every
 #: baseline's but the MPC's, and the lowest IAE in at least :data:`WINS_TARGET` groups.
 GEOMEAN_BEST_TARGET = 1.20
 WINS_TARGET = 15
-#: Required ratio of the MPC's median compute per sample to boundtrack's (issue 12: at most 1/20).
+#: Required ratio of the MPC's median compute per sample to boundtrack's (at most 1/20).
 COMPUTE_RATIO_TARGET = 20.0
-#: Issue 12's target: tuned boundtrack's geometric mean of IAE / optimum on ``arc`` without disturbance.
+#: The target of tuned boundtrack's geometric mean of IAE / optimum on ``arc`` without disturbance.
 OPTIMAL_RATIO_TARGET = 2.4
-#: The plant and disturbance of the issue's IAE / optimum target.
+#: The plant and disturbance of the IAE / optimum target.
 TARGET_GROUP: tuple[str, str] = ("arc", "none")
 #: What the optimum is, said wherever its numbers are shown.
 NON_CAUSAL = ("The optimum is non-causal: open-loop commands chosen with full preview of the whole reference "
@@ -35,7 +35,7 @@ def optimal_summary(rows: Sequence[Mapping[str, Any]], optima: Mapping[tuple[str
                     missing: str | None) -> dict[str, Any]:
     """The optimum's part of the verdict: solved and failed groups, geometric means of IAE / optimum per
     controller (all groups, and :data:`TARGET_GROUP`; zero-violation rows of solved groups only), the rows
-    below the bound (:func:`~boundtrack.experiments.compare.optimum.bound_misses`), and the issue's target."""
+    below the bound (:func:`~boundtrack.experiments.compare.optimum.bound_misses`), and the IAE / optimum target."""
     groups = {(r["scenario"], r["plant"], r["disturbance"]) for r in rows}
     if missing is not None:
         return {"groups": len(groups), "missing": missing}

@@ -14,7 +14,7 @@ from boundtrack.sim import simulate
 from boundtrack.sim.metrics import summarize
 from boundtrack.spec import RunSpec, with_changes
 
-#: Convergence threshold of the error (m) for convergence_time / convergence_ratio (SPEC §4).
+#: Convergence threshold of the error (m) for convergence_time / convergence_ratio.
 THRESHOLD = 0.05
 DISTURBANCES: tuple[str, ...] = ("none", "eq26")
 #: Statuses meaning the sent command differs from the law's output because of the bounds.
