@@ -1,7 +1,7 @@
 """Shared fixtures and helpers of the core test suite.
 
-The helpers here are written from the formulas of SPEC §2-3 directly (numpy, vectorised) and never call the
-solver's internals, so the solver is checked against an independent implementation.
+The helpers here are written from the formulas of Eqs. 11, 20-25 (docs/design.md) directly (numpy, vectorised) and never
+call the solver's internals, so the solver is checked against an independent implementation.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from boundtrack.core.reference import from_segments, square
 # `ci` (HYPOTHESIS_PROFILE=ci, or whenever CI is set; .ci/run sets it): SCALE x the examples each test asks for,
 # one fresh seed per run printed in pytest's header (rerun with --hypothesis-seed=N), and the failing example's
 # @reproduce_failure blob printed. `dev` (default): Hypothesis's defaults, the example database replays failures.
-# No deadline in either: a deadline is a timing check, and this machine is shared (COMMON.md: no timed tests).
+# No deadline in either: a deadline is a timing check, and this machine is shared (speed targets live in benchmarks/).
 settings.register_profile("ci", max_examples=300, derandomize=False, print_blob=True, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("dev", deadline=None)
@@ -51,7 +51,7 @@ def pytest_report_header(config: pytest.Config) -> str:
 
 EPS = 2.220446049250313e-16
 
-#: SPEC §5 defaults.
+#: The paper's T0, Vmax, Wmax (Section 4.1) and line-circle (fitted durations, docs/design.md).
 T0, V_MAX, W_MAX = 0.1, 0.5, 0.45
 LINE_CIRCLE = [(0.3, 0.0, 30.0), (0.3, 0.25, 52.9)]
 
@@ -61,7 +61,7 @@ def wrap(a: np.ndarray) -> np.ndarray:
 
 
 def law_terms(prob: GainProblem, kv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``a(kv), b(kv), T0 V(kv)`` of SPEC §2, vectorised over ``kv``, independent of boundtrack.core.law.
+    """``a(kv), b(kv), T0 V(kv)`` of Eq. 11, vectorised over ``kv``, independent of boundtrack.core.law.
 
     ``T0 V`` is ``|Delta|`` (Eq. 11) or the projection ``Delta . (cos th, sin th)`` (Eq. 7, ``projected``); a
     sample driven backwards (``prob.backward``) turns the robot's back along Delta (heading target
@@ -151,7 +151,7 @@ def w_tol(prob: GainProblem) -> float:
 
 @pytest.fixture(scope="session")
 def ref_41():
-    """Reference of Sections 4.1-4.4: line 30 s then circle 52.9 s at 0.3 m/s, from (0.2, 0.2) (SPEC §5)."""
+    """Reference of Sections 4.1-4.4: line 30 s then circle 52.9 s at 0.3 m/s, from (0.2, 0.2) (docs/design.md)."""
     return from_segments((0.2, 0.2), LINE_CIRCLE, T0)
 
 
@@ -163,5 +163,5 @@ def ref_44():
 
 @pytest.fixture(scope="session")
 def ref_square():
-    """Square of Section 4.1: side 4 m, 0.3 m/s, counter-clockwise, 2 laps from (1, 1) (SPEC §5)."""
+    """Square of Section 4.1: side 4 m, 0.3 m/s, counter-clockwise, 2 laps from (1, 1) (docs/design.md)."""
     return square((1.0, 1.0), 4.0, 0.3, T0, laps=2)

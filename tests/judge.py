@@ -1,6 +1,7 @@
 """Independent judges of the exact gain solver: feasible competitor points from SLSQP and from a brute-force grid.
 
-Written from the formulas of SPEC §2-3 (the law is :func:`conftest.law_terms`), never from the solver's code.
+Written from the formulas of Eqs. 11, 20-25 and docs/design.md (the law is :func:`conftest.law_terms`), never
+from the solver's code.
 
 Feasibility of a competitor point is decided with **no tolerance**: a point ``(kv, kw)`` counts only if it lies in
 the gain box and the law evaluated in float64 at that point gives ``V <= v_max`` and ``|W| <= w_max``. A raw
@@ -26,7 +27,7 @@ import numpy as np
 from boundtrack.core.law import GainProblem
 from conftest import law_terms
 
-#: Statuses of the solver (SPEC §3) with the paper's options.
+#: Statuses of the solver (docs/design.md) with the paper's options.
 STATUSES = ("interior", "v_bound", "w_bound", "infeasible_w", "infeasible_v")
 #: Statuses with the speed-law and direction options (docs/speed-laws.md): ``stop`` is forward + projected.
 OPTION_STATUSES = STATUSES + ("stop",)
@@ -35,8 +36,8 @@ LIMIT_STATUSES = OPTION_STATUSES + ("accel_v", "accel_w", "wheel")
 
 
 def v_limits(p: GainProblem) -> tuple[float, float]:
-    """``[V_lo, V_hi]`` (m/s) from the formulas of issue 9: the direction's range, ``v_prev -+ a_max T0``,
-    ``[-u, u]``."""
+    """``[V_lo, V_hi]`` (m/s) from the formulas of docs/robot-limits-nlp.md: the direction's range,
+    ``v_prev -+ a_max T0``, ``[-u, u]``."""
     lo, hi = (0.0 if p.direction == "forward" else -p.v_max), p.v_max
     if p.a_max is not None:
         lo, hi = max(lo, p.v_prev - p.a_max * p.sample_time), min(hi, p.v_prev + p.a_max * p.sample_time)

@@ -1,4 +1,4 @@
-"""ROS 2 bags out and in (issue 11 items 1-2), through the real CLI and two independent readers.
+"""ROS 2 bags out and in, through the real CLI and two independent readers.
 
 Every bag written from a real run is decoded by ``rosbags`` and by the independent ``mcap`` + ``mcap_ros2``
 reader (for sqlite3 storage: Python's ``sqlite3`` + ``mcap_ros2``'s CDR decoder on the bag's own message

@@ -1,4 +1,4 @@
-"""Baseline trackers (issue 4): protocol, tracking of a feasible circle, bounds, the MPC's constraints."""
+"""Baseline trackers: protocol, tracking of a feasible circle, bounds, the MPC's constraints."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ BASELINES = ("kanayama-clip", "kanayama-scale", "mpc", "pure-pursuit", "fixed-cl
 
 
 def circle():
-    # Feasible circle: 0.3 m/s, 0.15 rad/s (R = 2 m), 60 s, well inside the paper's limits (SPEC §5).
+    # Feasible circle: 0.3 m/s, 0.15 rad/s (R = 2 m), 60 s, well inside the paper's limits (Section 4.1).
     return from_segments((0.0, 0.0), [(0.3, 0.15, 60.0)], T0)
 
 

@@ -1,4 +1,4 @@
-"""The batched engine (issue 10, item 4): bit-identical to the scalar closed loop, never out of bounds.
+"""The batched engine: bit-identical to the scalar closed loop, never out of bounds.
 
 The judge is the scalar loop itself (``simulate`` with ``ConstrainedController`` and the plant classes, then
 ``summarize``): every logged command, pose and metric must be equal (``==``, no tolerance), on the shipped

@@ -1,4 +1,4 @@
-"""The command line: runs, outputs, and every bad input of issue 2 item 9 (one-line error, exit 2, no folder)."""
+"""The command line: runs, outputs, and every bad input (one-line error, exit 2, no folder)."""
 
 from __future__ import annotations
 
@@ -40,9 +40,10 @@ def test_run_scenario_writes_round_trip_csv_summary_and_figures(tmp_path: Path, 
     w = np.array([float(r["w"]) for r in rows])
     assert 0.5 * np.sum(v**2) + 0.5 * np.sum(w**2) == summary["cost"]
     assert max(abs(v)) <= 0.5 and max(abs(w)) <= 0.45
-    # Statuses checked against independent facts, not a count copied from a run: SPEC §3, every sample of 4.4 is
-    # interior or v_bound; a sample is v_bound exactly where the V bound is active (V = Vmax); SPEC §5, V sits at
-    # Vmax for the first ~8.7 s, i.e. 87 +- 1 samples at T0 = 0.1 s; 30 s + 52.9 s at 0.1 s is 830 samples.
+    # Statuses checked against independent facts, not a count copied from a run: every sample of 4.4 is
+    # interior or v_bound (no bound needs the 1-D search there); a sample is v_bound exactly where the V bound
+    # is active (V = Vmax); Fig. 13b, V sits at Vmax for the first ~8.7 s, i.e. 87 +- 1 samples at T0 = 0.1 s;
+    # 30 s + 52.9 s at 0.1 s is 830 samples.
     counts = summary["status_counts"]
     assert set(counts) <= {"interior", "v_bound"} and sum(counts.values()) == len(rows) == 830
     assert counts["v_bound"] == int(np.count_nonzero(np.isclose(v, 0.5, rtol=1e-9, atol=0)))

@@ -1,4 +1,4 @@
-"""The comparison campaign (issues 4, 12): scenarios, tuning, the open-loop optimum beside every row, users'
+"""The comparison campaign: scenarios, tuning, the open-loop optimum beside every row, users'
 own scenario files, outputs end to end, and the CLI's errors."""
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from boundtrack.experiments.compare import (
 )
 
 
-def test_catalogue_has_the_issue_s_scenarios():
+def test_catalogue_has_the_documented_scenarios():
     cat = scenario_catalogue()
     names = list(cat)
     assert sum(n.startswith("paper-") for n in names) == 6
@@ -135,7 +135,7 @@ def test_cli_bad_input_is_one_clear_line_naming_the_option(tmp_path, capsys, arg
     assert not (tmp_path / "x").exists()
 
 
-# --- the open-loop optimum beside every row (issue 12, item 3) ------------------------------------------------
+# --- the open-loop optimum beside every row ------------------------------------------------
 def read_rows(path):
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
@@ -264,7 +264,7 @@ def test_evaluate_targets_geomean_of_the_ratio_to_the_optimum():
     assert [(m["controller"], m["plant"]) for m in op["bound_misses"]] == [("mpc", "pioneer")]
 
 
-# --- users' own scenarios through the CLI (issue 12, item 4) --------------------------------------------------
+# --- users' own scenarios through the CLI --------------------------------------------------
 def test_user_scenario_files_and_reference_csvs_run_through_every_controller(tmp_path):
     pytest.importorskip("casadi")
     from boundtrack.optimal import SOLVED

@@ -1,4 +1,4 @@
-"""Controllers: the sent command is inside the bounds for any finite state (SPEC §3), fixed gains as refs [1], [6]."""
+"""Controllers: the sent command is inside the bounds for any finite state, fixed gains as refs [1], [6]."""
 
 from __future__ import annotations
 
@@ -109,7 +109,9 @@ def test_fixed_gain_controller_is_the_law_with_fixed_gains():
 
 
 def test_same_mode_leaves_large_error_on_the_circle():
-    """SPEC §2: the pure P law (a = 0) leaves a 0.16-0.20 m error on the circle (Euler plant, no bound active)."""
+    """The pure P law (a = 0) leaves a 0.16-0.20 m error on the circle (Euler plant, no bound active).
+
+    Source: an independent prototype's measurement (docs/design.md)."""
     ref = from_segments((0.2, 0.2), [(0.3, 0.25, 60.0)], 0.1)
     run = simulate(FixedGainController(0.1, heading_lookahead="same", kv=0.92, kw=0.94), EulerPlant(0.1), ref,
                    (0.2, 0.2, 0.0))

@@ -1,4 +1,4 @@
-"""The executor (issue 10): the same results whatever runs the tasks, nothing lost, killed workers retried.
+"""The executor: the same results whatever runs the tasks, nothing lost, killed workers retried.
 
 The tasks are real: chunks of a sweep of closed-loop runs with a Gaussian disturbance, so every run's
 result depends on its seed (a run on the wrong seed would be caught).

@@ -1,4 +1,4 @@
-"""boundtrack's constrained tracker driving ir-sim's real diff-drive robot (issue 11 item 3).
+"""boundtrack's constrained tracker driving ir-sim's real diff-drive robot.
 
 The robot is ir-sim's own (its kinematics, its velocity limits and its acceleration window
 ``velocity +- acce * step_time`` applied to every command), headless (no figure, no window). It starts off
@@ -34,7 +34,7 @@ from boundtrack.integrations.irsim import (  # noqa: E402
 
 T0 = 0.1  # ir-sim's step_time, s
 V_MAX, W_MAX = 0.5, 0.45  # the robot's vel_max in the world file (m/s, rad/s)
-ACCE = (0.5, 1.5)  # ir-sim's acceleration limits in the world file (m/s^2, rad/s^2), as issue 9's example
+ACCE = (0.5, 1.5)  # ir-sim's acceleration limits in the world file (m/s^2, rad/s^2)
 SIZE, SPEED = 2.0, 0.3  # lemniscate half-width (m) and peak speed (m/s)
 START = (0.3, -0.2, 1.2)  # 0.36 m and 0.41 rad off the lemniscate's start (0, 0, pi/4)
 STEPS = 300  # 30 s

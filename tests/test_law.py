@@ -1,4 +1,4 @@
-"""The law of SPEC §2 (Eqs. 10, 11, 22) and the validation of GainProblem."""
+"""The law of Eqs. 10, 11, 22 and the validation of GainProblem."""
 
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ def test_wrap_range_and_identity():
 
 
 def test_exact_heading_gives_geometric_error_decay():
-    """With the robot heading = th_ez, one Euler step gives e(n+1) = kv e(n) (SPEC §2)."""
+    """With the robot heading = th_ez, one Euler step gives e(n+1) = kv e(n) (Eq. 11's design)."""
     rng = np.random.default_rng(5)
     plant = EulerPlant(0.1)
     for _ in range(30):
@@ -78,7 +78,7 @@ def test_exact_heading_gives_geometric_error_decay():
 
 
 def test_predict_mode_heading_error_contracts_by_kw_on_euler():
-    """th_ez(n+1) - th(n+1) = kw (th_ez(n) - th(n)) exactly on the Euler plant (SPEC §2, predict)."""
+    """th_ez(n+1) - th(n+1) = kw (th_ez(n) - th(n)) exactly on the Euler plant (``predict``, docs/design.md)."""
     ref = from_segments((0.2, 0.2), [(0.3, 0.25, 20.0)], 0.1)
     plant = EulerPlant(0.1)
     rng = np.random.default_rng(9)
@@ -102,7 +102,7 @@ def test_predict_mode_heading_error_contracts_by_kw_on_euler():
 
 
 def test_previous_mode_first_sample_is_pure_p_law():
-    """At n = 0 th_ez_prev := th_ez, so a = 0 and W = (1 - kw) wrap(th_ez - th) / T0 (SPEC §2)."""
+    """At n = 0 th_ez_prev := th_ez, so a = 0 and W = (1 - kw) wrap(th_ez - th) / T0 (``previous``, docs/design.md)."""
     p = GainProblem(pose=(0.0, 0.0, 0.5), ref=((0.1, 0.1), (0.13, 0.1), (0.16, 0.1)), sample_time=0.1,
                     v_max=0.5, w_max=0.45, heading_lookahead="previous")
     kv, kw = 0.95, 0.96
@@ -111,7 +111,7 @@ def test_previous_mode_first_sample_is_pure_p_law():
 
 
 def test_robot_on_reference_with_stopped_reference_keeps_heading():
-    """|Delta| < 1e-12: th_ez keeps th(n) (SPEC §2), V = 0 and W = 0."""
+    """|Delta| < 1e-12: th_ez keeps th(n) (atan2(0, 0) is undefined), V = 0 and W = 0."""
     p = GainProblem(pose=(1.0, 2.0, 0.7), ref=((1.0, 2.0), (1.0, 2.0), (1.0, 2.0)), sample_time=0.1,
                     v_max=0.5, w_max=0.45)
     assert p.heading(0.95) == 0.7

@@ -1,4 +1,4 @@
-"""Robot limits beyond |V|, |W| (issue 9 item 2): the actuator plant, the velocity smoother, the MPC's QP, and the
+"""Robot limits beyond |V|, |W|: the actuator plant, the velocity smoother, the MPC's QP, and the
 per-limit violation counts of summary.json.
 
 Every check of a limit here is written from its definition (docs/limits.md) with numpy, not with

@@ -1,4 +1,4 @@
-"""Long runs' memory layout (issue 8 item 4): the loop's coded statuses, the reference's point view and the
+"""Long runs' memory layout: the loop's coded statuses, the reference's point view and the
 time-series writers, each checked against an independent computation (the controller and plant stepped by
 hand, the reference's own arrays, the standard library's csv reader with ``float()``, pyarrow's reader)."""
 
@@ -147,7 +147,7 @@ def test_reference_points_and_windows_are_its_xy_samples(v, w, x0, y0) -> None:
     ref = from_velocities((x0, y0), v, [w] * len(v), 0.1)
     xy, last = ref.xy, len(ref) - 1
 
-    def expected(k: int) -> tuple[float, float]:  # SPEC §2: past the end the law's look-ahead continues the last step
+    def expected(k: int) -> tuple[float, float]:  # past the end the law's look-ahead continues the last step
         if k <= last:
             return float(xy[k, 0]), float(xy[k, 1])
         j = k - last

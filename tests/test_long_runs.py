@@ -1,4 +1,4 @@
-"""Long runs (issue 8 item 4): progress reported by the loop through a callback (it never prints), shown by
+"""Long runs: progress reported by the loop through a callback (it never prints), shown by
 the CLI above 10^4 samples, and the time series as CSV or Parquet with the same values."""
 
 from __future__ import annotations

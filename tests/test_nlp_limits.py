@@ -1,4 +1,4 @@
-"""Acceleration and wheel-speed limits held inside the per-sample NLP (issue 9 item 1, docs/robot-limits-nlp.md).
+"""Acceleration and wheel-speed limits held inside the per-sample NLP (docs/robot-limits-nlp.md).
 
 Every check is against the limits written out from their formulas (tests/judge.py: ``inside_limits``,
 ``v_limits``, ``w_limits``), never against the kernel's own window code: the command sent satisfies every enabled

@@ -54,7 +54,7 @@ def test_on_its_own_model_the_observer_sees_no_drift():
 
 @pytest.mark.parametrize("name, t0_error", [("paper-4.2-disturbance", 0.037), ("paper-4.3-disturbance-T0-0.05", 0.019)])
 def test_observer_removes_the_steady_error_of_eq26_on_the_line(name, t0_error):
-    # SPEC §5: with Eq. 26 the paper's law keeps a steady error of ~0.1 Vd T0 / (1 - kv) (0.037 m at T0 = 0.1,
+    # Section 4.2: with Eq. 26 the paper's law keeps a steady error of ~0.1 Vd T0 / (1 - kv) (0.037 m at T0 = 0.1,
     # 0.019 m at T0 = 0.05). On the straight part (t in 20-30 s: W_d = 0, so Eq. 26 is a constant drift along
     # the path) the observer's integral action removes it, inside the same bounds.
     def line_error(changes):
@@ -71,7 +71,7 @@ def test_observer_removes_the_steady_error_of_eq26_on_the_line(name, t0_error):
 
 def test_observer_removes_the_steady_error_of_eq26_on_the_circle():
     # On the circle (t in 40-80 s) Eq. 26 also slows the turn (W - 0.1 W_d): the heading drift estimate takes it
-    # out of the law's a. The paper's law keeps ~0.036 m there (SPEC §5's 0.1 V_d T0 / (1 - kv) again). The
+    # out of the law's a. The paper's law keeps ~0.036 m there (0.1 V_d T0 / (1 - kv) again). The
     # lateral part of the error is corrected through the heading, at the pace kw allows: a wider kw interval
     # (kw_min = 0.6) lets the observer remove most of it.
     def circle_error(changes):

@@ -1,4 +1,4 @@
-"""The limit (issue 12, item 3): open-loop optimal tracking, its bound property, its checks and its cache.
+"""The limit: open-loop optimal tracking, its bound property, its checks and its cache.
 
 Every expected number here comes from outside the solver: a reference the robot can follow exactly (IAE 0 by
 construction), a straight line faster than v_max (IAE derived by hand), or a closed-loop controller's own run
@@ -40,7 +40,7 @@ from boundtrack.sim.metrics import summarize  # noqa: E402
 from boundtrack.sim.plants import ActuatorPlant  # noqa: E402
 
 T0 = 0.1
-PAPER = Limits(0.5, 0.45)  # SPEC §5
+PAPER = Limits(0.5, 0.45)  # Section 4.1
 #: Two starts and no hops, where the answer does not depend on finding the best of several local optima.
 FEW = {"starts": ("boundtrack", "reference"), "hops": 0}
 

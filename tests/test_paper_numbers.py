@@ -2,7 +2,7 @@
 reports (boundtrack.experiments.claims, docs/claims.md). Each row names its source and the reason of its tolerance.
 
 The runs are those of ``reproduce`` (the shipped scenarios through the default solver path, no switch); a separate
-test checks that the shipped scenarios encode SPEC §5, with references built directly from
+test checks that the shipped scenarios encode Sections 4.1-4.4, with references built directly from
 boundtrack.core.reference. The tolerances that come from the calibration are re-measured here, so a reason
 written in the table cannot go stale.
 """
@@ -48,14 +48,15 @@ def test_every_claim_is_measured_on_the_reproduce_runs(paper_runs) -> None:
     outs = cl.evaluate(paper_runs)
     assert [o.claim.key for o in outs] == [c.key for c in cl.CLAIMS]
     t = cl.tally(outs)
-    # Table I's three numbers are the calibration (SPEC §2, §5); every other row is independent evidence.
+    # Table I's three numbers are the calibration (fitted gains and duration); every other row is independent evidence.
     assert (t.fitted_total, t.independent_total) == (3, len(cl.CLAIMS) - 3)
     assert {c.key for c in cl.CLAIMS if c.fitted} == {"table1-c1", "table1-c2", "table1-ratio"}
 
 
 @pytest.mark.parametrize("name", PAPER_SCENARIOS)
-def test_shipped_scenarios_encode_spec_5(name: str, ref_41, ref_44, ref_square) -> None:
-    # Source: SPEC §5's table, written again here from boundtrack.core.reference (conftest), not from the TOML.
+def test_shipped_scenarios_encode_the_paper_scenarios(name: str, ref_41, ref_44, ref_square) -> None:
+    # Source: the scenarios of docs/design.md, written again here from boundtrack.core.reference (conftest), not
+    # from the TOML.
     scn = paper_scenario(name, "arc")
     expected = {"paper-4.1-square": ref_square, "paper-4.4-nlp": ref_44, "paper-4.4-fixed": ref_44}.get(name, ref_41)
     t0 = 0.05 if name == "paper-4.3-disturbance-T0-0.05" else T0
@@ -70,7 +71,7 @@ def test_shipped_scenarios_encode_spec_5(name: str, ref_41, ref_44, ref_square) 
 
 
 def test_c1_tolerance_is_the_resolution_of_the_fitted_gains() -> None:
-    # table1-c1's reason: SPEC §2 gives the fixed gains to 2 decimals, so C1 is pinned only to what half a step
+    # table1-c1's reason: the fixed gains are fitted to 2 decimals, so C1 is pinned only to what half a step
     # (0.005) of the gain moves it by; re-measured here on either side of 0.94.
     base = paper_scenario("paper-4.4-fixed", "arc")
     c = {k: execute(with_changes(base, {("controller", "kv"): k, ("controller", "kw"): k}))[1]["cost"]

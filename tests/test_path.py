@@ -1,4 +1,4 @@
-"""Paths to timed references (issue 9, item 3): from_path's limits, time-optimality, smoothing, and ``--path``.
+"""Paths to timed references: from_path's limits, time-optimality, smoothing, and ``--path``.
 
 The limits of a timed reference are measured here from its samples by the test's own code (``_measure``), and
 the time-optimal durations come from analytic profiles of the ideal geometry, never from boundtrack's profile.

@@ -1,4 +1,4 @@
-"""Paths are checked before any work (issue 8 item 3): every file error is one line on stderr that names the
+"""Paths are checked before any work: every file error is one line on stderr that names the
 option and the path, exit 2, and no output folder is created."""
 
 from __future__ import annotations

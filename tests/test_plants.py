@@ -1,4 +1,4 @@
-"""Plants of SPEC §1: arc against a fine RK4 of Eq. 1, Euler exactness, Pioneer equilibrium, actuator limits."""
+"""Plants: arc against a fine RK4 of Eq. 1, Euler exactness, Pioneer equilibrium, actuator limits."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The plot layer: no side effect on import, every figure built by the object API with the Axes and lines it
-promises, from real runs, and long lines decimated for drawing only (issue 7 item 6, issue 8 item 4)."""
+promises, from real runs, and long lines decimated for drawing only."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
-"""References of SPEC §5: Eq. 12 builders, the square, the figure-eight, resampling; and a reference a client can
-trust (issue 9, item 4): absolute time, the end-of-trajectory policy, the feasibility check of every limit."""
+"""References of Secs. 4.1-4.4: Eq. 12 builders, the square, the figure-eight, resampling; and a reference a client can
+trust: absolute time, the end-of-trajectory policy, the feasibility check of every limit."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ from boundtrack.io.reference_csv import read_reference_csv
 
 
 def test_line_circle_eq12_and_feedforward(ref_41):
-    # Source: SPEC §5 - 30 s line + 52.9 s circle at 0.3 m/s, T0 0.1 -> 300 + 529 steps + 1 sample.
+    # Source: docs/design.md (durations fitted to Table I) - 30 s line + 52.9 s circle at 0.3 m/s, T0 0.1 ->
+    # 300 + 529 steps + 1 sample.
     assert len(ref_41) == 830
     assert ref_41.point(0) == (0.2, 0.2)
     assert np.allclose(ref_41.xy[300], (0.2 + 0.3 * 30, 0.2), atol=1e-9)  # straight along x for 30 s
@@ -42,7 +43,7 @@ def test_first_violation_names_first_fast_sample():
     assert str(bad) == "reference: needs |V| = 0.8 m/s at t = 2 s, above v_max = 0.5 m/s"
 
 
-# Source of the numbers below: the line-circle of SPEC §5, V = 0.3 m/s, W jumps 0 -> 0.25 rad/s at t = 30 s
+# Source of the numbers below: the line-circle of Section 4.1, V = 0.3 m/s, W jumps 0 -> 0.25 rad/s at t = 30 s
 # (sample 300): dW/dt = 0.25 / 0.1 = 2.5 rad/s^2 there, wheels V + W b/2 = 0.3 + 0.25 * 0.2 = 0.35 m/s (b = 0.4).
 @pytest.mark.parametrize("limits, message", [
     (PathLimits(0.5, 0.2), "reference: needs |W| = 0.25 rad/s at t = 30 s, above w_max = 0.2 rad/s"),
@@ -118,7 +119,7 @@ def test_end_hold_keeps_the_last_point_with_zero_feed_forward(ref_41):
     for k in (1, 2, 10):
         assert ref_41.point(last + k) == p
     assert ref_41.window(last + 1) == (p, p, p)
-    # The law's look-ahead at the last samples continues the last step (SPEC §2): pd(N) = 2 pd(N-1) - pd(N-2).
+    # The law's look-ahead at the last samples continues the last step (docs/design.md): pd(N) = 2 pd(N-1) - pd(N-2).
     p0, p1 = np.array(ref_41.point(last - 1)), np.array(p)
     w = ref_41.window(last)
     assert w[0] == p and np.allclose(w[1], 2 * p1 - p0) and np.allclose(w[2], 3 * p1 - 2 * p0)

@@ -1,5 +1,5 @@
 """The reference CSV reader: numpy's fast reader and the cell-by-cell reader agree, and a file is parsed
-once per content (issue 8 item 4: the CLI used to parse the user's CSV twice)."""
+once per content (the CLI used to parse the user's CSV twice)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Ctrl-C and SIGTERM on a real ``boundtrack`` subprocess (issue 8 item 2): a command interrupted while it works
+"""Ctrl-C and SIGTERM on a real ``boundtrack`` subprocess: a command interrupted while it works
 stops promptly with exit code 130 (SIGINT) or 143 (SIGTERM), leaves no temporary folder, and its previous output
 is byte for byte what it was."""
 

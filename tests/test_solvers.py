@@ -1,6 +1,6 @@
-"""The gain solvers of SPEC §3: bounds always held, statuses consistent, exact never beaten.
+"""The gain solvers of Section 3.2: bounds always held, statuses consistent, exact never beaten.
 
-The brute-force references are the independent vectorised helpers of conftest.py (SPEC §2 formulas) and the
+The brute-force references are the independent vectorised helpers of conftest.py (Eq. 11's formulas) and the
 judges of judge.py (SLSQP's point and a grid, each made exactly feasible before they count). The same check on
 10^5 instances of every status is ``make exactness`` (benchmarks/exactness.py).
 """
@@ -92,7 +92,7 @@ def speed_range_over_box(p: GainProblem) -> tuple[float, float]:
 
 
 def check_solution(p: GainProblem, sol) -> None:
-    """Everything SPEC §3 (and docs/speed-laws.md for the options) promises of one solution."""
+    """Everything docs/design.md (and docs/speed-laws.md for the options) promises of one solution."""
     v_lo = 0.0 if p.direction == "forward" else -p.v_max
     # The sent command: never outside the bounds, whatever the status.
     assert v_lo <= sol.v <= p.v_max
@@ -245,14 +245,14 @@ def test_exact_is_never_beaten_by_slsqp_or_a_grid_on_random_instances_of_every_s
 
 
 def test_minimum_just_inside_the_window_edge_is_found():
-    """Regression (issue 7): exact returned kv = 0.92 (the end of the V interval), f = 1.7507874, where SLSQP found
+    """Regression: exact returned kv = 0.92 (the end of the V interval), f = 1.7507874, where SLSQP found
     kv = 0.92056, f = 1.7507867: the minimum is inside the last cell of the search, next to its end."""
     p = GainProblem(pose=(-2.8765195519860645, -2.9697451936338677, -1.457046829717547),
                     ref=((-2.87548435217006, -2.9685958236213854), (-2.878635856795259, -2.9801146124245523),
                          (-2.8817528689466183, -2.991642782797291)), sample_time=0.1, v_max=0.5, w_max=0.45)
     sol = solve_gains(p)
     assert sol.status == "w_bound"
-    # SLSQP's point of the issue (f = 1.7507867461613), and the best of a fine grid made exactly feasible.
+    # SLSQP's point (f = 1.7507867461613), and the best of a fine grid made exactly feasible.
     assert sol.objective <= 1.7507867461614 + 1e-12
     grid = grid_competitor(p, 200001)
     assert sol.objective <= grid[0] + 1e-12
@@ -309,7 +309,7 @@ def test_smooth_minimum_is_polished_until_its_bracket_is_small():
 
 
 def test_exact_never_worse_than_trust_constr():
-    """A few instances (trust-constr costs ~50 ms a call); SPEC §3: it lands ~1e-5 above the optimum."""
+    """A few instances (trust-constr costs ~50 ms a call); measured: it lands ~1e-5 above the optimum."""
     rng = np.random.default_rng(11)
     for i in range(5):
         p = random_problem(rng, "predict")

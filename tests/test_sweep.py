@@ -1,4 +1,4 @@
-"""``boundtrack sweep`` (issue 10): grids and samples over any field, resume after Ctrl-C, outputs, errors."""
+"""``boundtrack sweep``: grids and samples over any field, resume after Ctrl-C, outputs, errors."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Tables written by boundtrack read back exactly: CSV through the standard library's csv reader and
-``float()`` (an independent parser), Parquet through pyarrow (issue 8 item 4)."""
+``float()`` (an independent parser), Parquet through pyarrow."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Monte-Carlo NEES consistency of the EKF-SLAM pose estimate in the room (issue 3 item 9)."""
+"""Monte-Carlo NEES consistency of the EKF-SLAM pose estimate in the room."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def test_room_slam_pose_nees_is_consistent():
     # average 3-dof NEES lies in [chi2_{3N}(0.025), chi2_{3N}(0.975)] / N for 95 % of steps if consistent.
     lo, hi = chi2.ppf(0.025, 3 * runs) / runs, chi2.ppf(0.975, 3 * runs) / runs
     inside = np.mean((avgs >= lo) & (avgs <= hi), axis=1)
-    # Target of issue 3: the 95 % bounds hold for >= 90 % of steps; asserted on the median over the seed sets.
+    # Target: the 95 % bounds hold for >= 90 % of steps; asserted on the median over the seed sets.
     assert np.median(inside) >= 0.90, dict(zip(SEEDS, inside.round(3), strict=True))
     # The pooled NEES of a consistent filter is 3 (3 dof): over all len(SEEDS) * runs runs, the per-step band
     # of that many runs (conservative for the time average, whose steps are correlated).
