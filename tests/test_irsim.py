@@ -1,17 +1,19 @@
 """boundtrack's constrained tracker driving ir-sim's real diff-drive robot.
 
 The robot is ir-sim's own (its kinematics, its velocity limits and its acceleration window
-``velocity +- acce * step_time`` applied to every command), headless (no figure, no window). It starts off
-a lemniscate of Gerono and tracks it for 30 s. The error is measured against the lemniscate's formula,
-``x = a sin(u), y = (a/2) sin(2u), u = speed t / (a sqrt 2)`` (the peak speed is ``speed``), not against
-boundtrack's sampled reference.
+``velocity +- acce * step_time`` applied to every command; the tracker holds ``acce`` too), headless (no
+figure, no window). It starts off a lemniscate of Gerono and tracks it for 30 s. The error is measured
+against the lemniscate's formula, ``x = a sin(u), y = (a/2) sin(2u), u = speed t / (a sqrt 2)`` (the peak
+speed is ``speed``), not against boundtrack's sampled reference.
 """
 
 from __future__ import annotations
 
 import math
 import os
+from math import inf
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -22,11 +24,13 @@ if os.environ.get("CI"):
 else:
     irsim = pytest.importorskip("irsim", reason="ir-sim is not installed (pip install 'boundtrack[irsim]')")
 
+from boundtrack.core.params import Limits, PathLimits  # noqa: E402
 from boundtrack.core.reference import figure_eight  # noqa: E402
 from boundtrack.integrations.irsim import (  # noqa: E402
     BEHAVIOR,
     BoundtrackBehavior,
     IrsimTracker,
+    limits_from_robot,
     pose_from_state,
     reference_from_config,
     register_behavior,
@@ -98,22 +102,57 @@ def adapter_run(tmp_path: Path) -> dict[str, np.ndarray]:
     return drive(env, IrsimTracker.for_robot(env.robot, ref))
 
 
-def test_tracks_a_lemniscate_inside_the_bounds_with_irsims_acceleration_limits(adapter_run) -> None:
+def lagged(run: dict[str, np.ndarray]) -> int:
+    """Samples where ir-sim applied something else than the command sent (its acceleration window clipped it)."""
+    return int(np.sum(np.any(np.abs(run["sent"] - run["applied"]) > 1e-9, axis=1)))
+
+
+def test_tracks_a_lemniscate_inside_the_bounds_and_irsims_acceleration_limits(adapter_run) -> None:
     sent, applied, states = adapter_run["sent"], adapter_run["applied"], adapter_run["states"]
     # Every command sent is inside |V| <= 0.5 m/s, |W| <= 0.45 rad/s (1e-9 relative: floating point).
     violations = int(np.sum((np.abs(sent[:, 0]) > V_MAX * (1 + 1e-9)) | (np.abs(sent[:, 1]) > W_MAX * (1 + 1e-9))))
     assert violations == 0
-    # ir-sim's acceleration window was on and did bite: the robot's velocity changed by at most acce * T0 per
-    # step, and on some samples it differed from the command (the command lagged).
-    steps = np.abs(np.diff(np.vstack(([0.0, 0.0], applied)), axis=0))
-    assert np.all(steps <= np.array(ACCE) * T0 + 1e-12)
-    lagged = int(np.sum(np.any(np.abs(sent - applied) > 1e-9, axis=1)))
-    assert lagged >= 1
-    # The error against the lemniscate's formula: 36 cm at the start, < 5 cm after 30 s (measured ~3e-9 m: the
-    # tracker is deadbeat-like on ir-sim's Euler kinematics, the same model as Eq. 12).
+    # The robot's acce reached the controller: every command changes by at most acce * T0 from the one before
+    # (from rest), so ir-sim's window velocity +- acce * T0 never had to change one.
+    steps = np.abs(np.diff(np.vstack(([0.0, 0.0], sent)), axis=0))
+    assert np.all(steps <= np.array(ACCE) * T0 * (1 + 1e-9))
+    assert lagged(adapter_run) == 0
+    np.testing.assert_allclose(applied, sent, rtol=0, atol=1e-12)
+    # The error against the lemniscate's formula: 36 cm at the start, < 5 cm after 30 s (the tracker is
+    # deadbeat-like on ir-sim's Euler kinematics, the same model as Eq. 12, once the start is over).
     err = [math.hypot(*(states[n, :2] - lemniscate(n * T0))) for n in range(STEPS + 1)]
     assert err[0] > 0.3
     assert err[-1] < 0.05
+
+
+def test_without_the_robots_acce_irsim_clips_the_commands(adapter_run, tmp_path: Path) -> None:
+    # The same run with the bounds only (what the integration did before it read acce): the first commands
+    # jump from rest faster than acce allows, and ir-sim's window changes them.
+    env = irsim.make(str(world_yaml(tmp_path / "world.yaml")), headless=True, log_level="ERROR")
+    ref = figure_eight((0.0, 0.0), SIZE, SPEED, env.step_time, laps=1)
+    bounds_only = drive(env, IrsimTracker(ref, Limits(V_MAX, W_MAX)))
+    assert lagged(bounds_only) >= 1 and lagged(adapter_run) == 0
+
+
+def test_limits_come_from_the_robot(tmp_path: Path) -> None:
+    env = irsim.make(str(world_yaml(tmp_path / "world.yaml")), headless=True, log_level="ERROR")
+    assert limits_from_robot(env.robot) == PathLimits(V_MAX, W_MAX, a_max=ACCE[0], alpha_max=ACCE[1])
+    env.end(0)
+    # No acce in the world file: ir-sim's default is unbounded, so only |V|, |W| are limited.
+    (tmp_path / "free.yaml").write_text(world_yaml(tmp_path / "w2.yaml").read_text().replace(
+        f"    acce: [{ACCE[0]}, {ACCE[1]}]\n", ""))
+    env = irsim.make(str(tmp_path / "free.yaml"), headless=True, log_level="ERROR")
+    assert limits_from_robot(env.robot) == Limits(V_MAX, W_MAX)
+    # Backwards needs a negative linear minimum, and is bounded by it.
+    robot = SimpleNamespace(vel_min=[-0.3, -0.45], vel_max=[0.5, 0.45], info=SimpleNamespace(acce=[[inf], [inf]]))
+    assert limits_from_robot(robot, "reverse") == Limits(0.3, 0.45)
+    robot.vel_min = [0.0, -0.45]
+    with pytest.raises(ValueError, match=r"robot\.vel_min: direction 'reverse' drives backwards"):
+        limits_from_robot(robot, "reverse")
+    robot.info.acce = [[0.0], [1.0]]
+    with pytest.raises(ValueError, match=r"robot\.acce: expected \[linear, angular\] > 0"):
+        limits_from_robot(robot)
+    env.end(0)
 
 
 def test_the_yaml_behavior_drives_the_robot_like_the_adapter(adapter_run, tmp_path: Path) -> None:
@@ -158,3 +197,14 @@ def test_state_shapes() -> None:
     for bad in (np.zeros((2, 1)), np.zeros((1, 3)), np.zeros((3, 2))):
         with pytest.raises(ValueError, match=r"state: expected ir-sim's state of shape \(3, 1\)"):
             pose_from_state(bad)
+
+
+def test_yaml_speed_law_and_direction_reach_the_controller(tmp_path: Path) -> None:
+    options = BEHAVIOR_YAML + "      speed_law: projected\n      direction: reverse\n"
+    env = irsim.make(str(world_yaml(tmp_path / "world.yaml", options)), headless=True, log_level="ERROR")
+    env.step()
+    ctrl = env.robot.obj_behavior._invoke_func.tracker.controller
+    assert (ctrl.speed_law, ctrl.direction) == ("projected", "reverse")
+    # vel_min = -vel_max here, so reversing keeps v_max, and acce is held as in the forward runs.
+    assert ctrl.limits == PathLimits(V_MAX, W_MAX, a_max=ACCE[0], alpha_max=ACCE[1])
+    env.end(0)

@@ -22,16 +22,19 @@ sample):
 
   Importing this module registers it (as does ``env.load_behavior("boundtrack.integrations.irsim")``).
 
-The bounds are read from the robot: ``v_max = vel_max[0]``, ``w_max = min(vel_max[1], -vel_min[1])``.
-ir-sim then applies its own acceleration window ``velocity +- acce * step_time`` to what it receives; the
-tracker does not know that window, so with tight ``acce`` the robot's velocity may lag the command (the
-command itself always respects the bounds). Sample ``n`` is the world's step count, so the reference's
-sample 0 is the world's start.
+The limits are read from the robot (:func:`limits_from_robot`): ``v_max = vel_max[0]``, ``w_max =
+min(vel_max[1], -vel_min[1])``, and a finite ``acce = [a, alpha]`` becomes the controller's robot limits
+``a_max = a`` (m/s^2), ``alpha_max = alpha`` (rad/s^2), held inside the per-sample NLP from the command sent
+before (docs/robot-limits-nlp.md). ir-sim applies the window ``velocity +- acce * step_time`` to what it
+receives; since every command already lies in it, ir-sim applies the command unchanged (the robot starts at
+rest, as the controller assumes). Sample ``n`` is the world's step count, so the reference's sample 0 is the
+world's start.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import math
 from collections.abc import Callable, Mapping
 from types import ModuleType
 from typing import Any
@@ -40,7 +43,7 @@ import numpy as np
 
 from boundtrack.control.base import Command
 from boundtrack.control.tracker import ConstrainedController
-from boundtrack.core.params import GainBounds, Limits
+from boundtrack.core.params import GainBounds, Limits, PathLimits
 from boundtrack.core.reference import Reference, figure_eight, from_samples, from_segments, square
 
 #: Name of the ir-sim behavior, and the kinematics it is registered for.
@@ -69,18 +72,48 @@ def pose_from_state(state: Any) -> tuple[float, float, float]:
     return float(x), float(y), float(th)
 
 
-def limits_from_robot(robot: Any) -> Limits:
-    """The bounds of an ir-sim diff robot: ``v_max = vel_max[0]``, ``w_max = min(vel_max[1], -vel_min[1])``.
+def _robot_acce(robot: Any) -> tuple[float | None, float | None]:
+    """ir-sim's acceleration limits ``[a, alpha]`` of a diff robot (m/s^2, rad/s^2); None where unbounded."""
+    info = getattr(robot, "info", None)
+    raw = getattr(info, "acce", None) if info is not None else None
+    if raw is None:
+        raw = getattr(robot, "acce", None)
+    if raw is None:
+        return None, None
+    acce = np.asarray(raw, dtype=float).ravel()
+    if acce.size < 2 or np.isnan(acce[:2]).any() or (acce[:2] <= 0.0).any():
+        raise ValueError(f"robot.acce: expected [linear, angular] > 0 (m/s^2, rad/s^2), got {acce.tolist()}")
+    a, alpha = (None if math.isinf(x) else float(x) for x in acce[:2])
+    return a, alpha
 
-    Eq. 11 never drives backwards (V = |Delta| / T0 >= 0), so ``vel_min[0]`` must allow V = 0.
+
+def limits_from_robot(robot: Any, direction: str = "forward") -> Limits | PathLimits:
+    """The limits of an ir-sim diff robot, for :class:`ConstrainedController`.
+
+    ``v_max = vel_max[0]``, ``w_max = min(vel_max[1], -vel_min[1])`` (m/s, rad/s). A finite ``acce = [a,
+    alpha]`` (ir-sim's acceleration limits; unbounded by default) adds ``a_max = a`` and ``alpha_max = alpha``
+    (a :class:`~boundtrack.core.params.PathLimits`), so no command leaves ir-sim's window
+    ``velocity +- acce * step_time``. The paper's law drives forward (V = |Delta| / T0 >= 0), so ``vel_min[0]``
+    must allow V = 0; with ``direction="reverse"`` (V in [-v_max, v_max]) ``v_max`` is also at most
+    ``-vel_min[0]``, which must then be < 0.
     """
     vmin = np.asarray(robot.vel_min, dtype=float).ravel()
     vmax = np.asarray(robot.vel_max, dtype=float).ravel()
     if vmin.size < 2 or vmax.size < 2:
         raise ValueError(f"robot.vel_max: expected [linear, angular], got {vmax.tolist()}")
     if vmin[0] > 0.0:
-        raise ValueError(f"robot.vel_min: the linear minimum must be <= 0 (Eq. 11 stops at V = 0), got {vmin[0]}")
-    return Limits(v_max=float(vmax[0]), w_max=float(min(vmax[1], -vmin[1])))
+        raise ValueError(f"robot.vel_min: the linear minimum must be <= 0 (the law stops at V = 0), got {vmin[0]}")
+    v_max = float(vmax[0])
+    if direction == "reverse":
+        if vmin[0] >= 0.0:
+            raise ValueError(f"robot.vel_min: direction 'reverse' drives backwards, so the linear minimum must be "
+                             f"< 0, got {vmin[0]}")
+        v_max = min(v_max, float(-vmin[0]))
+    w_max = float(min(vmax[1], -vmin[1]))
+    a_max, alpha_max = _robot_acce(robot)
+    if a_max is None and alpha_max is None:
+        return Limits(v_max=v_max, w_max=w_max)
+    return PathLimits(v_max, w_max, a_max=a_max, alpha_max=alpha_max)
 
 
 class IrsimTracker:
@@ -89,17 +122,19 @@ class IrsimTracker:
     Parameters
     ----------
     reference : the trajectory to track, sampled at ir-sim's ``step_time``.
-    limits : ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s); see :meth:`for_robot` to read them from ir-sim.
+    limits : ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s), and a
+        :class:`~boundtrack.core.params.PathLimits`'s acceleration limits; see :meth:`for_robot` to read them
+        from ir-sim.
     controller : a ready controller (its sample time must be the reference's); by default a
         :class:`ConstrainedController` built from ``limits`` and ``options`` (``gains``, ``heading_lookahead``,
-        ``keep_curvature``).
+        ``keep_curvature``, ``speed_law``, ``direction``, ``observer``).
 
     ``last`` is the :class:`~boundtrack.control.base.Command` of the latest :meth:`action` (gains, status,
     the law's output before saturation), or None.
     """
 
-    def __init__(self, reference: Reference, limits: Limits, *, controller: ConstrainedController | None = None,
-                 **options: Any) -> None:
+    def __init__(self, reference: Reference, limits: Limits | PathLimits, *,
+                 controller: ConstrainedController | None = None, **options: Any) -> None:
         if controller is not None and options:
             raise ValueError(f"options: give either a controller or options for one, not both ({', '.join(options)})")
         self.reference = reference
@@ -109,8 +144,9 @@ class IrsimTracker:
 
     @classmethod
     def for_robot(cls, robot: Any, reference: Reference, **options: Any) -> IrsimTracker:
-        """A tracker with the bounds of an ir-sim robot (:func:`limits_from_robot`)."""
-        return cls(reference, limits_from_robot(robot), **options)
+        """A tracker with the limits of an ir-sim robot (:func:`limits_from_robot`: bounds and ``acce``)."""
+        direction = str(options.get("direction", "forward"))
+        return cls(reference, limits_from_robot(robot, direction), **options)
 
     def reset(self) -> None:
         """Forget the controller's state before a new run."""
@@ -134,7 +170,8 @@ REFERENCE_KINDS: dict[str, tuple[Callable[..., Reference], tuple[str, ...], tupl
 }
 _POINT_FIELDS = frozenset({"center", "start"})
 _ARRAY_FIELDS = frozenset({"t", "xy", "theta"})
-_BEHAVIOR_KEYS = frozenset({"name", "target_roles", "reference", "heading_lookahead", "gains", "keep_curvature"})
+_BEHAVIOR_KEYS = frozenset({"name", "target_roles", "reference", "heading_lookahead", "gains", "keep_curvature",
+                            "speed_law", "direction"})
 
 
 def reference_from_config(spec: Any, sample_time: float, *, where: str = "behavior.reference") -> Reference:
@@ -179,7 +216,8 @@ class BoundtrackBehavior:
     step. The reference and the tracker are built at the first call, when the world's step time is known;
     a bad option raises ``ValueError`` from that first ``env.step()`` naming ``behavior.<field>``.
     YAML keys: ``reference`` (required), ``heading_lookahead``, ``gains`` (``kv_min``, ``kw_min``, ``kv_max``,
-    ``kw_max``), ``keep_curvature``.
+    ``kw_max``), ``keep_curvature``, ``speed_law`` (``paper``, ``projected``), ``direction`` (``forward``,
+    ``reverse``).
     """
 
     def __init__(self, object_info: Any = None, **config: Any) -> None:
@@ -195,8 +233,9 @@ class BoundtrackBehavior:
             raise ValueError("behavior.reference: required by the boundtrack behavior")
         ref = reference_from_config(self.config["reference"], float(ego_object._world_param.step_time))
         options: dict[str, Any] = {}
-        if "heading_lookahead" in self.config:
-            options["heading_lookahead"] = self.config["heading_lookahead"]
+        for key in ("heading_lookahead", "speed_law", "direction"):
+            if key in self.config:
+                options[key] = str(self.config[key])
         if "keep_curvature" in self.config:
             options["keep_curvature"] = bool(self.config["keep_curvature"])
         gains = self.config.get("gains")
