@@ -27,7 +27,8 @@ stored range; beams without a valid return are ``+inf``, REP 117).
 **In** — :func:`read_reference_bag` turns a recorded topic into a :class:`~boundtrack.core.reference.Reference`:
 ``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/PoseStamped`` or ``PoseWithCovarianceStamped`` (timed by their
 ``header.stamp``, resampled at T0 by :func:`~boundtrack.core.reference.from_samples`), or ``nav_msgs/msg/Path``
-(untimed: walked at a constant ``0.8 v_max``, see :func:`time_path`).
+(untimed: timed by :func:`boundtrack.core.path.from_path` within the run's limits, or, without limits, walked
+at a constant ``0.8 v_max``, :func:`time_path`).
 """
 
 from __future__ import annotations
@@ -564,8 +565,9 @@ def time_path(xy: np.ndarray, sample_time: float, speed: float) -> Reference:
     """Time an untimed path ``xy (M, 2)`` (m): walked at a constant ``speed`` (m/s, lowered just enough that
     the last sample lands on the path's end), heading along the motion, resampled at ``sample_time`` (s).
 
-    This is the one place that times a bag's nav_msgs/Path: switch it to ``from_path`` (the speed profile of
-    the robot-limits issue) when that lands. Consecutive repeated points are dropped.
+    The timing of a bag's nav_msgs/Path when no limits are given (:func:`read_reference_bag` with ``limits``,
+    as every run passes them, uses :func:`boundtrack.core.path.from_path` instead). Consecutive repeated points
+    are dropped.
     """
     xy = np.asarray(xy, dtype=float)
     step = np.hypot(*np.diff(xy, axis=0).T)

@@ -359,7 +359,7 @@ def _codes(name: str, value: Any, table: dict[str, int], n: int) -> np.ndarray:
 class Fleet:
     """N robots for :func:`simulate_batch`: one row per robot (build with :meth:`build`).
 
-    ``reference (N,)``: index of each robot's reference; ``start (N, 3)``: pose (m, m, rad); ``floats (N, 12)``
+    ``reference (N,)``: index of each robot's reference; ``start (N, 3)``: pose (m, m, rad); ``floats (N, 13)``
     and ``ints (N, 4)``: the per-robot settings in the kernel's layout.
     """
 
