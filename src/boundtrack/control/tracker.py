@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
+from boundtrack.control.arrival import GOAL_TOLERANCE, HEADING_TOLERANCE, RESTART_TOLERANCE, Arrival, ArrivalSettings
 from boundtrack.control.base import Command, Pose, Status, check_pose, check_reference
+from boundtrack.control.presets import preset as preset_options
+from boundtrack.control.preview import PreviewCache
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms, choose_backward
 from boundtrack.core.observer import DriftObserver
-from boundtrack.core.params import GainBounds, Limits, PathLimits, check_positive
+from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits, PathLimits, check_positive
+from boundtrack.core.preview import MARGIN_MAX
 from boundtrack.core.reference import Reference, from_velocities
 from boundtrack.solvers import METHODS, GainSolution, exact, solve_gains
 from boundtrack.solvers.exact import STATUSES
@@ -46,12 +53,28 @@ class ConstrainedController:
         :func:`boundtrack.core.law.choose_backward`).
     observer : gain in [0, 1) of the drift observer (beyond the paper; 0, the default, is off): the law aims
         past the drift its Euler model did not predict, :class:`boundtrack.core.observer.DriftObserver`.
+    preview : None (default, off) or a margin in (0, 2]: track the reference averaged over time around its
+        corners, whose turns then ask at most ``preview * w_max`` (beyond the paper;
+        :func:`boundtrack.core.preview.corner_preview`), so the robot starts turning before a corner.
+    kv_min, kw_min, kv_max, kw_max : the bounds of the gain intervals one by one (each overrides ``gains``).
+    goal_tolerance, restart_tolerance, goal_heading, heading_tolerance : the arrival at the end of the
+        reference (m, m, bool, rad; defaults 0.05, 0.15, False, 0.05): past its last sample the controller
+        drives to the last point and sends ``V = W = 0`` exactly once at rest within ``goal_tolerance`` of it
+        (status ``arrived``), until pushed further than ``restart_tolerance`` away; with ``goal_heading`` it
+        first turns in place to the last heading. :mod:`boundtrack.control.arrival`.
+
+    The options are the ``constrained`` controller kind's of the run specification, by the same names;
+    :meth:`tuned` and :meth:`from_preset` build the named settings of :data:`boundtrack.control.presets.PRESETS`.
     """
 
     def __init__(
-        self, limits: Limits | PathLimits, sample_time: float, *, gains: GainBounds = GainBounds(),
+        self, limits: Limits | PathLimits, sample_time: float, *, gains: GainBounds | None = None,
         heading_lookahead: str = "predict", method: str = "exact", keep_curvature: bool = False,
-        speed_law: str = "paper", direction: str = "forward", observer: float = 0.0, name: str = "boundtrack",
+        speed_law: str = "paper", direction: str = "forward", observer: float = 0.0, preview: float | None = None,
+        kv_min: float | None = None, kw_min: float | None = None, kv_max: float | None = None,
+        kw_max: float | None = None, goal_tolerance: float = GOAL_TOLERANCE,
+        restart_tolerance: float = RESTART_TOLERANCE, goal_heading: bool = False,
+        heading_tolerance: float = HEADING_TOLERANCE, name: str = "boundtrack",
     ) -> None:
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
@@ -65,7 +88,21 @@ class ConstrainedController:
         self.robot_limits = robot if robot is not None and (
             robot.a_max is not None or robot.alpha_max is not None or robot.wheel_speed_max is not None) else None
         self.sample_time = check_positive("sample_time", sample_time)
+        g = DEFAULT_GAINS if gains is None else gains
+        gains = GainBounds(*(g_ if k is None else k for k, g_ in zip(
+            (kv_min, kw_min, kv_max, kw_max), (g.kv_min, g.kw_min, g.kv_max, g.kw_max), strict=True)))
         self.gains = gains
+        if preview is not None and not 0.0 < float(preview) <= MARGIN_MAX:
+            raise ValueError(f"preview: must lie in (0, {MARGIN_MAX:g}] or be None, got {preview!r}")
+        #: The corner preview's margin (a multiple of w_max), or None (off).
+        self.preview = None if preview is None else float(preview)
+        self._preview = None if preview is None else PreviewCache(limits.w_max, margin=float(preview))
+        self.arrival = ArrivalSettings(goal_tolerance, restart_tolerance, goal_heading, heading_tolerance)
+        self._arrival = Arrival(self.arrival, limits, self.robot_limits, self.sample_time,
+                                reverse=direction == "reverse")
+        self._arrival_ref: Reference | None = None  # the reference the arrival belongs to
+        self._end = 0  # its last sample, N-1
+        self._sent = (0.0, 0.0)  # the command sent at n-1, for the arrival's rate limits
         self.heading_lookahead = _check_lookahead(heading_lookahead)
         self.method = method
         self.keep_curvature = bool(keep_curvature)
@@ -95,6 +132,23 @@ class ConstrainedController:
         self._backward_prev = None
         self.observer.reset()
         self._v_prev, self._w_prev = 0.0, 0.0
+        self._arrival.reset()
+        self._arrival_ref = None
+        self._sent = (0.0, 0.0)
+
+    @classmethod
+    def from_preset(cls, name: str, limits: Limits | PathLimits, sample_time: float,
+                    **options: Any) -> ConstrainedController:
+        """The controller with the settings of preset ``name`` (``"paper"`` or ``"tuned"``,
+        :data:`boundtrack.control.presets.PRESETS`); ``options`` (any constructor option) override them."""
+        return cls(limits, sample_time, **{**preset_options(name), **options})
+
+    @classmethod
+    def tuned(cls, limits: Limits | PathLimits, sample_time: float, **options: Any) -> ConstrainedController:
+        """The tuned settings of the latest full comparison (preset ``"tuned"``: ``kv_min = 0.913,
+        kw_min = 0.8474, preview = 0.8919, speed_law = "projected", direction = "reverse",
+        observer = 0.1716``; docs/results.md); ``options`` override them."""
+        return cls.from_preset("tuned", limits, sample_time, **options)
 
     def warmup(self) -> None:
         """Build the exact solver's compiled kernel (compile it, or load it from numba's disk cache: ~0.5 s the
@@ -107,13 +161,17 @@ class ConstrainedController:
             exact.warmup()
         t0, lim = self.sample_time, self.limits
         ref = from_velocities((0.0, 0.0), [0.5 * lim.v_max] * 4, [0.5 * lim.w_max] * 4, t0)
-        saved = self._th_prev, self._backward_prev, self._v_prev, self._w_prev, self.observer
+        saved = (self._th_prev, self._backward_prev, self._v_prev, self._w_prev, self.observer, self._preview,
+                 self._arrival, self._arrival_ref, self._end, self._sent)
         self.observer = DriftObserver(self.observer.gain, t0)
-        poses = ((0.0, 0.0, 0.0), (-0.1, 0.05, 0.3), (0.02, -0.02, -1.0), (0.0, 0.0, 3.0))
+        self._preview = None  # the warm-up's reference is not previewed (and not kept)
+        self._arrival = Arrival(self.arrival, self.limits, self.robot_limits, t0, reverse=self.direction == "reverse")
+        poses = ((0.0, 0.0, 0.0), (-0.1, 0.05, 0.3), (0.02, -0.02, -1.0), (0.0, 0.0, 3.0), (0.3, 0.1, 2.0))
         for _ in range(1 if self.method != "exact" else 4):  # the interpreter specialises hot code after ~8 calls
-            for n, pose in enumerate(poses):
+            for n, pose in enumerate(poses):  # the last one past the end: the arrival
                 self.step(pose, ref, n)
-        self._th_prev, self._backward_prev, self._v_prev, self._w_prev, self.observer = saved
+        (self._th_prev, self._backward_prev, self._v_prev, self._w_prev, self.observer, self._preview,
+         self._arrival, self._arrival_ref, self._end, self._sent) = saved
 
     def _solve(self, pose: tuple[float, float, float],
                window: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
@@ -124,9 +182,20 @@ class ConstrainedController:
         return solve_gains(problem, self.method, keep_curvature=self.keep_curvature)
 
     def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
-        """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad).
+
+        Up to the last sample N-1, Eq. 11 with the gains of the NLP; past it (``n > N-1``, a reference whose
+        ``end`` is ``hold``), the arrival at the last point (:mod:`boundtrack.control.arrival`; ``kv, kw`` NaN).
+        """
         check_reference(reference, self.sample_time)
         pose_ = check_pose(pose)
+        if reference is not self._arrival_ref:  # a new reference: a new arrival
+            self._arrival_ref, self._end = reference, len(reference) - 1
+            self._arrival.reset()
+        if n > self._end:
+            return self._arrive(pose_, reference, n)
+        if self._preview is not None:
+            reference = self._preview.previewed(reference)
         window = reference.window(n)
         obs = self.observer
         drift = 0.0
@@ -153,7 +222,18 @@ class ConstrainedController:
             self._v_prev, self._w_prev = v, w
         if obs.gain:
             obs.record(*pose_, v, w)
+        self._sent = (v, w)
         return Command(v, w, v_cmd, w_cmd, kv, kw, status)
+
+    def _arrive(self, pose: tuple[float, float, float], reference: Reference, n: int) -> Command:
+        """The arrival's command past the last sample (the reference's end policy applies first)."""
+        gx, gy = reference.point(n)  # raises under the 'error' end policy
+        goal = (gx, gy, float(reference.theta[self._end]))
+        v, w, v_want, w_want, status = self._arrival.step(pose, goal, *self._sent)
+        self._sent = (v, w)
+        if self.robot_limits is not None:
+            self._v_prev, self._w_prev = v, w
+        return Command(v, w, v_want, w_want, math.nan, math.nan, status)
 
 
 class FixedGainController:

@@ -20,11 +20,15 @@ from boundtrack.spec import ConstrainedSpec, RunSpec
 
 #: Options of each section the engine knows; any other option (one added later) must keep its default.
 _KNOWN: dict[str, frozenset[str]] = {
+    # The arrival options act past the reference's last sample only, where a batched run never goes (the run
+    # section's hold_after is not known, so such a run stays on the scalar loop); a preset is its values.
     "controller": frozenset({"kind", "kv_min", "kw_min", "kv_max", "kw_max", "method", "heading_lookahead",
-                             "keep_curvature", "preview"}),
+                             "keep_curvature", "preview", "goal_tolerance", "restart_tolerance", "goal_heading",
+                             "heading_tolerance", "preset"}),
     "plant": frozenset({"kind", "actuator_v_max", "actuator_w_max"}),
     "disturbance": frozenset({"kind", "factor", "slip_v", "slip_w"}),
     "metrics": frozenset({"convergence_threshold", "steady_after"}),
+    "run": frozenset(),
 }
 
 

@@ -37,6 +37,9 @@ def execute(spec: RunSpec, *, reference: Reference | None = None,
             progress: Callable[[int, int], None] | None = None) -> tuple[RunResult, dict[str, Any]]:
     """Simulate ``spec``; return the run and its summary (the metrics of docs/outputs.md, and the full resolved spec).
 
+    The run has the reference's samples, and ``spec.run.hold_after`` s more past its end (the reference holding
+    its last point: what the controller does after the end); its metrics cover every sample.
+
     ``reference``: ``spec.build_reference()`` built already (a sweep builds each distinct one once).
     Deterministic: the only randomness is the run's generator, ``default_rng(spec.seed)``.
     ``progress(done, total)`` is passed to :func:`boundtrack.sim.loop.simulate` (called every ~1 % of the
@@ -47,7 +50,7 @@ def execute(spec: RunSpec, *, reference: Reference | None = None,
     _return_free_heap()  # the reference's temporaries (~80 MB for 10^6 samples) before the log is allocated
     run = simulate(spec.build_controller(), spec.build_plant(), reference, spec.resolved_start(reference),
                    disturbance=spec.disturbance.build(spec.rng()), actuator=spec.plant.actuator(), name=spec.name,
-                   limits=spec.limits.path_limits(), spec=spec, progress=progress)
+                   steps=spec.run.steps(reference), limits=spec.limits.path_limits(), spec=spec, progress=progress)
     m = spec.metrics
     metrics = summarize(run, threshold=m.convergence_threshold, steady_after=m.steady_after)
     summary = {"name": spec.name, "description": spec.description, "boundtrack_version": __version__,

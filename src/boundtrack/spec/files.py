@@ -19,7 +19,7 @@ from pydantic import ValidationError
 
 from boundtrack.spec.errors import Path as SpecPath
 from boundtrack.spec.errors import describe
-from boundtrack.spec.models import RunSpec
+from boundtrack.spec.models import ConstrainedSpec, RunSpec
 
 #: The six experiments of Sections 4.1-4.4, in report order.
 PAPER_SCENARIOS: tuple[str, ...] = (
@@ -59,6 +59,9 @@ def with_changes(spec: RunSpec, changes: Mapping[SpecPath, Any], *, options: Map
     key. An option that does not apply to the section's kind is an error naming it (or its CLI option).
     """
     data = spec.model_dump(mode="python", exclude_unset=False)
+    if ("controller", "preset") in changes and data["controller"].get("kind") == "constrained":
+        # A preset given now replaces the options it sets (the options changed with it still win).
+        data["controller"] = {k: v for k, v in data["controller"].items() if k not in ConstrainedSpec.PRESET_OPTIONS}
     for path, value in sorted(changes.items(), key=lambda kv: len(kv[0])):
         node = data
         for key in path[:-1]:

@@ -24,8 +24,9 @@ from boundtrack.baselines.mpc import MPCController, MPCParams
 from boundtrack.baselines.pure_pursuit import PurePursuitController, PurePursuitParams
 from boundtrack.baselines.smoother import VelocitySmoother
 from boundtrack.control import ConstrainedController, FixedGainController
+from boundtrack.control.arrival import GOAL_TOLERANCE, HEADING_TOLERANCE, RESTART_TOLERANCE
 from boundtrack.control.base import Controller
-from boundtrack.control.preview import PreviewController
+from boundtrack.control.presets import PRESETS
 from boundtrack.control.tracker import PAPER_FIXED_GAIN
 from boundtrack.core import reference as refs
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS
@@ -281,6 +282,12 @@ class ConstrainedSpec(Kind):
     See ``docs/speed-laws.md``.
     ``observer`` (beyond the paper; 0: off): gain in [0, 1) of the drift observer, the law's integral action
     (:class:`boundtrack.core.observer.DriftObserver`).
+    ``goal_tolerance`` (m), ``restart_tolerance`` (m), ``goal_heading``, ``heading_tolerance`` (rad): the
+    arrival past the reference's last sample (:mod:`boundtrack.control.arrival`): at rest, ``V = W = 0``,
+    within ``goal_tolerance`` of the last point until pushed beyond ``restart_tolerance``; with
+    ``goal_heading``, turned in place to the last heading first.
+    ``preset``: ``paper`` or ``tuned`` (:data:`boundtrack.control.presets.PRESETS`) fills in the options it
+    names that the section does not set (the section's own values win); None: none.
     """
 
     axis: ClassVar[str] = "controller"
@@ -296,9 +303,27 @@ class ConstrainedSpec(Kind):
     speed_law: SpeedLawName = "paper"
     direction: DirectionName = "forward"
     observer: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    goal_tolerance: Positive = GOAL_TOLERANCE
+    restart_tolerance: Positive = RESTART_TOLERANCE
+    goal_heading: bool = False
+    heading_tolerance: Annotated[float, Field(gt=0.0, lt=math.pi)] = HEADING_TOLERANCE
+    preset: Literal["paper", "tuned"] | None = None
+
+    #: The options a preset sets (every preset sets the same ones).
+    PRESET_OPTIONS: ClassVar[frozenset[str]] = frozenset(k for p in PRESETS.values() for k in p)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("preset"), str) and data["preset"] in PRESETS:
+            data = {**PRESETS[data["preset"]], **data}
+        return data
 
     @model_validator(mode="after")
     def _ordered(self) -> ConstrainedSpec:
+        if self.restart_tolerance <= self.goal_tolerance:
+            raise ValueError(f"restart_tolerance: must be > goal_tolerance ({self.goal_tolerance} m), got "
+                             f"{self.restart_tolerance}")
         self.gains()  # raises ValueError naming the inverted bound
         return self
 
@@ -310,13 +335,8 @@ class ConstrainedSpec(Kind):
               robot: PathLimits | None = None) -> Controller:
         """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the run's robot limits, held in
         the NLP too (a_max, alpha_max, wheel speeds)."""
-        ctl: Controller = ConstrainedController(limits if robot is None else robot, sample_time, gains=self.gains(),
-                                                heading_lookahead=self.heading_lookahead, method=self.method,
-                                                keep_curvature=self.keep_curvature, speed_law=self.speed_law,
-                                                direction=self.direction, observer=self.observer, name=name)
-        if self.preview is not None:
-            ctl = PreviewController(ctl, limits.w_max, margin=self.preview)
-        return ctl
+        options = self.model_dump(exclude={"kind", "preset"})  # the constructor's options, by the same names
+        return ConstrainedController(limits if robot is None else robot, sample_time, name=name, **options)
 
 
 LimitMode = Literal["clip", "scale"]
@@ -533,6 +553,18 @@ DEFAULT_KINDS: dict[str, str] = {"reference": "segments", "controller": "constra
 
 
 # --- the run ---------------------------------------------------------------------------------------------
+class RunOptions(Model):
+    """How long the run goes on: ``hold_after`` (s) past the reference's last sample, the reference holding its
+    last point (0: the run ends at the last sample). Shows what a robot does after the end (the controller's
+    arrival)."""
+
+    hold_after: NonNegative = 0.0
+
+    def steps(self, reference: Reference) -> int:
+        """The run's number of samples: the reference's, plus ``hold_after`` s of held last point."""
+        return len(reference) + int(round(self.hold_after / reference.sample_time))
+
+
 class RunSpec(Model):
     """Everything one run needs (see docs/spec.md).
 
@@ -551,6 +583,7 @@ class RunSpec(Model):
     plant: PlantSpec = ModelPlantSpec()
     disturbance: DisturbanceSpec = NoDisturbance()
     metrics: MetricsSpec = MetricsSpec()
+    run: RunOptions = RunOptions()
     allow_infeasible_reference: bool = False
 
     @model_validator(mode="before")
