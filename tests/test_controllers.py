@@ -44,7 +44,9 @@ def test_step_sent_command_inside_bounds(name, n, dx, dy, th, mode, keep_curvatu
         assert isinstance(cmd, Command)
         assert abs(cmd.v) <= lim.v_max and abs(cmd.w) <= lim.w_max
         assert 0.0 <= cmd.v
-        if cmd.status in ("interior", "v_bound", "w_bound"):
+        if n + k > len(ref) - 1:  # past the end: the arrival at the last point
+            assert cmd.status in ("approach", "arrived")
+        elif cmd.status in ("interior", "v_bound", "w_bound"):
             assert cmd.v_cmd <= lim.v_max * (1 + 1e-9) + 1e-13 * (1 + abs(dx) + abs(dy)) / 0.1
             assert abs(cmd.w_cmd) <= lim.w_max * (1 + 1e-9) + 1e-12
         else:

@@ -18,7 +18,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from boundtrack.control import ConstrainedController
-from boundtrack.control.preview import PreviewController
 from boundtrack.core.law import REVERSE_BAND, GainProblem, choose_backward
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import from_segments
@@ -223,9 +222,8 @@ def test_spec_builds_the_options_and_preview_passes_them_on():
                                                         ("controller", "direction"): "reverse",
                                                         ("controller", "preview"): 0.5})
     ctl = spec.build_controller()
-    assert isinstance(ctl, PreviewController)
-    assert (ctl.speed_law, ctl.direction) == ("projected", "reverse")
-    assert (ctl.inner.speed_law, ctl.inner.direction) == ("projected", "reverse")
+    assert isinstance(ctl, ConstrainedController)
+    assert (ctl.speed_law, ctl.direction, ctl.preview) == ("projected", "reverse", 0.5)
     with pytest.raises(ValueError, match="speed_law"):
         with_changes(load_spec("paper-4.1-square"), {("controller", "speed_law"): "eq7"})
 

@@ -10,12 +10,22 @@ Public API::
     v, w = prob.commands(kv, kw)
     sol = boundtrack.solve_gains(prob)            # method="exact" | "slsqp" | "trust-constr"
     ctrl = boundtrack.ConstrainedController(boundtrack.Limits(0.5, 0.45), 0.1)
-    cmd = ctrl.step((x, y, th), reference, n)      # cmd.v, cmd.w always inside the bounds
+    ctrl = boundtrack.ConstrainedController.tuned(boundtrack.Limits(0.5, 0.45), 0.1)  # preset "tuned"
+    cmd = ctrl.step((x, y, th), reference, n)      # cmd.v, cmd.w always inside the bounds; past the
+                                                   # reference's end: at rest at its last point ("arrived")
     ref = boundtrack.from_path(xy, 0.1, boundtrack.PathLimits(0.5, 0.45, a_max=0.5))  # points -> fastest reference
 """
 
 from boundtrack._version import __version__
-from boundtrack.control import Command, ConstrainedController, Controller, FixedGainController, Status
+from boundtrack.control import (
+    PRESETS,
+    ArrivalSettings,
+    Command,
+    ConstrainedController,
+    Controller,
+    FixedGainController,
+    Status,
+)
 from boundtrack.core.law import GainProblem
 from boundtrack.core.params import GainBounds, Limits, PathLimits
 from boundtrack.core.path import from_path
@@ -35,7 +45,8 @@ from boundtrack.solvers import GainSolution, solve_gains
 
 __all__ = [
     "__version__", "GainProblem", "GainSolution", "solve_gains", "Limits", "GainBounds",
-    "Command", "Controller", "ConstrainedController", "FixedGainController", "Status",
+    "Command", "Controller", "ConstrainedController", "FixedGainController", "Status", "PRESETS",
+    "ArrivalSettings",
     "Reference", "from_segments", "from_velocities", "from_samples", "square", "figure_eight",
     "from_path", "PathLimits", "LimitViolation",
     "simulate", "RunResult", "make_plant", "ActuatorLimits", "ProportionalToReference", "GaussianNoise",

@@ -77,6 +77,8 @@ RUN_OPTIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "--kv": (("controller", "kv"), "float"),
     "--kw": (("controller", "kw"), "float"),
     "--keep-curvature": (("controller", "keep_curvature"), "flag"),
+    "--preset": (("controller", "preset"), "str"),
+    "--hold-after": (("run", "hold_after"), "float"),
     "--forward-only": (("controller", "direction"), "const:forward"),
     "--reverse": (("controller", "direction"), "const:reverse"),
     "--plant": (("plant", "kind"), "str"),
@@ -243,6 +245,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``boundtrack`` argument parser with every subcommand registered (the source of ``--help``)."""
+    from boundtrack.control.presets import PRESETS
     from boundtrack.control.tracker import PAPER_FIXED_GAIN
     from boundtrack.core.law import LOOKAHEADS
     from boundtrack.core.params import DEFAULT_GAINS as g
@@ -322,6 +325,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--kv", type=float, help=f"fixed-gain controller: kv (default {PAPER_FIXED_GAIN:g})")
     sp.add_argument("--kw", type=float, help=f"fixed-gain controller: kw (default {PAPER_FIXED_GAIN:g})")
     sp.add_argument("--keep-curvature", action="store_true", help="on infeasible samples scale V with the saturated W")
+    sp.add_argument("--preset", choices=tuple(PRESETS),
+                    help="constrained controller: named settings (controller.preset; tuned: the latest full "
+                         "comparison's, docs/results.md); options given beside it win")
+    sp.add_argument("--hold-after", type=float, metavar="S",
+                    help="go on S seconds past the reference's end, holding its last point (run.hold_after): "
+                         "shows the controller's arrival there (default 0)")
     drive = sp.add_mutually_exclusive_group()
     drive.add_argument("--forward-only", action="store_true",
                        help="constrained controller: V in [0, v_max] (controller.direction = forward, the default)")

@@ -10,6 +10,7 @@ from boundtrack.cli.parallel import add_options, print_throughput, run_with_exec
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``sweep`` subcommand to ``subparsers`` (from ``ArgumentParser.add_subparsers``)."""
+    from boundtrack.control.presets import PRESETS
     from boundtrack.experiments.sweep import GROUPS, METRICS
 
     sp = subparsers.add_parser(
@@ -30,6 +31,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                          "grid is every combination")
     sp.add_argument("--set", action="append", metavar="FIELD=VALUE", default=[],
                     help="set a field for every run (TOML syntax; e.g. --set plant.kind=pioneer); repeatable")
+    sp.add_argument("--preset", choices=tuple(PRESETS),
+                    help="the constrained controller's named settings for every run (controller.preset; tuned: "
+                         "the latest full comparison's); --set and --vary of its options win")
     sp.add_argument("--scenarios", nargs="+", metavar="NAME", required=True,
                     help=f"shipped scenario names, comparison groups ({', '.join(GROUPS)}, all) or names, "
                          "scenario .toml files or reference .csv files")
@@ -56,7 +60,7 @@ def settings_from_args(args: argparse.Namespace) -> Any:
     from boundtrack.experiments.sweep import SweepSettings, Vary, parse_value, spec_path
 
     vary = tuple(Vary.parse(v) for v in args.vary)
-    fixed = []
+    fixed = [] if args.preset is None else [(("controller", "preset"), args.preset)]
     for item in args.set:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():

@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from boundtrack.control.base import Status
 from boundtrack.core.angles import TWO_PI
 from boundtrack.core.law import choose_backward
 from boundtrack.core.params import Limits, PathLimits, check_positive
@@ -53,8 +54,7 @@ GOAL_TOLERANCE = 0.05
 RESTART_TOLERANCE = 0.15
 HEADING_TOLERANCE = 0.05
 
-APPROACH = "approach"
-ARRIVED = "arrived"
+APPROACH, ARRIVED = Status.APPROACH, Status.ARRIVED
 
 _PI = math.pi
 

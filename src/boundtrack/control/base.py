@@ -33,8 +33,11 @@ class Status:
     ACCEL_W = "accel_w"  # the angular acceleration limit is active
     WHEEL = "wheel"  # a wheel-speed limit is active
 
-    ALL = (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V, STOP, ACCEL_V, ACCEL_W, WHEEL, FIXED, CLIPPED,
-           SCALED, FREE)
+    APPROACH = "approach"  # past the reference's end: driving to its last point (control/arrival.py)
+    ARRIVED = "arrived"  # past the reference's end, at rest at its last point: V = W = 0 sent
+
+    ALL = (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V, STOP, ACCEL_V, ACCEL_W, WHEEL, APPROACH, ARRIVED,
+           FIXED, CLIPPED, SCALED, FREE)
 
 
 class Command(NamedTuple):
