@@ -43,6 +43,7 @@ from dataclasses import dataclass
 from boundtrack.control.base import Status
 from boundtrack.core.angles import TWO_PI
 from boundtrack.core.law import choose_backward
+from boundtrack.core.limits import RobotLimits, pull_inside_wheels, rate_limit
 from boundtrack.core.params import Limits, PathLimits, check_positive
 
 #: Gains of the approach (1/s): speed per metre of distance, turn rate per radian of bearing (K_W > K_V).
@@ -114,32 +115,17 @@ def stopping_distance(speed: float, rate: float | None, sample_time: float) -> f
 
 
 def limit_command(v: float, w: float, v_prev: float, w_prev: float, limits: Limits | PathLimits,
-                  robot: PathLimits | None, sample_time: float, v_low: float) -> tuple[float, float]:
+                  robot: RobotLimits | None, v_low: float) -> tuple[float, float]:
     """``(v, w)`` moved into the limits: ``v in [v_low, v_max]``, ``|w| <= w_max``; with ``robot`` the rate
-    windows around ``(v_prev, w_prev)`` (a_max, alpha_max) and the wheel limit ``|v| + |w| b/2 <= u``, by moving
-    the command back along the segment towards ``(v_prev, w_prev)`` (inside every limit: the last command sent)
-    to the last point inside. ``(0, 0)`` asked for is sent as ``0.0`` exactly once the windows contain it."""
+    box around ``(v_prev, w_prev)`` (a_max, alpha_max) and then the wheel diamond, pulled back along the
+    segment from ``(v_prev, w_prev)`` (:func:`boundtrack.core.limits.pull_inside_wheels`), which keeps the box.
+    ``(0, 0)`` asked for is sent as ``0.0`` exactly once the box contains it."""
     v = min(max(v, v_low), limits.v_max)
     w = min(max(w, -limits.w_max), limits.w_max)
     if robot is None:
         return v, w
-    if robot.a_max is not None:
-        dv = robot.a_max * sample_time
-        v = min(max(v, v_prev - dv), v_prev + dv)
-    if robot.alpha_max is not None:
-        dw = robot.alpha_max * sample_time
-        w = min(max(w, w_prev - dw), w_prev + dw)
-    u, b = robot.wheel_speed_max, robot.track_width
-    if u is not None and b is not None and abs(v) + 0.5 * b * abs(w) > u:
-        lo, hi = 0.0, 1.0  # bisection on the segment: the wheel speed is convex along it, inside at 0
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if abs(v_prev + mid * (v - v_prev)) + 0.5 * b * abs(w_prev + mid * (w - w_prev)) <= u:
-                lo = mid
-            else:
-                hi = mid
-        v, w = v_prev + lo * (v - v_prev), w_prev + lo * (w - w_prev)
-    return v, w
+    v, w = rate_limit(v_prev, w_prev, v, w, robot.dv, robot.dw)
+    return pull_inside_wheels(v_prev, w_prev, v, w, robot.u, robot.half_track)
 
 
 class Arrival:
@@ -154,6 +140,7 @@ class Arrival:
         self.settings = settings
         self.limits = limits
         self.robot = robot
+        self._steps = None if robot is None else RobotLimits.of(robot, sample_time)
         self.sample_time = sample_time
         self.reverse = reverse
         self.reset()
@@ -201,7 +188,7 @@ class Arrival:
             v_want = -speed if backward else speed
             w_want = self._turn(alpha, alpha_max)
         v_low = -lim.v_max if self.reverse else 0.0
-        v, w = limit_command(v_want, w_want, v_prev, w_prev, lim, robot, t0, v_low)
+        v, w = limit_command(v_want, w_want, v_prev, w_prev, lim, self._steps, v_low)
         if self.captured and v == 0.0 and w == 0.0 and w_want == 0.0:
             self.arrived = True
             return 0.0, 0.0, v_want, w_want, ARRIVED
