@@ -60,7 +60,7 @@ def settings_from_args(args: argparse.Namespace) -> Any:
     from boundtrack.experiments.sweep import SweepSettings, Vary, parse_value, spec_path
 
     vary = tuple(Vary.parse(v) for v in args.vary)
-    fixed = [] if args.preset is None else [(("controller", "preset"), args.preset)]
+    fixed: list[tuple[tuple[str, ...], Any]] = [] if args.preset is None else [(("controller", "preset"), args.preset)]
     for item in args.set:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
