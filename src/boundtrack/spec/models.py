@@ -570,7 +570,8 @@ class RunSpec(Model):
 
     ``start``: the robot's pose ``(x m, y m, theta rad)`` at n = 0, or ``"reference"``: on the reference's first
     point, with its heading. ``seed`` seeds the run's one random generator (``numpy.random.default_rng``).
-    ``sample_time``: T0 in s. ``allow_infeasible_reference``: run a reference faster than ``v_max`` anyway."""
+    ``sample_time``: T0 in s. ``allow_infeasible_reference``: run a reference faster than ``v_max`` anyway.
+    ``run``: how long the run goes on past the reference's end (:class:`RunOptions`)."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[^/\\]+$")] = "run"
     description: str = ""
