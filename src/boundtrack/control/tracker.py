@@ -33,6 +33,9 @@ class ConstrainedController:
     ``step`` sends a command inside the bounds at every sample, whatever the state. The constructor calls
     :meth:`warmup`, so the first ``step`` of a control loop does not compile or load the solver.
 
+    The options are the ``constrained`` controller kind's of the run specification, by the same names;
+    :meth:`tuned` and :meth:`from_preset` build the named settings of :data:`boundtrack.control.presets.PRESETS`.
+
     Parameters
     ----------
     limits : the bounds |V| <= v_max (m/s), |W| <= w_max (rad/s); a
@@ -62,9 +65,6 @@ class ConstrainedController:
         drives to the last point and sends ``V = W = 0`` exactly once at rest within ``goal_tolerance`` of it
         (status ``arrived``), until pushed further than ``restart_tolerance`` away; with ``goal_heading`` it
         first turns in place to the last heading. :mod:`boundtrack.control.arrival`.
-
-    The options are the ``constrained`` controller kind's of the run specification, by the same names;
-    :meth:`tuned` and :meth:`from_preset` build the named settings of :data:`boundtrack.control.presets.PRESETS`.
     """
 
     def __init__(
