@@ -190,3 +190,26 @@ def test_simulate_calls_only_the_protocol_and_logs_the_references_own_points():
     pts = np.array([ref.point(n) for n in range(len(ref) + 5)])
     np.testing.assert_array_equal(np.column_stack((run["x_ref"], run["y_ref"])), pts)
     assert not hasattr(ConstrainedController, "step_raw") and not hasattr(FixedGainController, "step_raw")
+
+
+def test_constrained_controller_takes_every_option_of_the_constrained_kind_by_its_name():
+    import inspect
+
+    from boundtrack.spec import ConstrainedSpec
+
+    params = inspect.signature(ConstrainedController.__init__).parameters
+    options = set(ConstrainedSpec.options()) - {"preset"}  # a preset is ConstrainedController.from_preset
+    assert options <= set(params), options - set(params)
+    assert all(params[o].kind is inspect.Parameter.KEYWORD_ONLY for o in options)
+    # and the spec builds it with them: every non-default value arrives
+    spec = ConstrainedSpec(kv_min=0.8, kw_min=0.7, kv_max=0.99, kw_max=0.98, heading_lookahead="previous",
+                           keep_curvature=True, preview=0.6, speed_law="projected", direction="reverse",
+                           observer=0.2, goal_tolerance=0.03, restart_tolerance=0.2, goal_heading=True,
+                           heading_tolerance=0.1)
+    ctl = spec.build(Limits(0.5, 0.45), 0.1)
+    assert isinstance(ctl, ConstrainedController)
+    assert ctl.gains == GainBounds(0.8, 0.7, 0.99, 0.98)
+    assert (ctl.heading_lookahead, ctl.keep_curvature, ctl.preview, ctl.speed_law, ctl.direction,
+            ctl.observer.gain) == ("previous", True, 0.6, "projected", "reverse", 0.2)
+    a = ctl.arrival
+    assert (a.goal_tolerance, a.restart_tolerance, a.goal_heading, a.heading_tolerance) == (0.03, 0.2, True, 0.1)

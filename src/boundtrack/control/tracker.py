@@ -11,7 +11,7 @@ from boundtrack.control.presets import preset as preset_options
 from boundtrack.control.preview import PreviewCache
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms, choose_backward
 from boundtrack.core.observer import DriftObserver
-from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits, PathLimits, check_positive
+from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits, PathLimits, check_finite, check_positive
 from boundtrack.core.preview import MARGIN_MAX
 from boundtrack.core.reference import Reference, from_velocities
 from boundtrack.solvers import METHODS, GainSolution, exact, solve_gains
@@ -92,11 +92,11 @@ class ConstrainedController:
         gains = GainBounds(*(g_ if k is None else k for k, g_ in zip(
             (kv_min, kw_min, kv_max, kw_max), (g.kv_min, g.kw_min, g.kv_max, g.kw_max), strict=True)))
         self.gains = gains
-        if preview is not None and not 0.0 < float(preview) <= MARGIN_MAX:
+        if preview is not None and not 0.0 < check_finite("preview", preview) <= MARGIN_MAX:
             raise ValueError(f"preview: must lie in (0, {MARGIN_MAX:g}] or be None, got {preview!r}")
         #: The corner preview's margin (a multiple of w_max), or None (off).
         self.preview = None if preview is None else float(preview)
-        self._preview = None if preview is None else PreviewCache(limits.w_max, margin=float(preview))
+        self._preview = None if self.preview is None else PreviewCache(limits.w_max, margin=self.preview)
         self.arrival = ArrivalSettings(goal_tolerance, restart_tolerance, goal_heading, heading_tolerance)
         self._arrival = Arrival(self.arrival, limits, self.robot_limits, self.sample_time,
                                 reverse=direction == "reverse")
