@@ -324,3 +324,25 @@ def test_cli_preset_and_hold_after(tmp_path, capsys):
     assert main(["run", "paper-4.4-nlp", "--hold-after", "-1", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("boundtrack: error: --hold-after: ")
+
+
+@settings(max_examples=examples(15))
+@given(seed=st.integers(0, 2**32 - 1), n_points=st.integers(3, 7), reverse=st.booleans())
+def test_a_path_ends_at_rest_at_its_last_point(seed, n_points, reverse):
+    # from_path references end at rest (end_speed 0): the arrival takes over at the last sample
+    from boundtrack.core.path import from_path
+
+    rng = np.random.default_rng(seed)
+    heading = np.cumsum(rng.uniform(-1.0, 1.0, n_points))  # a random polyline, legs of 0.5-1.5 m
+    xy = np.cumsum(rng.uniform(0.5, 1.5, (n_points, 1)) * np.column_stack([np.cos(heading), np.sin(heading)]),
+                   axis=0)
+    lim = PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5)
+    ref = from_path(xy, 0.1, lim)
+    ctl = ConstrainedController(lim, 0.1, direction="reverse" if reverse else "forward", goal_heading=True)
+    run = _run_past_end(ctl, ref, plant="arc", noise=0.03, seed=seed, after=60.0)
+    gx, gy = ref.xy[-1]
+    x, y, th = run.meta["final_state"][:3]
+    assert math.hypot(x - gx, y - gy) <= 0.05
+    assert abs(_wrap(th - float(ref.theta[-1]))) <= 0.05
+    assert run["status"][-1] == Status.ARRIVED
+    assert all(v["count"] == 0 for v in violations(run["v"], run["w"], lim, 0.1).values())
