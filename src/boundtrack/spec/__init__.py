@@ -31,6 +31,7 @@ from boundtrack.spec.models import (
     PurePursuitSpec,
     RandomReference,
     ReferenceSpec,
+    RunOptions,
     RunSpec,
     kind_model,
     kinds,
@@ -40,5 +41,5 @@ __all__ = [
     "PAPER_SCENARIOS", "json_schema", "load_spec", "scenario_names", "spec_from_dict", "spec_to_json",
     "with_changes", "AXES", "ConstrainedSpec", "ControllerSpec", "DisturbanceSpec", "FixedSpec", "KanayamaSpec",
     "LimitsSpec", "MetricsSpec", "MPCSpec", "PlantSpec", "PurePursuitSpec", "RandomReference", "ReferenceSpec",
-    "RunSpec", "kind_model", "kinds", "ActuatorPlantSpec", "ModelPlantSpec",
+    "RunOptions", "RunSpec", "kind_model", "kinds", "ActuatorPlantSpec", "ModelPlantSpec",
 ]
