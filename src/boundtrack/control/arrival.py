@@ -3,8 +3,8 @@
 Past the last sample N-1 a reference with ``end = "hold"`` is one standing point with zero feed-forward. The
 tracking law of Eq. 11 is not made for that: with ``d = pd(n+1) - pd(n) = 0`` it has ``Delta = (1 - kv) e``, so
 its speed and its turn towards the point both scale with ``1 - kv``. A robot that reaches the end at the
-reference's speed passes the point (the law's last step continues the reference, SPEC §2), the point is then
-behind it, and the turn back asks more than ``w_max`` at every ``kv < 1``: the gain NLP answers with
+reference's speed passes the point (the law's look-ahead at the last sample continues the last step), the
+point is then behind it, and the turn back asks more than ``w_max`` at every ``kv < 1``: the gain NLP answers with
 ``kv -> 1``, i.e. ``V = W = 0`` wherever the robot happens to be, after the paper's speed law (which drives
 forwards whatever the heading) has carried it away from the point while it turned. No smooth time-invariant
 feedback of a unicycle's pose can bring it to rest at a point anyway (Brockett's condition), so stopping is a
