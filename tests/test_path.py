@@ -1,4 +1,5 @@
-"""Paths to timed references: from_path's limits, time-optimality, smoothing, and ``--path``.
+"""Paths to timed references: from_path's limits, time-optimality, corners within a tolerance, smoothing, and
+``--path``.
 
 The limits of a timed reference are measured here from its samples by the test's own code (``_measure``), and
 the time-optimal durations come from analytic profiles of the ideal geometry, never from boundtrack's profile.
@@ -171,7 +172,8 @@ def test_noisy_waypoints_are_smoothed(seed):
     xy = _circle_waypoints() + rng.normal(0.0, sigma, (151, 2))
     assert estimate_noise(xy) == pytest.approx(sigma, rel=0.25)  # 151 points: MAD's spread ~ 10 %
     lim = PathLimits(v_max=0.3, w_max=0.45, a_max=0.5)
-    ref = from_path(xy, T0, lim)
+    ref = from_path(xy, T0, lim, smoothing="auto")  # smoothing is asked for: by default points are the path
+    assert ref.geometry == "smoothed"
     _assert_within(ref, lim)
     # The points' radial deviation has RMS sigma (the normal part of isotropic noise); the smoothed reference is
     # closer to the true circle (measured 0.56, 0.39, 0.52 sigma for seeds 1-3).
@@ -182,6 +184,7 @@ def test_noisy_waypoints_are_smoothed(seed):
     assert _total_variation(ref.w) < 5 * 2 * lim.v_max / RC
     # Interpolating the noise instead (smoothing = 0) turns at every point: the smoothing is what removes it.
     raw = from_path(xy, T0, lim, smoothing=0.0)
+    assert from_path(xy, T0, lim).geometry == raw.geometry == "interpolated"  # the default: no smoothing
     assert _total_variation(raw.w) > 3 * _total_variation(ref.w)
     raw_dev = np.hypot(raw.xy[:, 0], raw.xy[:, 1] - RC) - RC
     assert np.sqrt(np.mean(dev**2)) < 0.8 * np.sqrt(np.mean(raw_dev**2))
@@ -196,6 +199,91 @@ def test_polyline_corner_is_followed_as_a_curve():
     _assert_within(ref, lim)
     assert np.unwrap(ref.theta)[-1] - ref.theta[0] == pytest.approx(math.pi / 2, abs=1e-3)
     assert smooth_path(xy).sigma == 0.0  # no noise to estimate: interpolated
+
+
+# --- polylines: corners within a tolerance, or stopped at ----------------------------------------------------
+def _polyline_distance(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance (m) of points p (N, 2) from the polyline poly (M, 2): the nearest point of its nearest segment."""
+    best = np.full(p.shape[0], np.inf)
+    for a, b in zip(poly[:-1], poly[1:], strict=True):
+        d = b - a
+        t = np.clip(((p - a) @ d) / (d @ d), 0.0, 1.0)
+        best = np.minimum(best, np.hypot(*(p - a - t[:, None] * d).T))
+    return best
+
+
+SQUARE = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [0.0, 0.0]])
+ROBOT = PathLimits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
+
+
+@pytest.mark.parametrize("corners, within", [("blend", 0.05), ("stop", 0.01)])
+def test_square_of_five_corners_keeps_its_shape(corners, within):
+    # A 2 m square given as its 5 corners: a spline through them strayed 0.567 m outside it and started at -45 deg.
+    ref = from_path(SQUARE, T0, ROBOT, corners=corners)
+    _assert_within(ref, ROBOT)
+    dist = _polyline_distance(ref.xy, SQUARE)
+    assert dist.max() <= within
+    assert ref.deviation == pytest.approx(dist.max(), abs=1e-12) and ref.corner_tolerance == 0.05
+    assert ref.theta[0] == pytest.approx(0.0, abs=1e-12)  # the first side's direction
+    assert np.allclose(ref.xy[0], SQUARE[0]) and np.allclose(ref.xy[-1], SQUARE[-1])
+    # It goes round the corners, not across: every corner is passed within the blend's reach of it.
+    for corner in SQUARE[1:4]:
+        assert np.hypot(*(ref.xy - corner).T).min() <= within / math.cos(math.pi / 4) + 1e-9
+    if corners == "stop":
+        assert ref.stops == (1, 2, 3)
+        for k in (1, 2, 3):  # at each corner: at rest, turning in place by a quarter turn
+            at = np.flatnonzero(np.hypot(*(ref.xy - SQUARE[k]).T) < 1e-12)
+            assert at.size > 2 and np.all(ref.v[at[:-1]] == 0.0)
+            assert np.unwrap(ref.theta)[at[-1]] - np.unwrap(ref.theta)[at[0]] == pytest.approx(math.pi / 2)
+
+
+def test_start_heading_turns_in_place_first():
+    ref = from_path(SQUARE, T0, ROBOT, start_heading=-math.pi / 2)
+    _assert_within(ref, ROBOT)
+    assert ref.theta[0] == -math.pi / 2
+    spin = np.flatnonzero(np.hypot(*(ref.xy[:len(ref) // 2] - SQUARE[0]).T) < 1e-12)  # (the square ends there too)
+    assert spin.size >= 2 and np.all(np.diff(spin) == 1) and spin[0] == 0  # the first samples stay at the start
+    assert ref.theta[spin[-1]] == pytest.approx(0.0, abs=1e-12)  # ... until the heading is the path's
+    # A quarter turn at |W| <= 0.45 rad/s takes at least pi / 2 / 0.45 = 3.5 s.
+    assert spin[-1] * T0 >= math.pi / 2 / ROBOT.w_max - 1e-9
+    with pytest.raises(ValueError, match="start_speed: must be 0 when the reference first turns in place"):
+        from_path(SQUARE, T0, ROBOT, start_heading=1.0, start_speed=0.1)
+
+
+def test_timed_path_pickles_with_its_report():
+    import pickle
+
+    ref = from_path(SQUARE, T0, ROBOT, corners="stop")
+    back = pickle.loads(pickle.dumps(ref))
+    assert back.report() == ref.report() == {"geometry": "blended", "corners": "stop", "corner_tolerance": 0.05,
+                                             "deviation_max": ref.deviation, "stops": 3}
+    assert np.array_equal(back.xy, ref.xy)
+
+
+polyline_st = st.lists(st.tuples(st.floats(0.3, 3.0), st.floats(math.radians(30), math.radians(150)),
+                                 st.booleans()), min_size=1, max_size=6)
+
+
+@given(legs=polyline_st, lim=st.sampled_from([PathLimits(0.5, 0.45), ROBOT,
+                                               PathLimits(1.0, 2.0, a_max=1.0, alpha_max=3.0),
+                                               # turning in place is held by the wheels: |W| <= 2 u / b = 1.2 rad/s
+                                               PathLimits(1.0, 2.0, a_max=1.0, wheel_speed_max=0.3, track_width=0.5)]),
+       t0=st.sampled_from([0.05, 0.1, 0.2]), corners=st.sampled_from(["blend", "stop"]),
+       tol=st.sampled_from([0.05, 0.02, 0.1]))
+def test_random_polylines_stay_within_the_tolerance(legs, lim, t0, corners, tol):
+    # A polyline from (0, 0) along x, then legs of 0.3-3 m each after a turn of 30-150 deg either way.
+    heading, pts = 0.0, [np.zeros(2), np.array([1.0, 0.0])]
+    for length, turn, left in legs:
+        heading += turn if left else -turn
+        pts.append(pts[-1] + length * np.array([math.cos(heading), math.sin(heading)]))
+    poly = np.array(pts)
+    ref = from_path(poly, t0, lim, corners=corners, corner_tolerance=tol)
+    _assert_within(ref, lim)
+    dist = _polyline_distance(ref.xy, poly)
+    assert dist.max() <= (tol if corners == "blend" else 0.01)
+    assert ref.deviation == pytest.approx(dist.max(), abs=1e-12)
+    assert np.allclose(ref.xy[0], poly[0], atol=1e-9) and np.allclose(ref.xy[-1], poly[-1], atol=1e-9)
+    assert ref.theta[0] == pytest.approx(0.0, abs=1e-12)
 
 
 # --- properties ---------------------------------------------------------------------------------------------

@@ -96,6 +96,8 @@ class SmoothPath:
     sigma: float
     spacing: float
     _u_of_s: CubicHermiteSpline
+    #: The spline parameter of each (distinct) point, shape (M,): point i lies at u = data_u[i].
+    data_u: np.ndarray | None = None
 
     def u_of_s(self, s: np.ndarray) -> np.ndarray:
         """Spline parameter at arc length ``s`` (m), shape of ``s`` (cubic Hermite on the arc-length table)."""
@@ -173,13 +175,13 @@ def smooth_path(xy: np.ndarray, *, smoothing: float | None = None) -> SmoothPath
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         try:
-            spline, _ = make_splprep([pts[:, 0], pts[:, 1]], k=k, s=target)
+            spline, data_u = make_splprep([pts[:, 0], pts[:, 1]], k=k, s=target)
         except RuntimeWarning:
             # FITPACK could not meet sum = s for a tiny s: interpolation (sum = 0) meets the condition sum <= s.
-            spline, _ = make_splprep([pts[:, 0], pts[:, 1]], k=k, s=0.0)
+            spline, data_u = make_splprep([pts[:, 0], pts[:, 1]], k=k, s=0.0)
     u, arc, speed = _arc_length_table(spline, m)
     return SmoothPath(spline=spline, length=float(arc[-1]), sigma=sigma, spacing=spacing,
-                      _u_of_s=CubicHermiteSpline(arc, u, 1.0 / speed))
+                      _u_of_s=CubicHermiteSpline(arc, u, 1.0 / speed), data_u=np.asarray(data_u, dtype=float))
 
 
 def _arc_length_table(spline: BSpline, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -358,7 +360,7 @@ def speed_profile(
     return SpeedProfile(s=s, v=v, a=a, t=t, cap=np.sqrt(cap))
 
 
-def _grid(path: SmoothPath, ds: float) -> np.ndarray:
+def _grid(path: SmoothPath | BlendedPolyline, ds: float) -> np.ndarray:
     """Arc-length nodes every ``ds`` at most, split further until the heading turns by <= _TURN_PER_STEP per step."""
     steps = int(min(max(math.ceil(path.length / ds), _MIN_STEPS), _MAX_STEPS))
     s = np.linspace(0.0, path.length, steps + 1)
@@ -376,10 +378,268 @@ def _grid(path: SmoothPath, ds: float) -> np.ndarray:
     return s
 
 
+# --- polylines: corners blended within a tolerance, or stopped at ------------------------------------------
+# Gauss-Legendre nodes and weights on [0, 1] for the position along a clothoid (a phase of at most pi/2 per
+# piece: 12 nodes integrate cos and sin of it to round-off).
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(12)
+_GL_X, _GL_W = 0.5 * (_GL_NODES + 1.0), 0.5 * _GL_WEIGHTS
+
+
+def _clothoid_end(phi: float) -> tuple[float, float]:
+    """``(X1, Y1)``: the end of a clothoid of unit length from curvature 0 that turns by ``phi / 2`` (rad),
+    ``int_0^1 (cos, sin)(phi t^2 / 2) dt``, in the frame of its start (scaled by L for length L)."""
+    ph = 0.5 * phi * _GL_X**2
+    return float(np.sum(_GL_W * np.cos(ph))), float(np.sum(_GL_W * np.sin(ph)))
+
+
+@dataclass(frozen=True, eq=False)
+class BlendedPolyline:
+    """A polyline whose corners are rounded by symmetric clothoid pairs, measured by arc length.
+
+    Pieces, in order: straight lines and clothoids (curvature linear in arc length). Piece j starts at arc length
+    ``starts[j]`` (m) at ``(x0, y0)[j]`` (m) with heading ``h0[j]`` (rad) and curvature ``k0[j]`` (1/m), and has
+    ``dkappa/ds = c[j]`` (1/m^2) over its ``lengths[j]`` (m). A corner turning by phi is two clothoids of length
+    Lc each: the curvature ramps from 0 to phi / Lc and back, so the curvature is continuous (W has no step) and
+    the blend leaves and rejoins the straights tangentially. ``spacing``: the median segment length (m).
+    """
+
+    starts: np.ndarray
+    lengths: np.ndarray
+    x0: np.ndarray
+    y0: np.ndarray
+    h0: np.ndarray
+    k0: np.ndarray
+    c: np.ndarray
+    spacing: float
+
+    @property
+    def length(self) -> float:
+        """Arc length of the whole path, m."""
+        return float(self.starts[-1] + self.lengths[-1])
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """Arc lengths where one piece ends and the next begins (m), shape (pieces - 1,)."""
+        return self.starts[1:]
+
+    def geometry(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(xy (n, 2) m, theta (n,) rad unwrapped, kappa (n,) 1/m, dkappa/ds (n,) 1/m^2)`` at arc lengths ``s``."""
+        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
+        j = np.clip(np.searchsorted(self.starts, s, side="right") - 1, 0, self.starts.size - 1)
+        loc = np.clip(s - self.starts[j], 0.0, self.lengths[j])
+        h0, k0, c = self.h0[j], self.k0[j], self.c[j]
+        tau = loc[:, None] * _GL_X[None, :]
+        ph = h0[:, None] + k0[:, None] * tau + 0.5 * c[:, None] * tau * tau
+        x = self.x0[j] + loc * (np.cos(ph) @ _GL_W)
+        y = self.y0[j] + loc * (np.sin(ph) @ _GL_W)
+        theta = h0 + k0 * loc + 0.5 * c * loc * loc
+        return np.column_stack((x, y)), theta, k0 + c * loc, c.astype(float)
+
+
+def _headings(pts: np.ndarray) -> np.ndarray:
+    """Direction of each segment of the polyline ``pts (M, 2)``, rad, shape (M-1,) (unwrapped)."""
+    d = np.diff(pts, axis=0)
+    return np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+
+
+def _turns(pts: np.ndarray) -> np.ndarray:
+    """Signed turn (rad, in (-pi, pi]) at each interior vertex of ``pts``, shape (M-2,)."""
+    h = _headings(pts)
+    return np.asarray((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
+
+
+def _blend(pts: np.ndarray, blend: np.ndarray, tolerance: float) -> BlendedPolyline:
+    """The polyline ``pts (M, 2)`` with the interior vertices where ``blend (M-2,)`` is True rounded.
+
+    Each blend is the largest symmetric clothoid pair that stays within ``tolerance`` (m) of the polyline (its
+    midpoint, the farthest point, lies ``Lc Y1`` from both segments) and leaves the straights within its share
+    of each neighbouring segment (half of a segment blended at both ends, all of it otherwise): the tangent
+    length is ``T = Lc (X1 + Y1 tan(phi / 2))`` (:func:`_clothoid_end`).
+    """
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    head = _headings(pts)
+    turn = _turns(pts)
+    ends = np.zeros(seg.size)  # blended corners at the ends of each segment
+    ends[:-1] += blend
+    ends[1:] += blend
+    share = seg / np.maximum(ends, 1.0)
+    lc = np.zeros(turn.size)
+    for i in np.flatnonzero(blend):
+        phi = abs(float(turn[i]))
+        x1, y1 = _clothoid_end(phi)
+        lc[i] = min((1.0 - 1e-3) * tolerance / y1, min(share[i], share[i + 1]) / (x1 + y1 * math.tan(0.5 * phi)))
+    tan_len = np.zeros(turn.size)
+    for i in np.flatnonzero(blend):
+        x1, y1 = _clothoid_end(abs(float(turn[i])))
+        tan_len[i] = lc[i] * (x1 + y1 * math.tan(0.5 * abs(float(turn[i]))))
+    # Pieces: for segment j, the straight from (vertex j + its tangent length) to (vertex j+1 - its tangent
+    # length), then the blend at vertex j+1.
+    rows: list[tuple[float, float, float, float, float, float]] = []  # (length, x0, y0, h0, k0, c)
+    before = np.concatenate(([0.0], tan_len))  # tangent length used at the start of each segment
+    after = np.concatenate((tan_len, [0.0]))   # ... and at its end
+    x, y = float(pts[0, 0]), float(pts[0, 1])
+    for j in range(seg.size):
+        h = float(head[j])
+        x, y = float(pts[j, 0] + before[j] * math.cos(h)), float(pts[j, 1] + before[j] * math.sin(h))
+        line = float(seg[j] - before[j] - after[j])
+        if line > 1e-12:
+            rows.append((line, x, y, h, 0.0, 0.0))
+        if j < turn.size and lc[j] > 0:
+            x, y = float(pts[j + 1, 0] - after[j] * math.cos(h)), float(pts[j + 1, 1] - after[j] * math.sin(h))
+            phi, length = float(turn[j]), float(lc[j])
+            kp, cc = phi / length, phi / length**2
+            rows.append((length, x, y, h, 0.0, cc))
+            # The second clothoid starts at the blend's midpoint, heading h + phi/2, at the peak curvature.
+            x1, y1 = _clothoid_end(abs(phi))
+            sgn = 1.0 if phi > 0 else -1.0
+            mx = x + length * (x1 * math.cos(h) - sgn * y1 * math.sin(h))
+            my = y + length * (x1 * math.sin(h) + sgn * y1 * math.cos(h))
+            rows.append((length, mx, my, h + 0.5 * phi, kp, -cc))
+    if not rows:  # every segment is taken by blends that fill it: cannot happen with share <= segment / 2
+        raise ValueError("xy: the polyline has no length")
+    arr = np.array(rows)
+    starts = np.concatenate(([0.0], np.cumsum(arr[:-1, 0])))
+    return BlendedPolyline(starts=starts, lengths=arr[:, 0], x0=arr[:, 1], y0=arr[:, 2], h0=arr[:, 3],
+                           k0=arr[:, 4], c=arr[:, 5], spacing=float(np.median(seg)))
+
+
+def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance (m) of each of ``points (N, 2)`` from the polyline ``polyline (M, 2)`` (its nearest segment)."""
+    p = np.asarray(points, dtype=float)
+    a = np.asarray(polyline, dtype=float)[:-1]
+    d = np.diff(np.asarray(polyline, dtype=float), axis=0)
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+    out = np.empty(p.shape[0])
+    chunk = max(1, 2_000_000 // max(a.shape[0], 1))
+    for k in range(0, p.shape[0], chunk):
+        q = p[k:k + chunk, None, :] - a[None, :, :]
+        t = np.clip(np.einsum("nmj,mj->nm", q, d) / dd, 0.0, 1.0)
+        r = q - t[:, :, None] * d[None, :, :]
+        out[k:k + chunk] = np.sqrt(np.min(np.einsum("nmj,nmj->nm", r, r), axis=1))
+    return out
+
+
+def _spline_deviation(path: SmoothPath, pts: np.ndarray, s: np.ndarray) -> float:
+    """Largest distance (m) of the spline at arc lengths ``s`` from its own stretch of the polyline ``pts``:
+    the segment of the data interval it lies in and its two neighbours (an upper bound of the distance from the
+    whole polyline)."""
+    assert path.data_u is not None
+    xy = path.geometry(s)[0]
+    i = np.clip(np.searchsorted(path.data_u, path.u_of_s(s), side="right") - 1, 0, pts.shape[0] - 2)
+    best = np.full(s.size, np.inf)
+    a, d = pts[:-1], np.diff(pts, axis=0)
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+    for off in (-1, 0, 1):
+        j = np.clip(i + off, 0, pts.shape[0] - 2)
+        q = xy - a[j]
+        t = np.clip(np.einsum("ij,ij->i", q, d[j]) / dd[j], 0.0, 1.0)
+        r = q - t[:, None] * d[j]
+        best = np.minimum(best, np.hypot(r[:, 0], r[:, 1]))
+    return float(np.max(best))
+
+
+def _turn_in_place(theta: float, turn: float, limits: PathLimits, t0: float) -> np.ndarray:
+    """Headings (rad) of the samples that turn a robot at rest from ``theta`` by ``turn`` (rad), shape (K,),
+    the last one ``theta + turn``.
+
+    The turn rate of step k is ``w_k = min(w_top, alpha_max T0 (k+1), alpha_max T0 (K-k))`` scaled down so that
+    ``sum w_k T0 = |turn|``, with K the fewest steps that reach it and ``w_top = min(w_max, 2 wheel_speed_max / b)``
+    (the wheels run at +-W b/2 when V = 0): W ramps from 0 and back to 0 within alpha_max.
+    """
+    goal = abs(turn)
+    dw = math.inf if limits.alpha_max is None else limits.alpha_max * t0
+    w_top = limits.w_max
+    if limits.wheel_speed_max is not None and limits.track_width is not None:  # at V = 0 the wheels run at |W| b/2
+        w_top = min(w_top, 2.0 * limits.wheel_speed_max / limits.track_width)
+    k = max(1, math.ceil(goal / (w_top * t0) - 1e-12))
+    while True:
+        j = np.arange(k)
+        w = np.minimum(w_top, np.minimum(dw * (j + 1), dw * (k - j)))
+        if float(np.sum(w)) * t0 >= goal * (1.0 - 1e-12):
+            break
+        k += 1
+    w *= goal / (float(np.sum(w)) * t0)
+    steps = np.cumsum(w * t0)
+    steps[-1] = goal
+    return theta + math.copysign(1.0, turn) * steps
+
+
+def _sample(path: SmoothPath | BlendedPolyline, t0: float, limits: PathLimits, *, start_speed: float,
+            end_speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 3-4 of the module docstring on one stretch of path: ``(xy (K+1, 2), theta (K+1,))`` every T0 from its
+    start (at ``start_speed``) to its end (at no more than ``end_speed``), passing ``first_violation(limits)``."""
+    s = _grid(path, min(_GRID_PER_SPACING * path.spacing, _GRID_PER_SAMPLE * limits.v_max * t0))
+    if isinstance(path, BlendedPolyline):  # nodes at the joints, where dkappa/ds jumps
+        s = np.union1d(s, path.breaks)
+        s = s[np.concatenate(([True], np.diff(s) > 1e-12))]
+        s[-1] = path.length
+    _, _, kappa, dkappa = path.geometry(s)
+    profile = speed_profile(s, kappa, dkappa, limits, start_speed=start_speed, end_speed=end_speed)
+    duration = profile.duration
+    slow = 1.0
+    bad = None
+    for _ in range(_MAX_RETIMES):
+        k = max(1, math.ceil(slow * duration / t0 - 1e-9))
+        lam = k * t0 / duration
+        sk = profile.arc_length_at(np.arange(k + 1) * t0 / lam)
+        sk[-1] = path.length
+        rxy, theta, _, _ = path.geometry(sk)
+        ref = _make(rxy, theta, t0)
+        bad = ref.first_violation(limits)
+        if bad is None:
+            return rxy, theta
+        # Speeds scale with 1/lambda, accelerations with 1/lambda^2: slow down by the largest excess.
+        excess = max(float(np.max(values, initial=0.0)) / bound if shift == 0 else
+                     math.sqrt(float(np.max(values, initial=0.0)) / bound)
+                     for _, values, bound, shift in ref.demands(limits))
+        slow = lam * max(excess, 1.0 + 1e-6)
+    raise RuntimeError(f"from_path: the sampled reference still violates a limit after {_MAX_RETIMES} slow-downs "
+                       f"({bad}); please report this path")
+
+
+#: How :func:`from_path` takes the corners of a polyline.
+CORNER_MODES: tuple[str, ...] = ("blend", "stop")
+#: Default largest distance (m) of the reference from the polyline of the points.
+CORNER_TOLERANCE = 0.05
+#: Corners that turn by more than this (rad) stop and turn in place even with ``corners = "blend"``: a blend
+#: within the tolerance of a near reversal is a hairpin of huge curvature the robot would crawl through.
+MAX_BLEND_TURN = math.radians(170.0)
+# A vertex that turns by less than this (rad) is no corner (collinear points up to round-off).
+_STRAIGHT = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class TimedPath(Reference):
+    """The :class:`~boundtrack.core.reference.Reference` of :func:`from_path`, with how it follows the points.
+
+    ``deviation``: the largest distance (m) of its samples from the polyline of the given points (the distinct
+    points, in order); ``corner_tolerance`` (m) and ``corners`` as asked; ``stops``: the indices of the points
+    (into the distinct points) where it stops and turns in place; ``geometry``: ``"interpolated"`` (a spline
+    through the points, within the tolerance), ``"blended"`` (straight segments and clothoid corner blends) or
+    ``"smoothed"`` (a smoothing spline of noisy points; the tolerance does not apply to the noise).
+    """
+
+    deviation: float = 0.0
+    corner_tolerance: float = CORNER_TOLERANCE
+    corners: str = "blend"
+    stops: tuple[int, ...] = ()
+    geometry: str = "interpolated"
+
+    def __reduce__(self) -> tuple[type[Reference], tuple[object, ...]]:
+        return (TimedPath, (self.sample_time, self.t, self.xy, self.theta, self.v, self.w, self.end, self.deviation,
+                            self.corner_tolerance, self.corners, self.stops, self.geometry))
+
+    def report(self) -> dict[str, object]:
+        """How the reference follows the points, for a run's summary (units: m)."""
+        return {"geometry": self.geometry, "corners": self.corners, "corner_tolerance": self.corner_tolerance,
+                "deviation_max": self.deviation, "stops": len(self.stops)}
+
+
 def from_path(
     xy: np.ndarray, sample_time: float, limits: PathLimits, *, start_speed: float = 0.0, end_speed: float = 0.0,
-    smoothing: float | None = None, start_time: float = 0.0, end: str = "hold",
-) -> Reference:
+    smoothing: float | str | None = None, start_time: float = 0.0, end: str = "hold", corners: str = "blend",
+    corner_tolerance: float = CORNER_TOLERANCE, start_heading: float | None = None,
+) -> TimedPath:
     """The fastest timed reference along the points ``xy (M, 2)`` (m) within ``limits`` (module docstring).
 
     Parameters
@@ -390,38 +650,100 @@ def from_path(
     start_speed, end_speed : m/s along the path (default 0: start and end at rest). The end speed is reached when
         the path is long enough, never exceeded; both are divided by the final slow-down factor lambda (>= 1,
         typically within T0 / duration of 1).
-    smoothing : standard deviation of the points about the path, m (None: estimated; 0: interpolate).
+    smoothing : None or 0 (default): the points are the path (noise-free waypoints), followed within
+        ``corner_tolerance``. ``"auto"``: noisy points, smoothed with the noise estimated (:func:`estimate_noise`);
+        a number: the standard deviation of the points about the path, m.
     start_time : absolute time of the first sample, s.
     end : the reference's end policy (``"hold"`` or ``"error"``, see :class:`Reference`).
+    corners : ``"blend"``: each corner is rounded by a clothoid pair that stays within ``corner_tolerance`` of the
+        polyline (corners turning by more than :data:`MAX_BLEND_TURN` stop instead); ``"stop"``: the reference
+        stops at every corner and turns in place, and lies on the polyline. Under ``"blend"``, points that the
+        spline interpolating them follows within the tolerance (dense points of a smooth curve) are followed by
+        that spline (its curvature is smooth where blends would make it rise and fall at every point).
+    corner_tolerance : largest distance (m) of the reference from the polyline of the points, > 0.
+    start_heading : the robot's heading at the start (rad); if it differs from the path's, the reference first
+        turns in place to the path's heading (V = 0, |W| <= w_max, |dW/dt| <= alpha_max). None: the path's.
 
     Returns
     -------
-    Reference with one sample every T0 from ``start_time`` to the end of the path (the last sample is the path's
-    end, at ``end_speed`` / lambda); ``theta`` is the tangent heading of the smoothed path. It passes
+    TimedPath (a Reference) with one sample every T0 from ``start_time`` to the end of the path (the last sample is
+    the path's end, at ``end_speed`` / lambda); ``theta`` is the tangent heading (held while turning in place);
+    ``deviation`` the largest distance of its samples from the polyline. It passes
     ``reference.first_violation(limits)``.
     """
     t0 = check_positive("sample_time", sample_time)
     tstart = check_finite("start_time", start_time)
-    path = smooth_path(xy, smoothing=smoothing)
-    s = _grid(path, min(_GRID_PER_SPACING * path.spacing, _GRID_PER_SAMPLE * limits.v_max * t0))
-    _, _, kappa, dkappa = path.geometry(s)
-    profile = speed_profile(s, kappa, dkappa, limits, start_speed=start_speed, end_speed=end_speed)
-    duration = profile.duration
-    slow = 1.0
-    for _ in range(_MAX_RETIMES):
-        k = max(1, math.ceil(slow * duration / t0 - 1e-9))
-        lam = k * t0 / duration
-        sk = profile.arc_length_at(np.arange(k + 1) * t0 / lam)
-        sk[-1] = path.length
-        rxy, theta, _, _ = path.geometry(sk)
-        ref = _make(rxy, theta, t0, tstart, end=end)
-        bad = ref.first_violation(limits)
-        if bad is None:
-            return ref
-        # Speeds scale with 1/lambda, accelerations with 1/lambda^2: slow down by the largest excess.
-        excess = max(float(np.max(values, initial=0.0)) / bound if shift == 0 else
-                     math.sqrt(float(np.max(values, initial=0.0)) / bound)
-                     for _, values, bound, shift in ref.demands(limits))
-        slow = lam * max(excess, 1.0 + 1e-6)
-    raise RuntimeError(f"from_path: the sampled reference still violates a limit after {_MAX_RETIMES} slow-downs "
-                       f"({bad}); please report this path")
+    if corners not in CORNER_MODES:
+        raise ValueError(f"corners: expected one of {', '.join(CORNER_MODES)}, got {corners!r}")
+    tol = check_positive("corner_tolerance", corner_tolerance)
+    pts = _clean_points(xy)
+    if isinstance(smoothing, str):
+        if smoothing != "auto":
+            raise ValueError(f"smoothing: expected a number of m, 'auto' or None, got {smoothing!r}")
+        sigma: float | None = None
+    else:
+        sigma = 0.0 if smoothing is None else check_finite("smoothing", smoothing)
+        if sigma < 0:
+            raise ValueError(f"smoothing: must be >= 0 m, got {sigma}")
+    turn = _turns(pts)
+    corner = np.abs(turn) > _STRAIGHT
+    stop = corner & ((np.abs(turn) > MAX_BLEND_TURN) if corners == "blend" else True)
+    sections: list[SmoothPath | BlendedPolyline] = []
+    kind = "blended"
+    stops: tuple[int, ...] = ()
+    if sigma is None or sigma > 0:
+        sections = [smooth_path(pts, smoothing=sigma)]
+        kind = "smoothed" if sections[0].sigma > 0 else "interpolated"
+    elif corners == "blend" and not np.any(stop) and np.any(corner):
+        try:
+            spline = smooth_path(pts, smoothing=0.0)
+            s = _grid(spline, min(_GRID_PER_SPACING * spline.spacing, _GRID_PER_SAMPLE * limits.v_max * t0))
+            if _spline_deviation(spline, pts, s) <= tol:
+                sections, kind = [spline], "interpolated"
+        except ValueError:  # the spline has a cusp: blend the corners instead
+            pass
+    if not sections:
+        cut = np.flatnonzero(stop) + 1  # vertices where the reference stops
+        stops = tuple(int(i) for i in cut)
+        bounds = [0, *stops, pts.shape[0] - 1]
+        sections = [_blend(pts[a:b + 1], (corner & ~stop)[a:b - 1], tol) for a, b in zip(bounds[:-1], bounds[1:],
+                                                                                         strict=True)]
+    xs: list[np.ndarray] = []
+    ths: list[np.ndarray] = []
+    heading = None if start_heading is None else check_finite("start_heading", start_heading)
+    last = len(sections) - 1
+    for k, sec in enumerate(sections):
+        h0 = float(sec.geometry(np.zeros(1))[1][0])
+        if k == 0 and heading is None:
+            heading = h0
+        assert heading is not None
+        rot = float((h0 - heading + np.pi) % (2 * np.pi) - np.pi)
+        if abs(rot) > _STRAIGHT:  # turn in place to the heading of the next stretch
+            if k == 0 and start_speed != 0:
+                raise ValueError(f"start_speed: must be 0 when the reference first turns in place (start_heading "
+                                 f"{heading:.4g} rad, the path starts at {h0:.4g} rad), got {start_speed}")
+            spin = _turn_in_place(heading, rot, limits, t0)
+            if not xs:  # the first sample: the robot's own heading
+                spin = np.concatenate(([heading], spin))
+            p = xs[-1][-1] if xs else sec.geometry(np.zeros(1))[0][0]
+            xs.append(np.repeat(p[None, :], spin.size, axis=0))
+            ths.append(spin)
+            heading = float(spin[-1])
+        rxy, theta = _sample(sec, t0, limits, start_speed=start_speed if k == 0 else 0.0,
+                             end_speed=end_speed if k == last else 0.0)
+        theta = theta + 2 * np.pi * round((heading - float(theta[0])) / (2 * np.pi))
+        if xs:  # the stretch's first sample is the last one so far (same point, same heading)
+            rxy, theta = rxy[1:], theta[1:]
+        xs.append(rxy)
+        ths.append(theta)
+        heading = float(theta[-1])
+    rxy = np.concatenate(xs)
+    theta = np.concatenate(ths)
+    base = _make(rxy, theta, t0, tstart, end=end)
+    dev = float(np.max(distance_to_polyline(rxy, pts)))
+    out = TimedPath(sample_time=base.sample_time, t=base.t, xy=base.xy, theta=base.theta, v=base.v, w=base.w,
+                    end=end, deviation=dev, corner_tolerance=tol, corners=corners, stops=stops, geometry=kind)
+    bad = out.first_violation(limits)
+    if bad is not None:
+        raise RuntimeError(f"from_path: the joined reference violates a limit ({bad}); please report this path")
+    return out
