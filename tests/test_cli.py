@@ -75,18 +75,70 @@ def test_user_toml_with_same_schema(tmp_path: Path, capsys) -> None:
     assert json.loads((tmp_path / "circle" / "summary.json").read_text())["spec"]["plant"]["kind"] == "euler"
 
 
-def test_infeasible_reference_refused_then_allowed(tmp_path: Path, capsys) -> None:
+def test_infeasible_reference_is_tracked_with_one_warning_or_refused_when_strict(tmp_path: Path, capsys) -> None:
+    # 1.4 m/s from t = 2 s: above v_max = 0.5. Tracked with bounded commands, one warning line, and what the
+    # reference asks recorded in summary.json; --strict-reference refuses it (exit 2, nothing written).
     ref = _write_csv(tmp_path / "fast.csv", ["t,x,y", "0,0,0", "1,0.3,0", "2,0.6,0", "3,2.0,0"])
-    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "o")], capsys)
-    assert rc == 2 and "t = 2 s" in err and "v_max" in err
-    assert not (tmp_path / "o" / "fast").exists()
-    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "o"), "--allow-infeasible-reference",
-                       "--no-figures"], capsys)
+    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "s"), "--strict-reference"], capsys)
+    assert rc == 2 and err.count("\n") == 1 and "t = 2 s" in err and "v_max" in err and "strict_reference" in err
+    assert "--path FILE.csv" in err  # a timed CSV that asks too much: the untimed way is pointed to
+    assert not (tmp_path / "s").exists()
+    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "o"), "--no-figures"], capsys)
     assert rc == 0, err
+    warning = err.splitlines()
+    assert len(warning) == 1 and warning[0].startswith("boundtrack: warning: reference: needs |V| = 1.4 m/s at t = 2 s")
+    assert "--strict-reference" in warning[0] and "--path FILE.csv" in warning[0]
     with open(tmp_path / "o" / "fast" / "timeseries.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert any(r["status"] == "infeasible_v" for r in rows)
     assert all(abs(float(r["v"])) <= 0.5 for r in rows)
+    # Source: the CSV resampled at T0 = 0.1 s: the step from (0.6, 0) to (2.0, 0) over t = 2-3 s is 1.4 m/s for
+    # its 10 samples (20-29).
+    got = json.loads((tmp_path / "o" / "fast" / "summary.json").read_text())["reference_violations"]
+    assert set(got) == {"v_max"}
+    assert got["v_max"]["count"] == 10 and got["v_max"]["first_time"] == pytest.approx(2.0)
+    assert got["v_max"]["max_value"] == pytest.approx(1.4) and got["v_max"]["bound"] == 0.5
+    # Declared as known (allow_infeasible_reference): no warning; the violations are recorded all the same.
+    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "a"), "--no-figures",
+                       "--allow-infeasible-reference"], capsys)
+    assert rc == 0 and err == "", err
+    assert json.loads((tmp_path / "a" / "fast" / "summary.json").read_text())["reference_violations"] == got
+
+
+def test_guide_csv_with_a_kink_runs_and_points_to_path(tmp_path: Path, capsys) -> None:
+    # The guide's example: its heading turns by atan(0.1 / 0.3) = 0.32 rad within one sample at t = 1 s.
+    ref = _write_csv(tmp_path / "my_path.csv", ["t,x,y", "0.0,0.0,0.0", "1.0,0.3,0.0", "2.0,0.6,0.1"])
+    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "o"), "--no-figures"], capsys)
+    assert rc == 0, err
+    assert err.count("\n") == 1 and "|W|" in err and "--path FILE.csv" in err
+    rc, _, err = _run(["run", "--reference", str(ref), "--start", "0,-0.5,0", "--sample-time", "0.05",
+                       "--v-max", "0.7", "--out", str(tmp_path / "o"), "--no-figures"], capsys)
+    assert rc == 0, err
+
+
+@pytest.mark.parametrize(("argv", "field", "value"), [
+    (["--start", "-1,0,0"], ("start",), [-1.0, 0.0, 0.0]),
+    (["--start", "-1.5,-2,-.5"], ("start",), [-1.5, -2.0, -0.5]),
+    (["--start=-1,0,0"], ("start",), [-1.0, 0.0, 0.0]),
+    (["--set", "reference.start=[-1.5, 2]"], ("reference", "start"), [-1.5, 2.0]),
+])
+def test_negative_numbers_are_option_values(argv: list[str], field: tuple[str, ...], value: object,
+                                            tmp_path: Path, capsys) -> None:
+    from boundtrack.cli.main import _spec_from_args, build_parser
+
+    args = build_parser().parse_args(["run", "paper-4.4-nlp", *argv])
+    spec = json.loads(_spec_from_args(args).model_dump_json())
+    for key in field:
+        spec = spec[key]
+    assert spec == value
+
+
+def test_negative_option_values_reach_the_checks(tmp_path: Path, capsys) -> None:
+    # A negative list is a value (not an unknown option), so the option's own check names it.
+    rc, _, err = _run(["run", "paper-4.4-nlp", "--accel-max", "-0.5,1.5", "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and "--accel-max: must be > 0, got -0.5" in err, err
+    rc, _, err = _run(["run", "paper-4.4-nlp", "--actuator-limits", "-1,-1", "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and "--actuator-limits" in err and "expected one argument" not in err, err
 
 
 BAD_CSV = {

@@ -384,7 +384,8 @@ def test_cli_path_runs_a_timed_corner(tmp_path: Path, capsys):
     assert rc == 0, err
     folder = tmp_path / "o" / "corner"
     summary = json.loads((folder / "summary.json").read_text())
-    assert summary["spec"]["reference"] == {"kind": "path", "path": str(f)}
+    assert summary["spec"]["reference"] == {"kind": "path", "path": str(f), "corners": "blend",
+                                            "corner_tolerance": 0.05, "smoothing": None}
     assert summary["spec"]["limits"] == {"v_max": 0.5, "w_max": 0.45, "a_max": 0.5, "alpha_max": 1.5,
                                          "wheel_speed_max": 0.6, "track_width": 0.33}
     with open(folder / "timeseries.csv") as fh:
@@ -428,11 +429,51 @@ def test_cli_path_bad_inputs(tmp_path: Path, capsys, content, argv, message):
     assert not out_dir.exists()
 
 
-def test_cli_accel_limits_check_any_reference(tmp_path: Path, capsys):
+def test_cli_reference_over_the_accel_limits_is_tracked(tmp_path: Path, capsys):
     # paper-4.4-nlp's W steps from 0 to 0.25 rad/s in one sample at t = 30 s: 2.5 rad/s^2 > alpha_max = 1.5.
-    rc, _, err = _run(["run", "paper-4.4-nlp", "--accel-max", "0.5,1.5", "--out", str(tmp_path / "o")], capsys)
+    rc, _, err = _run(["run", "paper-4.4-nlp", "--accel-max", "0.5,1.5", "--no-figures", "--out", str(tmp_path / "o")],
+                      capsys)
+    assert rc == 0, err
+    assert err.count("\n") == 1 and err.startswith("boundtrack: warning: reference: needs |dW/dt| = 2.5 rad/s^2 at "
+                                                    "t = 30 s, above alpha_max = 1.5 rad/s^2"), err
+    summary = json.loads((tmp_path / "o" / "paper-4.4-nlp" / "summary.json").read_text())
+    assert summary["reference_violations"] == {"alpha_max": {"count": 1, "first_time": pytest.approx(30.0),
+                                                             "max_value": pytest.approx(2.5), "bound": 1.5,
+                                                             "unit": "rad/s^2"}}
+    assert summary["limit_violations"]["alpha_max"]["count"] == 0  # the commands stay inside every limit
+    rc, _, err = _run(["run", "paper-4.4-nlp", "--accel-max", "0.5,1.5", "--strict-reference",
+                       "--out", str(tmp_path / "s")], capsys)
     assert rc == 2 and err.startswith("boundtrack: error: reference: needs |dW/dt|") and "alpha_max" in err, err
-    assert not (tmp_path / "o").exists()
+    assert not (tmp_path / "s").exists()
+
+
+def test_cli_path_square_keeps_its_corners_and_reports_the_deviation(tmp_path: Path, capsys):
+    f = _write(tmp_path / "square.csv", "x,y\n" + "\n".join(f"{x},{y}" for x, y in SQUARE) + "\n")
+    for corners, within in (("blend", 0.05), ("stop", 0.01)):
+        rc, _, err = _run(["run", "--path", str(f), "--corners", corners, "--accel-max", "0.5,1.5", "--no-figures",
+                           "--name", corners, "--out", str(tmp_path / "o")], capsys)
+        assert rc == 0 and err == "", err
+        folder = tmp_path / "o" / corners
+        summary = json.loads((folder / "summary.json").read_text())
+        with open(folder / "timeseries.csv") as fh:
+            data = list(csv.DictReader(fh))
+        ref_xy = np.array([[float(r["x_ref"]), float(r["y_ref"])] for r in data])
+        dist = _polyline_distance(ref_xy, SQUARE)
+        assert dist.max() <= within
+        assert summary["path"]["deviation_max"] == pytest.approx(dist.max(), abs=1e-9)
+        assert summary["path"]["corners"] == corners and summary["path"]["corner_tolerance"] == 0.05
+        assert summary["path"]["stops"] == (3 if corners == "stop" else 0)
+        assert summary["reference_violations"] == {}
+        assert float(data[0]["theta"]) == 0.0 and float(data[0]["theta_ref"]) == 0.0  # the first side's heading
+    # A robot that starts facing another way: the reference first turns in place, at the start point.
+    rc, _, err = _run(["run", "--path", str(f), "--start", "0,0,-1.5", "--no-figures", "--name", "turn",
+                       "--out", str(tmp_path / "o")], capsys)
+    assert rc == 0 and err == "", err
+    with open(tmp_path / "o" / "turn" / "timeseries.csv") as fh:
+        data = list(csv.DictReader(fh))
+    assert float(data[0]["theta_ref"]) == -1.5 and float(data[0]["x_ref"]) == 0.0 == float(data[5]["x_ref"])
+    rc, _, err = _run(["run", "paper-4.4-nlp", "--corners", "stop", "--out", str(tmp_path / "x")], capsys)
+    assert rc == 2 and "--corners" in err, err
 
 
 def test_scenario_toml_with_a_path_reference(tmp_path: Path, capsys):

@@ -70,15 +70,22 @@ def test_first_violation_linear_acceleration_and_earliest_limit():
     assert ref.first_violation(PathLimits(0.5, 0.45, a_max=2.0 + 1e-6)) is None
 
 
-def test_build_reference_refuses_with_the_first_failing_limit(tmp_path):
+def test_build_reference_tracks_or_refuses_when_strict(tmp_path):
     from boundtrack.spec import spec_from_dict, with_changes
 
     scn = spec_from_dict({"limits": {"v_max": 0.5, "w_max": 0.2},
                               "reference": {"kind": "segments", "segments": [[0.3, 0.0, 3.0], [0.3, 0.25, 2.0]]}})
+    ref = scn.build_reference()  # asks more than w_max: tracked with bounded commands, not refused
+    # Source: W = 0.25 rad/s on the 20 samples of the second segment (30-49) against w_max = 0.2.
+    assert ref.violations(PathLimits(0.5, 0.2)) == {"w_max": {"count": 20, "first_time": pytest.approx(3.0),
+                                                              "max_value": pytest.approx(0.25), "bound": 0.2,
+                                                              "unit": "rad/s"}}
+    assert ref.violations(PathLimits(0.5, 0.45)) == {}
     with pytest.raises(ValueError, match=r"^reference: needs \|W\| = 0.25 rad/s at t = 3 s, above w_max = 0.2 rad/s "
-                                         r"\(use --allow-infeasible-reference"):
-        scn.build_reference()
-    assert len(with_changes(scn, {("allow_infeasible_reference",): True}).build_reference()) == 51
+                                         r"\(refused: strict_reference\)"):
+        with_changes(scn, {("strict_reference",): True}).build_reference()
+    with pytest.raises(ValueError, match="strict_reference: refuses what allow_infeasible_reference accepts"):
+        with_changes(scn, {("strict_reference",): True, ("allow_infeasible_reference",): True})
 
 
 def test_square_on_its_sides_with_heading_jumps(ref_square):

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from boundtrack._version import __version__
 from boundtrack.cli.interrupt import Terminated, stop_on_signals
@@ -23,6 +25,19 @@ EPILOG = ("Documentation: README.md and docs/ (make docs builds the site). Every
 
 #: Runs of at least this many samples show a progress bar (simulate reports, the CLI draws).
 LONG_RUN = 10_000
+#: Added to what is said of a timed CSV that asks more than the limits: a kink in x, y turns at once.
+TIMED_CORNERS_HINT = ("; a path with corners is better given untimed, as --path FILE.csv (columns x,y), which "
+                      "times it within the limits and blends or stops at its corners")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` that reads a value starting with ``-`` and a digit (``--start -1,0,0``,
+    ``--accel-max -.5,1``) as a value: argparse's own test takes only a single negative number, so a negative
+    comma-separated list was read as an unknown option. No option of boundtrack starts with a digit."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
 
 
 def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
@@ -84,6 +99,10 @@ RUN_OPTIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "--plant": (("plant", "kind"), "str"),
     "--disturbance": (("disturbance",), "kind"),
     "--allow-infeasible-reference": (("allow_infeasible_reference",), "flag"),
+    "--strict-reference": (("strict_reference",), "flag"),
+    "--corners": (("reference", "corners"), "str"),
+    "--corner-tolerance": (("reference", "corner_tolerance"), "float"),
+    "--smoothing": (("reference", "smoothing"), "smoothing"),
 }
 
 
@@ -146,6 +165,8 @@ def _spec_from_args(args: argparse.Namespace):
             value = {"kind": value}
         elif conv == "flag":
             value = True
+        elif conv == "smoothing":
+            value = value if value == "auto" else _floats(value, 1, opt)[0]
         elif conv.startswith("const:"):
             value = conv[len("const:"):]
         changes[path_] = value
@@ -177,8 +198,10 @@ def _is_file_argument(scenario: str) -> bool:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from boundtrack.cli.firstrun import prepare_solver
     from boundtrack.experiments.run import execute, write_run_files
     from boundtrack.io.atomic import staged_dir
+    from boundtrack.spec.models import ConstrainedSpec
 
     _one_source(args)
     if args.reference is not None:
@@ -201,14 +224,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     spec = _spec_from_args(args)
     source = next((opt for opt, v in (("--reference", args.reference), ("--reference-bag", args.reference_bag),
                                       ("--path", args.path)) if v is not None), None)
-    reference = None
-    if source is not None:  # read the user's file before any work, and name the option in its errors
-        try:
-            reference = spec.build_reference()  # built once: the run uses it
-        except ValueError as exc:
-            msg = str(exc)
-            raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+    # Read the user's file before any work, and name the option in its errors; built once: the run uses it.
+    hint = TIMED_CORNERS_HINT if source == "--reference" else ""
+    try:
+        reference = spec.build_reference()
+    except ValueError as exc:
+        msg = str(exc)
+        if source is not None and not msg.startswith(source):
+            msg = f"{source}: {msg}"
+        raise ValueError(msg + (hint if "(refused: strict_reference)" in msg else "")) from None
     folder = check_out_dir("--out", Path(args.out) / spec.name, marker="summary.json")
+    if not spec.allow_infeasible_reference:
+        bad = reference.first_violation(spec.limits.path_limits())
+        if bad is not None:
+            count = sum(int(v["count"]) for v in reference.violations(spec.limits.path_limits()).values())
+            print(f"boundtrack: warning: {bad} ({count} sample(s) over a limit in all): tracked with bounded "
+                  f"commands; what it asks of each limit is in summary.json, reference_violations "
+                  f"(--strict-reference refuses such a reference){hint}", file=sys.stderr)
+    if isinstance(spec.controller, ConstrainedSpec) and spec.controller.method == "exact":
+        prepare_solver()  # the exact solver's kernel: compiled once per machine, and the user is told so
     with staged_dir(folder) as tmp:
         run, summary = execute(spec, reference=reference,
                                progress=progress_callback(f"run {spec.name}", min_total=LONG_RUN))
@@ -252,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     from boundtrack.solvers import METHODS
     from boundtrack.spec import kinds
 
-    ap = argparse.ArgumentParser(
+    ap = _Parser(
         prog="boundtrack",
         description="Trajectory tracking for unicycle robots with hard velocity limits (Serrano et al., Robotica): "
                     "the linear-algebra controller whose gains are re-chosen at every sample so |V| <= Vmax and "
@@ -295,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write the run as a ROS 2 bag (FILE.mcap, FILE.db3 or a rosbag2 folder; docs/ros2.md)")
     sp.add_argument("--path", metavar="FILE.csv",
                     help="a geometric path: CSV with columns x,y (m), no time, timed as the fastest reference within "
-                         "the limits (smoothed by a spline)")
+                         "the limits, within --corner-tolerance of the polyline (docs/paths.md)")
     sp.add_argument("--name", help="run name (folder under --out); default: the scenario's or the CSV's stem")
     sp.add_argument("--start", metavar="X,Y,THETA", help="robot start pose (m, m, rad); default: the scenario's, "
                     "or the CSV's first point and heading")
@@ -341,7 +375,19 @@ def build_parser() -> argparse.ArgumentParser:
                     help="disturbance on the applied velocities (default: none)")
     sp.add_argument("--seed", type=int, help="seed of the run's random generator (gaussian disturbance)")
     sp.add_argument("--allow-infeasible-reference", action="store_true",
-                    help="run a reference faster than v_max anyway (samples get status infeasible_v)")
+                    help="no warning for a reference that asks more than the limits (it is tracked with bounded "
+                         "commands either way; samples get status infeasible_v)")
+    sp.add_argument("--strict-reference", action="store_true",
+                    help="refuse a reference that asks more than the limits (exit 2) instead of tracking it with "
+                         "bounded commands and a warning")
+    sp.add_argument("--corners", choices=("blend", "stop"),
+                    help="--path: round each corner within --corner-tolerance (blend, the default), or stop at each "
+                         "corner and turn in place (stop)")
+    sp.add_argument("--corner-tolerance", type=float, metavar="M",
+                    help="--path: largest distance of the reference from the polyline of the points, m (0.05)")
+    sp.add_argument("--smoothing", metavar="auto|SIGMA",
+                    help="--path: the points are noisy; smooth them with a spline, noise estimated (auto) or its "
+                         "standard deviation SIGMA in m (default: no smoothing, the points are the path)")
     sp.add_argument("--set", action="append", metavar="FIELD=VALUE",
                     help="set any field of the run specification by its dotted name, value in TOML syntax "
                          "(repeatable; e.g. --set controller.kv_min=0.9 --set metrics.steady_after=20)")

@@ -692,8 +692,8 @@ def from_path(
     kind = "blended"
     stops: tuple[int, ...] = ()
     if sigma is None or sigma > 0:
-        sections = [smooth_path(pts, smoothing=sigma)]
-        kind = "smoothed" if sections[0].sigma > 0 else "interpolated"
+        smoothed = smooth_path(pts, smoothing=sigma)
+        sections, kind = [smoothed], "smoothed" if smoothed.sigma > 0 else "interpolated"
     elif corners == "blend" and not np.any(stop) and np.any(corner):
         try:
             spline = smooth_path(pts, smoothing=0.0)

@@ -234,6 +234,19 @@ class Reference:
                                        value=float(values[k]), bound=float(bound))
         return first
 
+    def violations(self, limits: PathLimits) -> dict[str, dict[str, float | int | str]]:
+        """Every limit of ``limits`` the reference asks more of (as :meth:`first_violation` checks them), in the
+        order of :meth:`demands`: ``{limit: {"count", "first_time", "max_value", "bound", "unit"}}`` (samples
+        over the limit, the absolute time of the first one in s, the largest value asked, the limit, the unit of
+        both); empty when the reference is within every limit."""
+        out: dict[str, dict[str, float | int | str]] = {}
+        for name, values, bound, shift in self.demands(limits):
+            bad = np.flatnonzero(values > bound * (1.0 + _FEASIBILITY_RTOL))
+            if bad.size:
+                out[name] = {"count": int(bad.size), "first_time": float(self.t[bad[0] + shift]),
+                             "max_value": float(np.max(values)), "bound": float(bound), "unit": _QUANTITIES[name][1]}
+        return out
+
     def demands(self, limits: PathLimits) -> list[tuple[str, np.ndarray, float, int]]:
         """What the reference asks for each enabled limit of ``limits`` (see :meth:`first_violation`).
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from boundtrack._version import __version__
+from boundtrack.core.path import TimedPath
 from boundtrack.core.reference import Reference
 from boundtrack.io.atomic import staged_dir, write_json
 from boundtrack.io.tables import Coded, write_table
@@ -35,7 +36,9 @@ def _return_free_heap() -> None:
 
 def execute(spec: RunSpec, *, reference: Reference | None = None,
             progress: Callable[[int, int], None] | None = None) -> tuple[RunResult, dict[str, Any]]:
-    """Simulate ``spec``; return the run and its summary (the metrics of docs/outputs.md, and the full resolved spec).
+    """Simulate ``spec``; return the run and its summary (the metrics of docs/outputs.md, the full resolved spec,
+    what the reference asks beyond the limits as ``reference_violations`` (:meth:`Reference.violations`), and for a
+    path how it follows the points as ``path`` (:meth:`TimedPath.report`)).
 
     The run has the reference's samples, and ``spec.run.hold_after`` s more past its end (the reference holding
     its last point: what the controller does after the end); its metrics cover every sample.
@@ -54,7 +57,10 @@ def execute(spec: RunSpec, *, reference: Reference | None = None,
     m = spec.metrics
     metrics = summarize(run, threshold=m.convergence_threshold, steady_after=m.steady_after)
     summary = {"name": spec.name, "description": spec.description, "boundtrack_version": __version__,
-               "spec": spec_to_json(spec), **metrics}
+               "spec": spec_to_json(spec), **metrics,
+               "reference_violations": reference.violations(spec.limits.path_limits())}
+    if isinstance(reference, TimedPath):
+        summary["path"] = reference.report()
     return run, summary
 
 

@@ -122,6 +122,7 @@ class BuildContext(Model):
 
     sample_time: Positive
     limits: LimitsSpec
+    start_heading: Finite | None = None  # the robot's start heading (rad); None: it starts on the reference
 
 
 class SegmentsReference(Kind):
@@ -189,12 +190,18 @@ class CsvReference(Kind):
 
 
 class PathReference(Kind):
-    """A geometric path: CSV with columns ``x,y`` (m), no time. Smoothed by a spline and timed as the fastest
-    reference within every limit of ``[limits]`` (:func:`boundtrack.core.path.from_path`; docs/paths.md)."""
+    """A geometric path: CSV with columns ``x,y`` (m), no time, timed as the fastest reference within every limit
+    of ``[limits]`` (:func:`boundtrack.core.path.from_path`; docs/paths.md). It stays within ``corner_tolerance``
+    (m) of the polyline of the points: ``corners = "blend"`` rounds each corner inside it, ``"stop"`` stops at
+    each corner and turns in place. ``smoothing``: none (the points are the path), ``"auto"`` or the noise's
+    standard deviation in m (noisy points). A robot that starts with another heading turns in place first."""
 
     axis: ClassVar[str] = "reference"
     kind: Literal["path"] = "path"
     path: Annotated[str, Field(min_length=1)]
+    corners: Literal["blend", "stop"] = "blend"
+    corner_tolerance: Positive = 0.05
+    smoothing: NonNegative | Literal["auto"] | None = None
 
     def build(self, ctx: BuildContext) -> Reference:
         """The timed reference at ``ctx.sample_time``."""
@@ -203,7 +210,9 @@ class PathReference(Kind):
 
         xy = read_path_csv(Path(self.path))
         try:
-            return from_path(xy, ctx.sample_time, ctx.limits.path_limits())
+            return from_path(xy, ctx.sample_time, ctx.limits.path_limits(), corners=self.corners,
+                             corner_tolerance=self.corner_tolerance, smoothing=self.smoothing,
+                             start_heading=ctx.start_heading)
         except ValueError as exc:
             raise ValueError(f"{self.path}: {exc}") from None
 
@@ -570,8 +579,11 @@ class RunSpec(Model):
 
     ``start``: the robot's pose ``(x m, y m, theta rad)`` at n = 0, or ``"reference"``: on the reference's first
     point, with its heading. ``seed`` seeds the run's one random generator (``numpy.random.default_rng``).
-    ``sample_time``: T0 in s. ``allow_infeasible_reference``: run a reference faster than ``v_max`` anyway.
-    ``run``: how long the run goes on past the reference's end (:class:`RunOptions`)."""
+    ``sample_time``: T0 in s. A reference that asks more than ``[limits]`` allow is tracked with bounded commands
+    (the controller's job), with its violations in the run's summary (``[run] strict_reference`` refuses it
+    instead); ``allow_infeasible_reference``: track it without the command line's warning (a reference known to
+    ask too much, like Section 4.1's square). ``run``: how long the run goes on past the reference's end, and
+    whether it refuses a reference that asks too much (:class:`RunOptions`)."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[^/\\]+$")] = "run"
     description: str = ""
@@ -586,6 +598,7 @@ class RunSpec(Model):
     metrics: MetricsSpec = MetricsSpec()
     run: RunOptions = RunOptions()
     allow_infeasible_reference: bool = False
+    strict_reference: bool = False
 
     @model_validator(mode="before")
     @classmethod
@@ -605,6 +618,12 @@ class RunSpec(Model):
                              "none is set")
         return self
 
+    @model_validator(mode="after")
+    def _strict_or_allowed(self) -> RunSpec:
+        if self.strict_reference and self.allow_infeasible_reference:
+            raise ValueError("strict_reference: refuses what allow_infeasible_reference accepts; give one of them")
+        return self
+
     @field_validator("name")
     @classmethod
     def _name(cls, v: str) -> str:
@@ -615,16 +634,18 @@ class RunSpec(Model):
     # -- builders ---------------------------------------------------------------------------------------
     def context(self) -> BuildContext:
         """What the reference builders need: T0 and the limits."""
-        return BuildContext(sample_time=self.sample_time, limits=self.limits)
+        heading = None if self.start == "reference" else float(self.start[2])
+        return BuildContext(sample_time=self.sample_time, limits=self.limits, start_heading=heading)
 
     def build_reference(self) -> Reference:
-        """The sampled reference, refused if it asks more than the limits allow (speed, turn rate and the
-        optional robot limits: :meth:`Reference.first_violation`) unless ``allow_infeasible_reference``."""
+        """The sampled reference. One that asks more than the limits allow (speed, turn rate and the optional
+        robot limits: :meth:`Reference.first_violation`) is returned all the same, to be tracked with bounded
+        commands (:meth:`Reference.violations` says by how much), unless ``strict_reference`` refuses it."""
         ref = self.reference.build(self.context())
-        if not self.allow_infeasible_reference:
+        if self.strict_reference:
             bad = ref.first_violation(self.limits.path_limits())
             if bad is not None:
-                raise ValueError(f"{bad} (use --allow-infeasible-reference to run it anyway)")
+                raise ValueError(f"{bad} (refused: strict_reference)")
         return ref
 
     def build_controller(self, name: str | None = None) -> Controller:
