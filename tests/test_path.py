@@ -14,12 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from boundtrack import PathLimits, from_path, from_samples
 from boundtrack.cli.main import main
 from boundtrack.core.path import estimate_noise, smooth_path, speed_profile
+from conftest import examples
 
 T0 = 0.1
 # Relative slack for limits measured on samples: float round-off only (the reference is built to pass them).
@@ -264,6 +265,7 @@ polyline_st = st.lists(st.tuples(st.floats(0.3, 3.0), st.floats(math.radians(30)
                                  st.booleans()), min_size=1, max_size=6)
 
 
+@settings(max_examples=examples(100))
 @given(legs=polyline_st, lim=st.sampled_from([PathLimits(0.5, 0.45), ROBOT,
                                                PathLimits(1.0, 2.0, a_max=1.0, alpha_max=3.0),
                                                # turning in place is held by the wheels: |W| <= 2 u / b = 1.2 rad/s

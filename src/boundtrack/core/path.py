@@ -1,22 +1,30 @@
-"""Geometric paths to timed references: smoothing spline, curvature, and the time-optimal speed profile.
+"""Geometric paths to timed references: the path through the points, its curvature, and the time-optimal speed
+profile.
 
 A planner or a recording gives points ``(x, y)`` without time. :func:`from_path` turns them into the fastest
 :class:`~boundtrack.core.reference.Reference` a differential-drive robot can follow within
-:class:`~boundtrack.core.params.PathLimits`, in four steps:
+:class:`~boundtrack.core.params.PathLimits`, within ``corner_tolerance`` of the polyline of the points, in four
+steps:
 
-1. **Smoothing** (:func:`smooth_path`). A cubic smoothing spline ``r(u) = (x(u), y(u))`` is fitted to the points
-   (:func:`scipy.interpolate.make_splprep`) with the smoothing condition ``sum_i |r(u_i) - p_i|^2 <= M sigma^2``
+1. **The path.** Noise-free points (the default) are the path: the polyline through them, whose corners are
+   taken as ``corners`` says. ``"blend"`` rounds each corner by a symmetric clothoid pair (:func:`_blend`:
+   curvature linear from 0 to phi / Lc and back, so W never steps) whose midpoint, its farthest point from the
+   polyline, lies within the tolerance; a corner turning by more than :data:`MAX_BLEND_TURN` stops instead.
+   ``"stop"`` comes to rest at every corner and turns in place (:func:`_turn_in_place`: V = 0, W within w_max,
+   alpha_max and the wheels' limit), each side timed alone. Under ``"blend"``, dense points of a smooth curve
+   that the interpolating spline follows within the tolerance are followed by that spline (C2, no blend at
+   every point). Noisy points, when ``smoothing`` asks for it, are replaced by a cubic smoothing spline
+   ``r(u) = (x(u), y(u))`` (:func:`smooth_path`, :func:`scipy.interpolate.make_splprep`) with the smoothing
+   condition ``sum_i |r(u_i) - p_i|^2 <= M sigma^2``
    (M points p_i; sigma the standard deviation of the points about the path, m; the chord-length parameters
-   u_i follow the points along the path, so only the noise normal to it is left to absorb). Unless given,
-   sigma^2 is 1.5 times (``NOISE_MARGIN``) the noise variance estimated by :func:`estimate_noise` (the spread of
-   the point-to-point change of
-   each point's distance from the chord of its neighbours: a constant curvature cancels in it, a polyline's
-   few corners do not move it); noise-free points (sigma = 0) are interpolated. The spline is measured by arc
-   length s and resampled on a grid ``s_i``: coarse or noisy waypoints are followed as a smooth (C2) curve,
-   never as a polyline; the sharp corner of a polyline becomes a tight curve the robot slows down for (a
-   larger ``smoothing`` rounds it more).
+   u_i follow the points along the path, so only the noise normal to it is left to absorb). With
+   ``smoothing = "auto"`` sigma^2 is 1.5 times (``NOISE_MARGIN``) the noise variance estimated by
+   :func:`estimate_noise` (the spread of the point-to-point change of each point's distance from the chord of
+   its neighbours: a constant curvature cancels in it, a polyline's few corners do not move it). A spline is
+   measured by arc length s; every path is resampled on a grid ``s_i``.
 
-2. **Geometry.** Heading ``theta(s) = atan2(y', x')``, curvature and its derivative along the path::
+2. **Geometry.** On a clothoid piece ``kappa = k0 + c s`` and ``dkappa/ds = c`` (0 on a line); on a spline,
+   heading ``theta(s) = atan2(y', x')``, curvature and its derivative along the path::
 
        kappa = (x' y'' - y' x'') / D^(3/2),   D = x'^2 + y'^2                       (derivatives in u)
        dkappa/ds = [(x' y''' - y' x''') D - 3 (x' y'' - y' x'') (x' x'' + y' y'')] / D^3
