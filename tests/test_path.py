@@ -159,6 +159,9 @@ def test_coarse_waypoints_give_a_smooth_turn_rate():
     lim = PathLimits(v_max=0.3, w_max=0.45, a_max=0.5)
     ref = from_path(xy, T0, lim)
     _assert_within(ref, lim)
+    # The spline through the points: within the tolerance (the chords' sagitta, 0.4 mm) and faster than a blend at
+    # every point.
+    assert ref.geometry == "interpolated" and ref.deviation <= 1e-3
     # W = kappa V with kappa = 1/RC: it rises once to 0.25 rad/s and falls once, so TV <= 2 v_max / RC, and
     # |dW/dt| = kappa |dV/dt| <= a_max / RC (1 % for the chord of a sample against the arc).
     assert _total_variation(ref.w) <= 2 * lim.v_max / RC * 1.01
@@ -183,9 +186,9 @@ def test_noisy_waypoints_are_smoothed(seed):
     # W's total variation: 0.5 rad/s on the exact circle; a few gentle waves of curvature add to it (measured
     # 0.98-1.96 over 12 seeds), against > 100 for the polyline and the interpolated noise below.
     assert _total_variation(ref.w) < 5 * 2 * lim.v_max / RC
-    # Interpolating the noise instead (smoothing = 0) turns at every point: the smoothing is what removes it.
+    # Following the noisy points instead (smoothing = 0) turns at every point: the smoothing is what removes it.
     raw = from_path(xy, T0, lim, smoothing=0.0)
-    assert from_path(xy, T0, lim).geometry == raw.geometry == "interpolated"  # the default: no smoothing
+    assert from_path(xy, T0, lim).geometry == raw.geometry != "smoothed"  # the default: no smoothing
     assert _total_variation(raw.w) > 3 * _total_variation(ref.w)
     raw_dev = np.hypot(raw.xy[:, 0], raw.xy[:, 1] - RC) - RC
     assert np.sqrt(np.mean(dev**2)) < 0.8 * np.sqrt(np.mean(raw_dev**2))
@@ -236,6 +239,19 @@ def test_square_of_five_corners_keeps_its_shape(corners, within):
             at = np.flatnonzero(np.hypot(*(ref.xy - SQUARE[k]).T) < 1e-12)
             assert at.size > 2 and np.all(ref.v[at[:-1]] == 0.0)
             assert np.unwrap(ref.theta)[at[-1]] - np.unwrap(ref.theta)[at[0]] == pytest.approx(math.pi / 2)
+
+
+def test_collinear_points_are_no_corners():
+    # The square's sides given as points every 5 cm: the same corners, and blends as large as with 5 points
+    # (a blend may not reach past the next point it turns at, and collinear points do not turn).
+    dense = np.vstack([np.linspace(a, b, 41)[:-1] for a, b in zip(SQUARE[:-1], SQUARE[1:], strict=True)]
+                      + [SQUARE[-1:]])
+    ref = from_path(dense, T0, ROBOT)
+    few = from_path(SQUARE, T0, ROBOT)
+    assert ref.geometry == "blended" and ref.deviation == pytest.approx(few.deviation, abs=1e-6)
+    assert ref.duration == pytest.approx(few.duration, abs=2 * T0)
+    stop = from_path(dense, T0, ROBOT, corners="stop")
+    assert stop.stops == (40, 80, 120)  # indices of the corners among the given points
 
 
 def test_start_heading_turns_in_place_first():

@@ -11,11 +11,11 @@ steps:
    curvature linear from 0 to phi / Lc and back, so W never steps) whose midpoint, its farthest point from the
    polyline, lies within the tolerance; a corner turning by more than :data:`MAX_BLEND_TURN` stops instead.
    ``"stop"`` comes to rest at every corner and turns in place (:func:`_turn_in_place`: V = 0, W within w_max,
-   alpha_max and the wheels' limit), each side timed alone. Under ``"blend"``, dense points of a smooth curve
-   that the interpolating spline follows within the tolerance are followed by that spline (C2, no blend at
-   every point). Noisy points, when ``smoothing`` asks for it, are replaced by a cubic smoothing spline
-   ``r(u) = (x(u), y(u))`` (:func:`smooth_path`, :func:`scipy.interpolate.make_splprep`) with the smoothing
-   condition ``sum_i |r(u_i) - p_i|^2 <= M sigma^2``
+   alpha_max and the wheels' limit), each side timed alone. Collinear points are no corners. Under
+   ``"blend"``, when the spline through the points stays within the tolerance (dense points of a smooth curve),
+   the faster of it and the blended polyline is kept. Noisy points, when ``smoothing`` asks for it, are replaced
+   by a cubic smoothing spline ``r(u) = (x(u), y(u))`` (:func:`smooth_path`,
+   :func:`scipy.interpolate.make_splprep`) with the smoothing condition ``sum_i |r(u_i) - p_i|^2 <= M sigma^2``
    (M points p_i; sigma the standard deviation of the points about the path, m; the chord-length parameters
    u_i follow the points along the path, so only the noise normal to it is left to absorb). With
    ``smoothing = "auto"`` sigma^2 is 1.5 times (``NOISE_MARGIN``) the noise variance estimated by
@@ -665,9 +665,9 @@ def from_path(
     end : the reference's end policy (``"hold"`` or ``"error"``, see :class:`Reference`).
     corners : ``"blend"``: each corner is rounded by a clothoid pair that stays within ``corner_tolerance`` of the
         polyline (corners turning by more than :data:`MAX_BLEND_TURN` stop instead); ``"stop"``: the reference
-        stops at every corner and turns in place, and lies on the polyline. Under ``"blend"``, points that the
-        spline interpolating them follows within the tolerance (dense points of a smooth curve) are followed by
-        that spline (its curvature is smooth where blends would make it rise and fall at every point).
+        stops at every corner and turns in place, and lies on the polyline. Under ``"blend"``, when the spline that
+        interpolates the points stays within the tolerance (dense points of a smooth curve), the faster of it and
+        the blended polyline is taken (blends at every point make the curvature rise and fall between them).
     corner_tolerance : largest distance (m) of the reference from the polyline of the points, > 0.
     start_heading : the robot's heading at the start (rad); if it differs from the path's, the reference first
         turns in place to the path's heading (V = 0, |W| <= w_max, |dW/dt| <= alpha_max). None: the path's.
@@ -696,29 +696,53 @@ def from_path(
     turn = _turns(pts)
     corner = np.abs(turn) > _STRAIGHT
     stop = corner & ((np.abs(turn) > MAX_BLEND_TURN) if corners == "blend" else True)
-    sections: list[SmoothPath | BlendedPolyline] = []
-    kind = "blended"
+    heading = None if start_heading is None else check_finite("start_heading", start_heading)
+    timing = {"limits": limits, "t0": t0, "start_speed": start_speed, "end_speed": end_speed, "heading": heading}
     stops: tuple[int, ...] = ()
     if sigma is None or sigma > 0:
         smoothed = smooth_path(pts, smoothing=sigma)
-        sections, kind = [smoothed], "smoothed" if smoothed.sigma > 0 else "interpolated"
-    elif corners == "blend" and not np.any(stop) and np.any(corner):
-        try:
-            spline = smooth_path(pts, smoothing=0.0)
-            s = _grid(spline, min(_GRID_PER_SPACING * spline.spacing, _GRID_PER_SAMPLE * limits.v_max * t0))
-            if _spline_deviation(spline, pts, s) <= tol:
-                sections, kind = [spline], "interpolated"
-        except ValueError:  # the spline has a cusp: blend the corners instead
-            pass
-    if not sections:
-        cut = np.flatnonzero(stop) + 1  # vertices where the reference stops
-        stops = tuple(int(i) for i in cut)
-        bounds = [0, *stops, pts.shape[0] - 1]
-        sections = [_blend(pts[a:b + 1], (corner & ~stop)[a:b - 1], tol) for a, b in zip(bounds[:-1], bounds[1:],
-                                                                                         strict=True)]
+        kind = "smoothed" if smoothed.sigma > 0 else "interpolated"
+        rxy, theta = _join([smoothed], **timing)
+    else:
+        # Collinear points are no corners: without them, a corner's blend may use the whole of its sides.
+        keep = np.concatenate(([0], np.flatnonzero(corner) + 1, [pts.shape[0] - 1]))
+        cut = np.flatnonzero(stop[corner]) + 1  # vertices of pts[keep] where the reference stops
+        stops = tuple(int(keep[i]) for i in cut)
+        bounds = [0, *(int(i) for i in cut), keep.size - 1]
+        blend = (corner & ~stop)[corner]
+        sections = [_blend(pts[keep][a:b + 1], blend[a:b - 1], tol) for a, b in zip(bounds[:-1], bounds[1:],
+                                                                                   strict=True)]
+        kind = "blended"
+        rxy, theta = _join(list(sections), **timing)
+        if corners == "blend" and not stops and np.any(corner):
+            # Dense points of a smooth curve: the spline through them may be within the tolerance, and faster
+            # than a blend at every point (whose curvature rises and falls between the points). The faster wins.
+            try:
+                spline = smooth_path(pts, smoothing=0.0)
+                s = _grid(spline, min(_GRID_PER_SPACING * spline.spacing, _GRID_PER_SAMPLE * limits.v_max * t0))
+                if _spline_deviation(spline, pts, s) <= tol:
+                    sxy, sth = _join([spline], **timing)
+                    if sxy.shape[0] < rxy.shape[0]:
+                        rxy, theta, kind = sxy, sth, "interpolated"
+            except ValueError:  # the spline has a cusp: keep the blends
+                pass
+    base = _make(rxy, theta, t0, tstart, end=end)
+    dev = float(np.max(distance_to_polyline(rxy, pts)))
+    out = TimedPath(sample_time=base.sample_time, t=base.t, xy=base.xy, theta=base.theta, v=base.v, w=base.w,
+                    end=end, deviation=dev, corner_tolerance=tol, corners=corners, stops=stops, geometry=kind)
+    bad = out.first_violation(limits)
+    if bad is not None:
+        raise RuntimeError(f"from_path: the joined reference violates a limit ({bad}); please report this path")
+    return out
+
+
+def _join(sections: list[SmoothPath | BlendedPolyline], *, limits: PathLimits, t0: float, start_speed: float,
+          end_speed: float, heading: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """The samples ``(xy (N, 2), theta (N,))`` every T0 along ``sections`` in turn, each timed from rest to rest
+    (the first from ``start_speed``, the last to ``end_speed``), joined by turns in place; a first turn in place
+    from the robot's ``heading`` (rad) when it differs from the path's (None: the path's)."""
     xs: list[np.ndarray] = []
     ths: list[np.ndarray] = []
-    heading = None if start_heading is None else check_finite("start_heading", start_heading)
     last = len(sections) - 1
     for k, sec in enumerate(sections):
         h0 = float(sec.geometry(np.zeros(1))[1][0])
@@ -745,13 +769,4 @@ def from_path(
         xs.append(rxy)
         ths.append(theta)
         heading = float(theta[-1])
-    rxy = np.concatenate(xs)
-    theta = np.concatenate(ths)
-    base = _make(rxy, theta, t0, tstart, end=end)
-    dev = float(np.max(distance_to_polyline(rxy, pts)))
-    out = TimedPath(sample_time=base.sample_time, t=base.t, xy=base.xy, theta=base.theta, v=base.v, w=base.w,
-                    end=end, deviation=dev, corner_tolerance=tol, corners=corners, stops=stops, geometry=kind)
-    bad = out.first_violation(limits)
-    if bad is not None:
-        raise RuntimeError(f"from_path: the joined reference violates a limit ({bad}); please report this path")
-    return out
+    return np.concatenate(xs), np.concatenate(ths)
