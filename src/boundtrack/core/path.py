@@ -697,12 +697,15 @@ def from_path(
     corner = np.abs(turn) > _STRAIGHT
     stop = corner & ((np.abs(turn) > MAX_BLEND_TURN) if corners == "blend" else True)
     heading = None if start_heading is None else check_finite("start_heading", start_heading)
-    timing = {"limits": limits, "t0": t0, "start_speed": start_speed, "end_speed": end_speed, "heading": heading}
+
+    def timed(sections: list[SmoothPath | BlendedPolyline]) -> tuple[np.ndarray, np.ndarray]:
+        return _join(sections, limits=limits, t0=t0, start_speed=start_speed, end_speed=end_speed, heading=heading)
+
     stops: tuple[int, ...] = ()
     if sigma is None or sigma > 0:
         smoothed = smooth_path(pts, smoothing=sigma)
         kind = "smoothed" if smoothed.sigma > 0 else "interpolated"
-        rxy, theta = _join([smoothed], **timing)
+        rxy, theta = timed([smoothed])
     else:
         # Collinear points are no corners: without them, a corner's blend may use the whole of its sides.
         keep = np.concatenate(([0], np.flatnonzero(corner) + 1, [pts.shape[0] - 1]))
@@ -713,7 +716,7 @@ def from_path(
         sections = [_blend(pts[keep][a:b + 1], blend[a:b - 1], tol) for a, b in zip(bounds[:-1], bounds[1:],
                                                                                    strict=True)]
         kind = "blended"
-        rxy, theta = _join(list(sections), **timing)
+        rxy, theta = timed(list(sections))
         if corners == "blend" and not stops and np.any(corner):
             # Dense points of a smooth curve: the spline through them may be within the tolerance, and faster
             # than a blend at every point (whose curvature rises and falls between the points). The faster wins.
@@ -721,7 +724,7 @@ def from_path(
                 spline = smooth_path(pts, smoothing=0.0)
                 s = _grid(spline, min(_GRID_PER_SPACING * spline.spacing, _GRID_PER_SAMPLE * limits.v_max * t0))
                 if _spline_deviation(spline, pts, s) <= tol:
-                    sxy, sth = _join([spline], **timing)
+                    sxy, sth = timed([spline])
                     if sxy.shape[0] < rxy.shape[0]:
                         rxy, theta, kind = sxy, sth, "interpolated"
             except ValueError:  # the spline has a cusp: keep the blends
