@@ -165,8 +165,11 @@ def _spec_from_args(args: argparse.Namespace):
             value = {"kind": value}
         elif conv == "flag":
             value = True
-        elif conv == "smoothing":
-            value = value if value == "auto" else _floats(value, 1, opt)[0]
+        elif conv == "smoothing" and value != "auto":
+            try:
+                value = float(value)
+            except ValueError:
+                raise ValueError(f"{opt}: expected auto or a standard deviation in m, got {value!r}") from None
         elif conv.startswith("const:"):
             value = conv[len("const:"):]
         changes[path_] = value
