@@ -436,7 +436,7 @@ def test_cli_path_runs_a_timed_corner(tmp_path: Path, capsys):
     ("x,y\n0,0\n1,0\n2,1\n", ["--reference", "r.csv"], "run: give one of SCENARIO|FILE.toml, --reference"),
     ("x,y\n0,0\n1,0\n2,1\n", ["--corner-tolerance", "0"], "--corner-tolerance: must be > 0"),
     ("x,y\n0,0\n1,0\n2,1\n", ["--smoothing", "lots"], "--smoothing: expected auto or a standard deviation in m"),
-    ("x,y\n0,0\n1,0\n2,1\n", ["--smoothing", "-0.1"], "--smoothing"),
+    ("x,y\n0,0\n1,0\n2,1\n", ["--smoothing", "-0.1"], "--smoothing: must be >= 0 m"),
 ])
 def test_cli_path_bad_inputs(tmp_path: Path, capsys, content, argv, message):
     f = tmp_path / "p.csv"

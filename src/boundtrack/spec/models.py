@@ -201,7 +201,14 @@ class PathReference(Kind):
     path: Annotated[str, Field(min_length=1)]
     corners: Literal["blend", "stop"] = "blend"
     corner_tolerance: Positive = 0.05
-    smoothing: NonNegative | Literal["auto"] | None = None
+    smoothing: Literal["auto"] | Finite | None = None
+
+    @field_validator("smoothing")
+    @classmethod
+    def _smoothing(cls, v: str | float | None) -> str | float | None:
+        if isinstance(v, float) and v < 0:
+            raise ValueError("must be >= 0 m (the points' noise), 'auto' or absent")
+        return v
 
     def build(self, ctx: BuildContext) -> Reference:
         """The timed reference at ``ctx.sample_time``."""
