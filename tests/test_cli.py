@@ -81,13 +81,13 @@ def test_infeasible_reference_is_tracked_with_one_warning_or_refused_when_strict
     ref = _write_csv(tmp_path / "fast.csv", ["t,x,y", "0,0,0", "1,0.3,0", "2,0.6,0", "3,2.0,0"])
     rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "s"), "--strict-reference"], capsys)
     assert rc == 2 and err.count("\n") == 1 and "t = 2 s" in err and "v_max" in err and "strict_reference" in err
-    assert "--path FILE.csv" in err  # a timed CSV that asks too much: the untimed way is pointed to
+    assert "--path" not in err  # it goes too fast, it does not turn too fast: no corner to point to --path for
     assert not (tmp_path / "s").exists()
     rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "o"), "--no-figures"], capsys)
     assert rc == 0, err
     warning = err.splitlines()
     assert len(warning) == 1 and warning[0].startswith("boundtrack: warning: reference: needs |V| = 1.4 m/s at t = 2 s")
-    assert "--strict-reference" in warning[0] and "--path FILE.csv" in warning[0]
+    assert "--strict-reference" in warning[0] and "--path" not in warning[0]
     with open(tmp_path / "o" / "fast" / "timeseries.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert any(r["status"] == "infeasible_v" for r in rows)
@@ -105,12 +105,14 @@ def test_infeasible_reference_is_tracked_with_one_warning_or_refused_when_strict
     assert json.loads((tmp_path / "a" / "fast" / "summary.json").read_text())["reference_violations"] == got
 
 
-def test_guide_csv_with_a_kink_runs_and_points_to_path(tmp_path: Path, capsys) -> None:
-    # The guide's example: its heading turns by atan(0.1 / 0.3) = 0.32 rad within one sample at t = 1 s.
+def test_csv_with_a_kink_runs_and_points_to_path(tmp_path: Path, capsys) -> None:
+    # The heading turns by atan(0.1 / 0.3) = 0.32 rad within one sample at t = 1 s: |W| = 3.2 rad/s > 0.45.
     ref = _write_csv(tmp_path / "my_path.csv", ["t,x,y", "0.0,0.0,0.0", "1.0,0.3,0.0", "2.0,0.6,0.1"])
     rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "o"), "--no-figures"], capsys)
     assert rc == 0, err
     assert err.count("\n") == 1 and "|W|" in err and "--path FILE.csv" in err
+    rc, _, err = _run(["run", "--reference", str(ref), "--out", str(tmp_path / "s"), "--strict-reference"], capsys)
+    assert rc == 2 and err.count("\n") == 1 and "strict_reference" in err and "--path FILE.csv" in err, err
     rc, _, err = _run(["run", "--reference", str(ref), "--start", "0,-0.5,0", "--sample-time", "0.05",
                        "--v-max", "0.7", "--out", str(tmp_path / "o"), "--no-figures"], capsys)
     assert rc == 0, err

@@ -25,7 +25,9 @@ EPILOG = ("Documentation: README.md and docs/ (make docs builds the site). Every
 
 #: Runs of at least this many samples show a progress bar (simulate reports, the CLI draws).
 LONG_RUN = 10_000
-#: Added to what is said of a timed CSV that asks more than the limits: a kink in x, y turns at once.
+#: The limits a kink in a timed CSV's points breaks: its heading turns within one sample.
+TURN_LIMITS = ("w_max", "alpha_max", "wheel_speed_max")
+#: Added to what is said of a timed CSV that turns faster than the limits allow.
 TIMED_CORNERS_HINT = ("; a path with corners is better given untimed, as --path FILE.csv (columns x,y), which "
                       "times it within the limits and blends or stops at its corners")
 
@@ -228,19 +230,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
     source = next((opt for opt, v in (("--reference", args.reference), ("--reference-bag", args.reference_bag),
                                       ("--path", args.path)) if v is not None), None)
     # Read the user's file before any work, and name the option in its errors; built once: the run uses it.
-    hint = TIMED_CORNERS_HINT if source == "--reference" else ""
     try:
         reference = spec.build_reference()
     except ValueError as exc:
         msg = str(exc)
         if source is not None and not msg.startswith(source):
             msg = f"{source}: {msg}"
-        raise ValueError(msg + (hint if "(refused: strict_reference)" in msg else "")) from None
+        turns = any(f"above {lim} =" in msg for lim in TURN_LIMITS)
+        raise ValueError(msg + (TIMED_CORNERS_HINT if source == "--reference" and turns else "")) from None
     folder = check_out_dir("--out", Path(args.out) / spec.name, marker="summary.json")
     if not spec.allow_infeasible_reference:
+        asked = reference.violations(spec.limits.path_limits())
         bad = reference.first_violation(spec.limits.path_limits())
         if bad is not None:
-            count = sum(int(v["count"]) for v in reference.violations(spec.limits.path_limits()).values())
+            count = sum(int(v["count"]) for v in asked.values())
+            hint = TIMED_CORNERS_HINT if source == "--reference" and set(asked) & set(TURN_LIMITS) else ""
             print(f"boundtrack: warning: {bad} ({count} sample(s) over a limit in all): tracked with bounded "
                   f"commands; what it asks of each limit is in summary.json, reference_violations "
                   f"(--strict-reference refuses such a reference){hint}", file=sys.stderr)
