@@ -82,10 +82,10 @@ def test_build_reference_tracks_or_refuses_when_strict(tmp_path):
                                                               "unit": "rad/s"}}
     assert ref.violations(PathLimits(0.5, 0.45)) == {}
     with pytest.raises(ValueError, match=r"^reference: needs \|W\| = 0.25 rad/s at t = 3 s, above w_max = 0.2 rad/s "
-                                         r"\(refused: strict_reference\)"):
-        with_changes(scn, {("strict_reference",): True}).build_reference()
-    with pytest.raises(ValueError, match="strict_reference: refuses what allow_infeasible_reference accepts"):
-        with_changes(scn, {("strict_reference",): True, ("allow_infeasible_reference",): True})
+                                         r"\(refused: run.strict_reference\)"):
+        with_changes(scn, {("run", "strict_reference"): True}).build_reference()
+    with pytest.raises(ValueError, match="run.strict_reference: refuses what allow_infeasible_reference accepts"):
+        with_changes(scn, {("run", "strict_reference"): True, ("allow_infeasible_reference",): True})
 
 
 def test_square_on_its_sides_with_heading_jumps(ref_square):

@@ -192,8 +192,8 @@ def test_other_settings_refuse_to_resume(tmp_path, capsys):
     ("controller.kv_min=1.5", "--vary controller.kv_min: must be <= 1, got 1.5"),
     ("controller.kind=lqr", "--vary controller.kind: expected one of constrained"),
     ("sample_time=0,0.1", "--vary sample_time: must be > 0"),
-    # A reference that asks more than the limits is tracked with bounded commands; strict_reference refuses it.
-    ("limits.v_max=0.1 --set strict_reference=true", "--vary limits.v_max=0.1: reference: needs |V| = 0.3 m/s"),
+    # A reference that asks more than the limits is tracked with bounded commands; [run] strict_reference refuses it.
+    ("limits.v_max=0.1 --set run.strict_reference=true", "--vary limits.v_max=0.1: reference: needs |V| = 0.3 m/s"),
 ])
 def test_bad_vary_is_one_line_and_exit_2_before_any_work(tmp_path, capsys, vary, message):
     out = tmp_path / "x"

@@ -101,7 +101,7 @@ RUN_OPTIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "--plant": (("plant", "kind"), "str"),
     "--disturbance": (("disturbance",), "kind"),
     "--allow-infeasible-reference": (("allow_infeasible_reference",), "flag"),
-    "--strict-reference": (("strict_reference",), "flag"),
+    "--strict-reference": (("run", "strict_reference"), "flag"),
     "--corners": (("reference", "corners"), "str"),
     "--corner-tolerance": (("reference", "corner_tolerance"), "float"),
     "--smoothing": (("reference", "smoothing"), "smoothing"),

@@ -341,7 +341,7 @@ def plan_sweep(settings: SweepSettings) -> SweepPlan:
             try:
                 s = with_changes(spec, changes, options=options, source=spec.name) if changes else spec
                 key = json.dumps([s.reference.model_dump(mode="json"), s.sample_time, s.limits.model_dump(),
-                                  s.allow_infeasible_reference, s.strict_reference, s.context().start_heading])
+                                  s.allow_infeasible_reference, s.run.strict_reference, s.context().start_heading])
                 if key not in ref_index:
                     references.append(s.build_reference())
                     ref_index[key] = len(references) - 1

@@ -572,9 +572,11 @@ DEFAULT_KINDS: dict[str, str] = {"reference": "segments", "controller": "constra
 class RunOptions(Model):
     """How long the run goes on: ``hold_after`` (s) past the reference's last sample, the reference holding its
     last point (0: the run ends at the last sample). Shows what a robot does after the end (the controller's
-    arrival)."""
+    arrival). ``strict_reference``: refuse a reference that asks more than ``[limits]`` allow, rather than track
+    it with bounded commands."""
 
     hold_after: NonNegative = 0.0
+    strict_reference: bool = False
 
     def steps(self, reference: Reference) -> int:
         """The run's number of samples: the reference's, plus ``hold_after`` s of held last point."""
@@ -605,7 +607,6 @@ class RunSpec(Model):
     metrics: MetricsSpec = MetricsSpec()
     run: RunOptions = RunOptions()
     allow_infeasible_reference: bool = False
-    strict_reference: bool = False
 
     @model_validator(mode="before")
     @classmethod
@@ -627,8 +628,8 @@ class RunSpec(Model):
 
     @model_validator(mode="after")
     def _strict_or_allowed(self) -> RunSpec:
-        if self.strict_reference and self.allow_infeasible_reference:
-            raise ValueError("strict_reference: refuses what allow_infeasible_reference accepts; give one of them")
+        if self.run.strict_reference and self.allow_infeasible_reference:
+            raise ValueError("run.strict_reference: refuses what allow_infeasible_reference accepts; give one of them")
         return self
 
     @field_validator("name")
@@ -647,12 +648,12 @@ class RunSpec(Model):
     def build_reference(self) -> Reference:
         """The sampled reference. One that asks more than the limits allow (speed, turn rate and the optional
         robot limits: :meth:`Reference.first_violation`) is returned all the same, to be tracked with bounded
-        commands (:meth:`Reference.violations` says by how much), unless ``strict_reference`` refuses it."""
+        commands (:meth:`Reference.violations` says by how much), unless ``[run] strict_reference`` refuses it."""
         ref = self.reference.build(self.context())
-        if self.strict_reference:
+        if self.run.strict_reference:
             bad = ref.first_violation(self.limits.path_limits())
             if bad is not None:
-                raise ValueError(f"{bad} (refused: strict_reference)")
+                raise ValueError(f"{bad} (refused: run.strict_reference)")
         return ref
 
     def build_controller(self, name: str | None = None) -> Controller:
