@@ -43,6 +43,20 @@ def test_first_violation_names_first_fast_sample():
     assert str(bad) == "reference: needs |V| = 0.8 m/s at t = 2 s, above v_max = 0.5 m/s"
 
 
+
+def test_first_infeasible_time_of_0_1_0_still_works_and_warns():
+    # 0.1.0's API: the time of the first step faster than v_max (speed only), now a deprecated alias of the
+    # speed check of first_violation. The reference is 0.3 m/s for 2 s, then 0.8 m/s (step 20 at t = 2 s).
+    ref = from_segments((0, 0), [(0.3, 0, 2.0), (0.8, 0, 1.0)], 0.1)
+    with pytest.warns(DeprecationWarning, match=r"deprecated since boundtrack 0\.2\.0.*first_violation"):
+        t = ref.first_infeasible_time(0.5)
+    assert t == pytest.approx(2.0) == ref.first_violation(PathLimits(0.5, 0.45)).time
+    with pytest.warns(DeprecationWarning):
+        assert ref.first_infeasible_time(0.8) is None  # exactly at the limit: feasible (1e-9 round-off slack)
+    with pytest.warns(DeprecationWarning):
+        # The turn rate is not checked, as in 0.1.0: the line-circle's 0.25 rad/s passes any v_max >= 0.3.
+        assert from_segments((0, 0), [(0.3, 0, 1.0), (0.3, 0.25, 1.0)], 0.1).first_infeasible_time(0.3) is None
+
 # Source of the numbers below: the line-circle of Section 4.1, V = 0.3 m/s, W jumps 0 -> 0.25 rad/s at t = 30 s
 # (sample 300): dW/dt = 0.25 / 0.1 = 2.5 rad/s^2 there, wheels V + W b/2 = 0.3 + 0.25 * 0.2 = 0.35 m/s (b = 0.4).
 @pytest.mark.parametrize("limits, message", [

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -227,12 +228,25 @@ class Reference:
         """
         first: LimitViolation | None = None
         for name, values, bound, shift in self.demands(limits):
-            bad = np.flatnonzero(values > bound * (1.0 + _FEASIBILITY_RTOL))
-            if bad.size and (first is None or bad[0] + shift < first.sample):
-                k = int(bad[0])
+            k = _first_over(values, bound)
+            if k is not None and (first is None or k + shift < first.sample):
                 first = LimitViolation(time=float(self.t[k + shift]), sample=k + shift, limit=name,
                                        value=float(values[k]), bound=float(bound))
         return first
+
+    def first_infeasible_time(self, v_max: float) -> float | None:
+        """Deprecated since 0.2.0 (removed in 0.3.0): use :meth:`first_violation`, which checks the turn rate,
+        accelerations and wheel speeds too.
+
+        The time (s) of the first sample whose step needs more than ``v_max`` (m/s), or None: the speed check
+        of ``first_violation(PathLimits(v_max, w_max))`` alone, as in 0.1.0. Warns ``DeprecationWarning``.
+        """
+        warnings.warn("Reference.first_infeasible_time(v_max) is deprecated since boundtrack 0.2.0 and will be "
+                      "removed in 0.3.0; use Reference.first_violation(PathLimits(v_max, w_max)), which returns "
+                      "the limit, sample and time (None if the reference is feasible)",
+                      DeprecationWarning, stacklevel=2)
+        k = _first_over(self.speeds(), float(v_max))
+        return None if k is None else float(self.t[k])
 
     def demands(self, limits: PathLimits) -> list[tuple[str, np.ndarray, float, int]]:
         """What the reference asks for each enabled limit of ``limits`` (see :meth:`first_violation`).
@@ -256,6 +270,12 @@ class Reference:
     def shifted(self, n: int) -> Reference:
         """The reference from sample n on, keeping its absolute time (used when a plan is replanned)."""
         return _make(self.xy[n:], self.theta[n:], self.sample_time, float(self.t[n]), end=self.end)
+
+
+def _first_over(values: np.ndarray, bound: float) -> int | None:
+    """Index of the first of ``values`` above ``bound`` by more than the round-off slack, or None."""
+    bad = np.flatnonzero(values > bound * (1.0 + _FEASIBILITY_RTOL))
+    return None if bad.size == 0 else int(bad[0])
 
 
 def _make(xy: np.ndarray, theta: np.ndarray, sample_time: float, t0: float = 0.0, *, end: str = "hold") -> Reference:
