@@ -25,6 +25,7 @@ from boundtrack.experiments.compare import (
     select_scenarios,
     tuning_scenarios,
 )
+from boundtrack.experiments.compare.report import wins_target
 
 
 def test_catalogue_has_the_documented_scenarios():
@@ -75,6 +76,24 @@ def test_evaluate_targets_names_where_a_baseline_wins():
     assert v["violations"]["met"]
     assert not v["iae"]["met"] and v["iae"]["lost"][0]["winner"] == "mpc"  # fixed is excluded: it violated
     assert v["compute"]["ratio"] == pytest.approx(120.0) and v["compute"]["met"]
+
+
+
+def test_a_small_run_is_judged_against_the_same_share_of_wins_as_a_full_run():
+    # 15 wins of a full run's 68 groups; a quick run of 4 groups needs ceil(15 * 4 / 68) = 1, and says so.
+    assert [wins_target(g) for g in (1, 4, 5, 68, 84)] == [1, 1, 2, 15, 15]
+
+    def row(sc, c, iae):
+        return {"scenario": sc, "plant": "arc", "disturbance": "none", "controller": c, "iae": iae, "violations": 0}
+
+    # boundtrack best in 1 of 4 groups, geometric mean of IAE / best (1 * 1.05^3)^(1/4) ~ 1.04 <= 1.2, below
+    # kanayama-clip's (1.3^(1/4) ~ 1.07): the quick run meets its scaled target.
+    rows = [r for i in range(4) for r in (row(f"s{i}", "boundtrack", 1.0 if i == 0 else 1.05),
+                                          row(f"s{i}", "kanayama-clip", 1.3 if i == 0 else 1.0))]
+    v = evaluate_targets(rows, {})["iae"]
+    assert v["groups"] == 4 and v["boundtrack_best"] == 1 and v["wins_target"] == 1 and v["met"]
+    assert "best in >= 1 of 4 groups: a full run's 15 of 68, scaled to this run's 4" in v["target"]
+    assert "ssue" not in v["target"]
 
 
 def test_compare_runs_end_to_end_from_the_cli(tmp_path, capsys):

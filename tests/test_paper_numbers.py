@@ -2,13 +2,15 @@
 reports (boundtrack.experiments.claims, docs/claims.md). Each row names its source and the reason of its tolerance.
 
 The runs are those of ``reproduce`` (the shipped scenarios through the default solver path, no switch); a separate
-test checks that the shipped scenarios encode Sections 4.1-4.4, with references built directly from
-boundtrack.core.reference. The tolerances that come from the calibration are re-measured here, so a reason
-written in the table cannot go stale.
+test checks that the shipped scenarios encode Sections 4.1-4.4 (and the choices the paper leaves open: the square's
+side, the circle's duration; docs/design.md), with references built directly from boundtrack.core.reference.
+The tolerances that come from the calibration are re-measured here, so a reason written in the table cannot go
+stale.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -48,9 +50,59 @@ def test_every_claim_is_measured_on_the_reproduce_runs(paper_runs) -> None:
     outs = cl.evaluate(paper_runs)
     assert [o.claim.key for o in outs] == [c.key for c in cl.CLAIMS]
     t = cl.tally(outs)
-    # Table I's three numbers are the calibration (fitted gains and duration); every other row is independent evidence.
-    assert (t.fitted_total, t.independent_total) == (3, len(cl.CLAIMS) - 3)
+    # Every origin is counted apart, and only the paper's own claims count as independent.
+    assert {o: n for o, (_, n) in t.counts.items()} == {
+        o: sum(c.origin == o for c in cl.CLAIMS) for o in cl.ORIGINS}
+    assert t.paper[1] == sum(c.independent for c in cl.CLAIMS) and t.total == len(cl.CLAIMS)
+    assert str(t).startswith(f"{t.paper[1]} of {len(cl.CLAIMS)} claims take their expected value from the paper")
+    # Table I's three numbers are the calibration (the fixed gains and the circle's duration are fitted to it).
     assert {c.key for c in cl.CLAIMS if c.fitted} == {"table1-c1", "table1-c2", "table1-ratio"}
+    # The values the paper does not print, taken from the project's prototype, never pass for the paper's.
+    proto = {"v-at-vmax", "kv-start", "error-arc", "error-pioneer"}
+    assert all(c.origin == "prototype" and "prototype" in c.expected for c in cl.CLAIMS if c.key in proto)
+
+
+def test_every_claim_says_where_its_expected_value_comes_from() -> None:
+    for c in cl.CLAIMS:
+        assert c.origin in cl.ORIGINS and c.source and c.expected, c.key
+        if c.origin == "paper":  # the paper's words, quoted, and where they are
+            assert '"' in c.expected and "Sec" in c.source, c.key
+
+
+def _with_column(run, name: str, change):
+    cols = {k: np.array(run[k]) for k in run.columns}
+    change(cols[name])
+    return dataclasses.replace(run, columns=cols)
+
+
+@pytest.mark.parametrize("claim", [c for c in cl.CLAIMS if c.key.startswith("bounds-")], ids=lambda c: c.key)
+def test_bounds_claims_measure_the_nlp_solution_not_the_clamp(claim: cl.Claim, paper_runs) -> None:
+    # A gain the NLP could not have chosen: at the first sample of 4.4 the robot is 2.5 m away and kv sits near
+    # 0.99 so that V = Vmax; kv = 0.92 asks |Delta| / T0 = 2.2 m/s. The sent command (the run's v, w) is left
+    # inside the bounds, as the final clamp would leave it: the claim must fail on the law's value alone.
+    plant = claim.needs[0][1]
+    key = ("paper-4.4-nlp", plant)
+    runs = dict(paper_runs)
+    runs[key] = _with_column(paper_runs[key], "kv", lambda kv: kv.__setitem__(0, cl.KV_MIN))
+    assert np.max(np.abs(runs[key]["v"])) <= cl.V_MAX
+    out = claim.evaluate(runs)
+    assert out.value == 1 and not out.holds, out.ours
+
+
+def test_law_commands_agree_with_what_the_controller_logged(paper_runs) -> None:
+    # The claims recompute Eq. 11 at the logged gains through GainProblem; the controller's kernel logged its own
+    # v_cmd, w_cmd: the two agree to rounding (a few ulps of |Delta| / T0 and of the wrapped angles / T0).
+    for name in cl.NLP_SCENARIOS:
+        run = paper_runs[(name, "arc")]
+        v, w = cl.law_commands(run)
+        np.testing.assert_allclose(v, run["v_cmd"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(w, run["w_cmd"], rtol=0, atol=1e-12)
+
+
+def test_eq26_steady_error_by_hand() -> None:
+    # 0.1 Vd T0 / (1 - kv) with Vd = 0.3 m/s, kv = 0.92: 0.003 / 0.08 at T0 = 0.1 s, half of it at 0.05 s.
+    assert cl.eq26_steady_error(0.1) == pytest.approx(0.0375, rel=1e-12)
+    assert cl.eq26_steady_error(0.05) == pytest.approx(0.01875, rel=1e-12)
 
 
 @pytest.mark.parametrize("name", PAPER_SCENARIOS)

@@ -18,11 +18,13 @@ def test_reproduce_writes_report_and_every_claim_holds(tmp_path: Path, capsys) -
     claims = json.loads((out / "claims.json").read_text())
     assert [c["key"] for c in claims] == [c.key for c in cl.CLAIMS]
     assert [c["key"] for c in claims if not c["holds"]] == []
-    assert {c["key"] for c in claims if c["fitted"]} == {"table1-c1", "table1-c2", "table1-ratio"}
+    assert {c["key"] for c in claims if c["origin"] == "fitted"} == {"table1-c1", "table1-c2", "table1-ratio"}
+    assert {c["key"] for c in claims if c["independent"]} == {c.key for c in cl.CLAIMS if c.origin == "paper"}
     report = (out / "report.md").read_text()
-    n = len(cl.CLAIMS)
-    counts = f"independent: {n - 3}/{n - 3} reproduced; fitted (calibration): 3/3 match"
+    n, k = len(cl.CLAIMS), sum(c.origin == "paper" for c in cl.CLAIMS)
+    counts = f"{k} of {n} claims take their expected value from the paper, {k} of them reproduced."
     assert counts in report and counts in stdout
+    assert f"From the paper (independent): {k}/{k} reproduced" in report
     for fig in ("fig12_paths.png", "fig13_commands.png", "fig14_gains.png", "fig9_11_T0_effect.png"):
         assert (out / fig).stat().st_size > 10_000
         assert fig in report
@@ -40,16 +42,17 @@ def test_a_failing_claim_is_reported_and_exits_1_and_a_rerun_replaces_the_folder
     (out / "claims.json").write_text("[]\n")  # an earlier output of reproduce ...
     (out / "stale-run").mkdir()  # ... with a folder this run does not write: it must not survive the re-run
     # A claim no run can meet (C1 above 1000), appended to the real table: the report must say it failed.
-    impossible = cl.Claim("impossible", "C1 above 1000", "test", "> 1000", "Table I C1", 1000.0, float("inf"),
-                          "none", cl.CLAIMS[3].measure, cl.CLAIMS[3].needs)
+    c1 = next(c for c in cl.CLAIMS if c.key == "table1-c1")
+    impossible = cl.Claim("impossible", "C1 above 1000", "Table I", "paper", "> 1000", "Table I C1", 1000.0,
+                          float("inf"), "none", c1.measure, c1.needs)
     monkeypatch.setattr(cl, "CLAIMS", (*cl.CLAIMS, impossible))
     rc = main(["reproduce", "--out", str(out), "--no-figures"])
     stdout, err = capsys.readouterr()
     assert rc == 1
     assert "1 claim(s) not reproduced: impossible" in err
     report = (out / "report.md").read_text()
-    n = len(cl.CLAIMS) - 1
-    assert f"independent: {n - 3}/{n - 2} reproduced; fitted (calibration): 3/3 match" in report
+    n, k = len(cl.CLAIMS), sum(c.origin == "paper" for c in cl.CLAIMS)
+    assert f"{k} of {n} claims take their expected value from the paper, {k - 1} of them reproduced." in report
     assert "Not reproduced: `impossible`" in report and "| **no** |" in report
     assert [c["holds"] for c in json.loads((out / "claims.json").read_text()) if c["key"] == "impossible"] == [False]
     assert not (out / "stale-run").exists()

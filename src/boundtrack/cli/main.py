@@ -232,9 +232,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     report, claims = reproduce(args.out, progress=progress, figures=not args.no_figures)
     print(f"{report}: {tally(claims)}")
     for c in claims:
-        kind = ", fitted" if c.claim.fitted else ""
-        print(f"  [{'ok' if c.holds else 'NO'}] {c.claim.key}{kind}: {c.ours}; accepted {c.claim.accepted} "
-              f"(paper: {c.claim.paper})")
+        print(f"  [{'ok' if c.holds else 'NO'}] {c.claim.key} ({c.claim.origin}): {c.ours}; accepted "
+              f"{c.claim.accepted}")
     failed = [c.claim.key for c in claims if not c.holds]
     if failed:
         print(f"boundtrack: {len(failed)} claim(s) not reproduced: {', '.join(failed)} (see {report})",

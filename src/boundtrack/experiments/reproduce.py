@@ -1,9 +1,10 @@
 """``boundtrack reproduce``: every experiment of Sections 4.1-4.4, the paper's figures, and a report.
 
-The report (``report.md``) puts each claim of the paper (the table of :mod:`boundtrack.experiments.claims`)
-beside the number measured here, with the source, the accepted interval and why, and counts independent and
-fitted (calibration) claims apart. The whole ``out`` folder is staged beside itself and replaces the previous one
-only when complete (docs/claims.md, "Outputs").
+The report (``report.md``, ``report.html``) puts each claim (the table of :mod:`boundtrack.experiments.claims`)
+beside the number measured here, with its source, where its expected value comes from (the paper, a derivation
+from its equations, a calibration, the project's prototype), the accepted interval and why, and counts the
+claims of each origin apart: only the paper's own count as independent. The whole ``out`` folder is staged
+beside itself and replaces the previous one only when complete (docs/claims.md, "Outputs").
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from boundtrack._version import __version__
-from boundtrack.experiments.claims import Outcome, cell, evaluate, tally
+from boundtrack.experiments.claims import ORIGINS, Outcome, cell, evaluate, tally
 from boundtrack.experiments.run import execute, write_run
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.report import reproduce_sections, write_html_report
@@ -83,6 +84,14 @@ def _comparison_figures(out: Path, runs: dict[tuple[str, str], tuple[RunResult, 
         save(figure(*args), path)
 
 
+def claims_preamble() -> list[str]:
+    """What the report says about the claims table: what each origin of an expected value means."""
+    return ["Each claim says where its expected value comes from: "
+            + "; ".join(f"{o}: {text}" for o, text in ORIGINS.items()) + ". "
+            "The accepted interval is as tight as the source's own precision allows; the reason is in the table. "
+            "The table and its tolerances are documented in docs/claims.md."]
+
+
 def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[str, Any]]], claims: list[Outcome],
                   plants: tuple[str, ...], figures: bool) -> None:
     count = tally(claims)
@@ -96,21 +105,17 @@ def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[s
         "",
         f"**{count}.**",
         "",
-        "*Fitted* claims are about numbers calibrated to the paper (the fixed gains kv = kw = 0.94 and the "
-        "circle's duration are chosen to reproduce Table I), so they check the calibration and are not "
-        "independent evidence. The accepted interval is as tight as the source's own precision allows; the "
-        "reason is in the table. The table and its tolerances are documented in docs/claims.md.",
+        *claims_preamble(),
         "",
     ]
     if failed:
         lines += ["Not reproduced: " + "; ".join(f"`{c.claim.key}` ({c.claim.claim}: ours {c.ours}, accepted "
                                                  f"{c.claim.accepted})" for c in failed) + ".", ""]
-    lines += ["| claim | source | paper | ours | accepted | why | fitted | reproduced |",
-              "|---|---|---|---|---|---|---|---|"]
-    lines += ["| " + " | ".join(cell(x) for x in (c.claim.claim, c.claim.source, c.claim.paper, c.ours,
-                                                  c.claim.accepted, c.claim.tolerance,
-                                                  "yes" if c.claim.fitted else "no",
-                                                  "yes" if c.holds else "**no**")) + " |" for c in claims]
+    rows = [c.row() for c in claims]
+    cols = list(rows[0]) if rows else []
+    lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(cell(r[k]) if not (k == "reproduced" and r[k] == "no") else "**no**" for k in cols)
+              + " |" for r in rows]
     lines += ["", "## Every run", "",
               "| run | plant | samples | cost C | max abs V | max abs W | violations | error after conv. max [m] "
               "| convergence [s] | ratio to bound | statuses |",
@@ -135,4 +140,5 @@ def _write_report(out: Path, runs: dict[tuple[str, str], tuple[RunResult, dict[s
     write_text(out / "report.md", "\n".join(lines) + "\n")
     write_json(out / "claims.json", [c.as_dict() for c in claims])
     write_html_report(out / "report.html", "boundtrack: reproduction of Serrano et al., Sections 4.1-4.4",
-                      reproduce_sections(out, runs, claims, figures=figures))
+                      reproduce_sections(out, runs, [c.row() for c in claims], figures=figures,
+                                         summary=[f"{count}.", *claims_preamble()]))

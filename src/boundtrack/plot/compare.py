@@ -18,24 +18,16 @@ from matplotlib.container import Container
 from matplotlib.figure import Figure
 
 from boundtrack.plot._figure import decimate, new_figure
+from boundtrack.plot.palette import CONTROLLER_COLORS, REFERENCE_COLOR, color
 
-#: One colour per controller name, stable across figures (others cycle through the default palette).
-COLORS: dict[str, str] = {
-    "boundtrack": "#d62728",
-    "boundtrack-paper": "#e377c2",
-    "fixed-clipped": "#9467bd",
-    "kanayama-clip": "#1f77b4",
-    "kanayama-scale": "#17becf",
-    "mpc": "#2ca02c",
-    "pure-pursuit": "#ff7f0e",
-    "fixed": "#7f7f7f",
-}
+#: One colour per controller name, stable across figures and shared with report.html (others cycle).
+COLORS = CONTROLLER_COLORS
 #: The name of the open-loop optimum among the paths of :func:`draw_paths` (drawn black, dotted).
 OPTIMUM = "optimum"
 
 
 def _color(name: str, i: int) -> str:
-    return COLORS.get(name, f"C{i % 10}")
+    return color(name, i)
 
 
 def draw_paths(
@@ -50,13 +42,13 @@ def draw_paths(
     artists: list[Artist] = []
     ref = np.asarray(reference_xy, dtype=float)
     ref = ref[decimate(len(ref), ref[:, 0], ref[:, 1])]
-    artists += ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, label="reference")
+    artists += ax.plot(ref[:, 0], ref[:, 1], color=REFERENCE_COLOR, ls="--", lw=1.2, label="reference")
     for i, (name, xy) in enumerate(paths.items()):
         xy = np.asarray(xy, dtype=float)
         xy = xy[decimate(len(xy), xy[:, 0], xy[:, 1])]
         if name == OPTIMUM:
-            artists += ax.plot(xy[:, 0], xy[:, 1], color="k", ls=":", lw=1.5, label="optimum (non-causal)",
-                               zorder=4)
+            artists += ax.plot(xy[:, 0], xy[:, 1], color=_color(name, i), ls=":", lw=1.5,
+                               label="optimum (non-causal)", zorder=4)
             continue
         lw = 1.8 if name == "boundtrack" else 1.0
         artists += ax.plot(xy[:, 0], xy[:, 1], color=_color(name, i), lw=lw, label=name,

@@ -19,9 +19,10 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
 from boundtrack.plot._figure import decimate, new_figure
+from boundtrack.plot.palette import RUN_REFERENCE_COLOR
 from boundtrack.sim.loop import RunResult
 
-REF_STYLE: dict[str, Any] = {"color": "tab:red", "linestyle": ":", "linewidth": 1.6, "label": "reference"}
+REF_STYLE: dict[str, Any] = {"color": RUN_REFERENCE_COLOR, "linestyle": ":", "linewidth": 1.6, "label": "reference"}
 COLORS = ("tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink")
 
 

@@ -25,13 +25,12 @@ import numpy as np
 
 from boundtrack._version import __version__
 from boundtrack.io.atomic import write_text
+from boundtrack.plot import palette
 
 #: Points drawn per trace at most; longer traces are decimated for drawing (the data files keep every sample).
 MAX_POINTS = 5000
 #: The sentence shown where an interactive plot would be when plotly is not installed.
 NEEDS_EXTRA = "Interactive plots need the optional extra: pip install 'boundtrack[report]' (plotly)."
-_PALETTE = ("#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
-            "#7f7f7f", "#d62728")
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,8 +49,9 @@ class Link:
 class Table:
     """Rows as mappings ``column -> value``. ``columns`` fixes the order (default: first-seen keys).
 
-    Values are shown as: floats with ``digits`` significant digits (NaN, inf and None as ``n/a``), bools as
-    ``yes`` / ``no`` (``no`` highlighted), mappings as ``key value, ...``, :class:`Link` as a link.
+    Values are shown as: floats with ``digits`` significant digits (NaN, inf and None as ``n/a``), bools and the
+    texts ``"yes"`` / ``"no"`` as ``yes`` / ``no`` (``no`` highlighted), mappings as ``key value, ...``, :class:`Link`
+    as a link. A function or an object without a text of its own raises ``TypeError`` (never its repr).
     """
 
     rows: Sequence[Mapping[str, Any]]
@@ -87,7 +87,8 @@ class Image:
 class Trace:
     """One line of a plot: ``x (N,)``, ``y (N,)``; ``time (N,)`` (s), if given, is shown on hover.
 
-    ``dash`` draws it dotted (references, bounds); ``color`` defaults to one colour per trace name.
+    ``dash`` draws it dotted (references, bounds); ``color`` defaults to the trace name's colour of
+    :mod:`boundtrack.plot.palette` (a controller's, as in the PNG figures) or the next of its cycle.
     """
 
     name: str
@@ -182,8 +183,8 @@ def format_cell(v: Any, digits: int = 4) -> str:
     """The escaped HTML of one table cell (see :class:`Table` for the rules)."""
     if isinstance(v, Link):
         return f'<a href="{_esc(v.href)}">{_esc(v.text)}</a>'
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else '<strong class="no">no</strong>'
+    if isinstance(v, (bool, np.bool_)) or (isinstance(v, str) and v in ("yes", "no")):
+        return "yes" if v in (True, "yes") else '<strong class="no">no</strong>'
     if v is None:
         return "n/a"
     if isinstance(v, (float, np.floating)):
@@ -195,13 +196,25 @@ def format_cell(v: Any, digits: int = 4) -> str:
         return _esc(", ".join(f"{k} {_plain(x, digits)}" for k, x in v.items()))
     if isinstance(v, (list, tuple)):
         return _esc(", ".join(_plain(x, digits) for x in v))
-    return _esc(v)
+    return _esc(_text(v))
 
 
 def _plain(v: Any, digits: int) -> str:
     if isinstance(v, (float, np.floating)):
         return f"{float(v):.{digits}g}" if math.isfinite(float(v)) else "n/a"
-    return "n/a" if v is None else str(v)
+    if isinstance(v, Mapping):
+        return ", ".join(f"{k} {_plain(x, digits)}" for k, x in v.items())
+    return "n/a" if v is None else _text(v)
+
+
+def _text(v: Any) -> str:
+    """``str(v)`` for values whose text means something to a reader; a function, a class or an object without its
+    own ``__str__`` (``<... object at 0x...>``) is a bug of the caller, refused instead of printed."""
+    if isinstance(v, str):
+        return v
+    if callable(v) or type(v).__str__ is object.__str__ and type(v).__repr__ is object.__repr__:
+        raise TypeError(f"table cell: expected text, a number or a mapping of them, got {type(v).__name__}")
+    return str(v)
 
 
 def _slug(text: str, taken: set[str]) -> str:
@@ -253,7 +266,7 @@ def _plot_html(plotly: ModuleType, p: Plot, div_id: str) -> str:
     shown: set[str] = set()
     for i, panel in enumerate(p.panels, start=1):
         for tr in panel.traces:
-            color = tr.color or colors.setdefault(tr.name, _PALETTE[len(colors) % len(_PALETTE)])
+            color = tr.color or colors.setdefault(tr.name, palette.color(tr.name, len(colors)))
             idx = _decimated(tr.x.size)
             hover = f"{_esc(tr.name)}<br>{_esc(p.x_label)} %{{x:.4g}}<br>{_esc(panel.y_label)} %{{y:.4g}}"
             extra: dict[str, Any] = {}

@@ -3,13 +3,11 @@
 ``reproduce`` (claims, runs, figures), ``compare`` (verdict, rows, paths) and ``reach-campaign`` (aggregate,
 episodes, distance traces) each pass what they have to one function here and the result to
 :func:`boundtrack.report.html.write_html_report`. The builders read mappings and duck-typed objects
-(``name``, ``reference``), so a new field of a claim, a summary or a verdict appears in the page without an
-edit here.
+(``name``, ``reference``), so a new field of a summary or a verdict appears in the page without an edit here.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -17,21 +15,13 @@ from typing import Any
 
 import numpy as np
 
+from boundtrack.plot.palette import BOUND_COLOR, REFERENCE_COLOR, RUN_REFERENCE_COLOR
 from boundtrack.report.html import Image, Link, Panel, Plot, Section, Table, Trace
 from boundtrack.sim.loop import RunResult
 
 #: Columns of the reproduce runs table, taken from each run's summary.json when present.
 RUN_COLUMNS = ("samples", "cost", "max_abs_v", "max_abs_w", "violations", "error_after_convergence_max",
                "convergence_time", "convergence_ratio", "status_counts")
-REF_COLOR, BOUND_COLOR = "#d62728", "#555555"  # dotted red reference (as the PNGs), dotted grey bounds
-
-
-def _as_dict(obj: Any) -> dict[str, Any]:
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return dataclasses.asdict(obj)
-    if isinstance(obj, Mapping):
-        return dict(obj)
-    raise TypeError(f"expected a dataclass or a mapping, got {type(obj).__name__}")
 
 
 def _pngs(folder: Path) -> list[Path]:
@@ -59,7 +49,7 @@ def run_plots(runs: Sequence[tuple[str, RunResult]], limits: tuple[float, float]
     dotted) and the tracking error of runs along the same reference."""
     first = runs[0][1]
     t_ref = first["t"]
-    path = [Trace("reference", first["x_ref"], first["y_ref"], time=t_ref, dash=True, color=REF_COLOR)]
+    path = [Trace("reference", first["x_ref"], first["y_ref"], time=t_ref, dash=True, color=RUN_REFERENCE_COLOR)]
     path += [Trace(label, r["x"], r["y"], time=r["t"]) for label, r in runs]
     v = [Trace(label, r["t"], r["v"]) for label, r in runs]
     w = [Trace(label, r["t"], r["w"]) for label, r in runs]
@@ -76,19 +66,18 @@ def run_plots(runs: Sequence[tuple[str, RunResult]], limits: tuple[float, float]
 
 # --- reproduce -----------------------------------------------------------------------------------------------
 def reproduce_sections(out: str | Path, runs: Mapping[tuple[str, str], tuple[RunResult, Mapping[str, Any]]],
-                       claims: Sequence[Any], *, figures: bool = True) -> list[Section]:
+                       claims: Sequence[Mapping[str, Any]], *, figures: bool = True,
+                       summary: Sequence[str] = ()) -> list[Section]:
     """Claims, every run, the comparison figures at the top of ``out``, and per scenario its interactive path
     and time series (all plants on one plot) with the run folders' figures.
 
-    ``runs`` maps ``(scenario, plant)`` to ``(run, summary)``; ``claims`` are dataclasses or mappings (a
-    ``holds`` field, if present, is counted).
+    ``runs`` maps ``(scenario, plant)`` to ``(run, summary)``; ``claims`` are the claims table's rows, each a
+    mapping of column to text or number (:meth:`boundtrack.experiments.claims.Outcome.row`); ``summary`` are
+    the paragraphs shown above them (the counts, what the columns mean).
     """
     out = Path(out)
-    rows = [_as_dict(c) for c in claims]
-    paras = []
-    if rows and all("holds" in r for r in rows):
-        paras.append(f"{sum(bool(r['holds']) for r in rows)} of {len(rows)} claims hold.")
-    sections = [Section("The paper's claims beside our numbers", paragraphs=paras, tables=[Table(rows)])]
+    rows = [dict(c) for c in claims]
+    sections = [Section("The paper's claims beside our numbers", paragraphs=list(summary), tables=[Table(rows)])]
     run_rows = []
     for (_, plant), (run, s) in runs.items():
         row: dict[str, Any] = {"run": Link(run.name, f"{run.name}/summary.json"), "plant": plant}
@@ -139,7 +128,8 @@ def compare_sections(folder: str | Path, rows: Sequence[Mapping[str, Any]], verd
     subs = []
     for sc in scenarios:
         ref = sc.reference
-        traces = [Trace("reference", ref.xy[:, 0], ref.xy[:, 1], time=ref.t, dash=True, color=REF_COLOR)]
+        # The comparison's paths as in its PNG figures (plot.compare): black reference, each controller's colour.
+        traces = [Trace("reference", ref.xy[:, 0], ref.xy[:, 1], time=ref.t, dash=True, color=REFERENCE_COLOR)]
         for ctl, xy in paths.get(sc.name, {}).items():
             xy = np.asarray(xy, dtype=float)
             traces.append(Trace(ctl, xy[:, 0], xy[:, 1], time=ref.sample_time * np.arange(len(xy))))

@@ -15,16 +15,36 @@ from boundtrack.experiments.compare.runs import ROW_COLUMNS
 
 #: Relative margin of "within 10 % of the best zero-violation controller" (reported beside the wins).
 IAE_TOLERANCE = 0.10
-#: The IAE targets for tuned boundtrack: geometric mean of IAE / best at most this, below every
-#: baseline's but the MPC's, and the lowest IAE in at least :data:`WINS_TARGET` groups.
+#: The comparison's IAE targets for tuned boundtrack: geometric mean of IAE / best at most this, below every
+#: baseline's but the MPC's, and the lowest IAE in at least :data:`WINS_TARGET` of the :data:`FULL_RUN_GROUPS`
+#: groups of a full run (a smaller run's share: :func:`wins_target`).
 GEOMEAN_BEST_TARGET = 1.20
 WINS_TARGET = 15
-#: Required ratio of the MPC's median compute per sample to boundtrack's (at most 1/20).
+#: The groups of a full run with the paper's bounds, which :data:`WINS_TARGET` is set against.
+FULL_RUN_GROUPS = 68
+#: Required ratio of the MPC's median compute per sample to boundtrack's (boundtrack at most 1/20 of it).
 COMPUTE_RATIO_TARGET = 20.0
-#: The target of tuned boundtrack's geometric mean of IAE / optimum on ``arc`` without disturbance.
+#: Target of tuned boundtrack's geometric mean of IAE / optimum on ``arc`` without disturbance.
 OPTIMAL_RATIO_TARGET = 2.4
 #: The plant and disturbance of the IAE / optimum target.
 TARGET_GROUP: tuple[str, str] = ("arc", "none")
+
+
+def wins_target(groups: int) -> int:
+    """How many of ``groups`` groups boundtrack must win: :data:`WINS_TARGET` in a full run, and in a smaller
+    one (``--quick``, a few ``--scenarios``) the same share of its groups, 15 / 68, rounded up (at least 1)."""
+    return min(WINS_TARGET, max(1, math.ceil(WINS_TARGET * groups / FULL_RUN_GROUPS)))
+
+
+def wins_target_text(groups: int) -> str:
+    """The wins target in words, saying when it is scaled to a smaller run."""
+    n = wins_target(groups)
+    if n == WINS_TARGET:
+        return f"best in >= {n} groups"
+    return (f"best in >= {n} of {groups} groups: a full run's {WINS_TARGET} of {FULL_RUN_GROUPS}, scaled to this "
+            f"run's {groups}")
+
+
 #: What the optimum is, said wherever its numbers are shown.
 NON_CAUSAL = ("The optimum is non-causal: open-loop commands chosen with full preview of the whole reference "
               "(and of the disturbance), on the same plant model, start, T0 and bounds. It is a bound on what "
@@ -35,7 +55,8 @@ def optimal_summary(rows: Sequence[Mapping[str, Any]], optima: Mapping[tuple[str
                     missing: str | None) -> dict[str, Any]:
     """The optimum's part of the verdict: solved and failed groups, geometric means of IAE / optimum per
     controller (all groups, and :data:`TARGET_GROUP`; zero-violation rows of solved groups only), the rows
-    below the bound (:func:`~boundtrack.experiments.compare.optimum.bound_misses`), and the IAE / optimum target."""
+    below the bound (:func:`~boundtrack.experiments.compare.optimum.bound_misses`), and the target
+    :data:`OPTIMAL_RATIO_TARGET`."""
     groups = {(r["scenario"], r["plant"], r["disturbance"]) for r in rows}
     if missing is not None:
         return {"groups": len(groups), "missing": missing}
@@ -72,7 +93,7 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
     1. boundtrack sends zero out-of-bound commands in every row;
     2. over the scenario x plant x disturbance groups (IAE / the best zero-violation IAE of the group),
        boundtrack's geometric mean is <= :data:`GEOMEAN_BEST_TARGET` and below every other controller's but the
-       MPC's, and boundtrack has the lowest IAE in >= :data:`WINS_TARGET` groups (the groups within
+       MPC's, and boundtrack has the lowest IAE in >= :func:`wins_target` groups (the groups within
        :data:`IAE_TOLERANCE` of the best are counted too);
     3. the MPC's pooled median compute per sample is >= :data:`COMPUTE_RATIO_TARGET` x boundtrack's;
     4. with ``optima`` (task results of :func:`~boundtrack.experiments.compare.optimum.optimal_task` by group)
@@ -114,7 +135,10 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
         mine = geo.get("boundtrack", math.inf)
         below = all(mine < g for c, g in geo.items() if c not in ("boundtrack", "mpc", "boundtrack-paper"))
         out["iae"] = {"groups": total, "boundtrack_best": best, "boundtrack_within_10pct": within,
-                      "met": mine <= GEOMEAN_BEST_TARGET and below and best >= WINS_TARGET,
+                      "wins_target": wins_target(total),
+                      "target": f"geometric mean of IAE / best <= {GEOMEAN_BEST_TARGET:g}, below every baseline's "
+                                f"but the MPC's, and {wins_target_text(total)}",
+                      "met": mine <= GEOMEAN_BEST_TARGET and below and best >= wins_target(total),
                       "lost": sorted(lost, key=lambda d: -d["ratio"]), "wins": dict(wins),
                       "geomean_ratio_to_best": geo}
     if "boundtrack" in compute and "mpc" in compute:
@@ -128,7 +152,7 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
 
 
 def _optimal_verdict(op: Mapping[str, Any]) -> list[str]:
-    """The verdict's lines on the optimum: solved / failed, the bound check, the issue's target."""
+    """The verdict's lines on the optimum: solved / failed, the bound check, the IAE / optimum target."""
     if op.get("missing"):
         return [f"- **Optimum**: not computed: {op['missing']}."]
     lines = [f"- **Optimum** (non-causal, a bound, not a controller): solved in {op['solved']} of {op['groups']} "
@@ -232,8 +256,7 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
         lines.append(f"- **IAE**: boundtrack is the best in {iae['boundtrack_best']} of {iae['groups']} "
                      f"scenario x plant x disturbance groups and within 10 % of the best zero-violation controller "
                      f"in {iae['boundtrack_within_10pct']}; geometric mean of IAE / best {gm_text} - target "
-                     f"(<= {GEOMEAN_BEST_TARGET}, below every baseline but the MPC, best in >= {WINS_TARGET}) "
-                     f"{'met' if iae['met'] else 'NOT met'}.")
+                     f"({iae['target']}) {'met' if iae['met'] else 'NOT met'}.")
         if iae["lost"]:
             by_winner: dict[str, list[str]] = defaultdict(list)
             for d in iae["lost"]:
