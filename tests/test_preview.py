@@ -9,11 +9,13 @@ from hypothesis import strategies as st
 
 from boundtrack.control import ConstrainedController
 from boundtrack.control.preview import PreviewController
+from boundtrack.core.law import GainProblem
 from boundtrack.core.params import Limits
 from boundtrack.core.preview import corner_preview, turn_windows
 from boundtrack.core.reference import from_segments, square
 from boundtrack.experiments.run import execute
 from boundtrack.spec import load_spec, with_changes
+from conftest import v_tol, w_tol
 
 T0 = 0.1
 W_MAX = 0.45
@@ -55,8 +57,21 @@ def test_turn_windows_by_hand():
 def test_previewed_commands_stay_inside_the_bounds(x, y, th, n, margin):
     lim = Limits(0.5, W_MAX)
     ctl = PreviewController(ConstrainedController(lim, T0), W_MAX, margin=margin)
-    cmd = ctl.step((x, y, th), square((1.0, 1.0), 4.0, 0.3, T0, laps=1.0), n)
+    ref = square((1.0, 1.0), 4.0, 0.3, T0, laps=1.0)
+    cmd = ctl.step((x, y, th), ref, n)
     assert abs(cmd.v) <= lim.v_max * (1 + 1e-12) and abs(cmd.w) <= lim.w_max * (1 + 1e-12)
+    # The sent command is saturated at the end of every solve, so the lines above hold for any gains. The NLP's
+    # own solution is Eq. 11 at the chosen gains, before that clamp, recomputed here on the previewed reference
+    # the controller tracked: inside the bounds (up to the feasibility tolerance) whenever gains exist.
+    prob = GainProblem((x, y, th), ctl.previewed(ref).window(n), T0, lim.v_max, lim.w_max)
+    v_law, w_law = prob.commands(cmd.kv, cmd.kw)
+    assert v_law == pytest.approx(cmd.v_cmd, rel=0, abs=v_tol(prob))
+    assert w_law == pytest.approx(cmd.w_cmd, rel=0, abs=w_tol(prob))
+    if cmd.status in ("interior", "v_bound", "w_bound"):
+        assert -v_tol(prob) <= v_law <= lim.v_max + v_tol(prob)
+        assert abs(w_law) <= lim.w_max + w_tol(prob)
+    else:  # no gains satisfy the W bound (a corner): the law's W is beyond it, the sent W saturated
+        assert cmd.status == "infeasible_w" and abs(w_law) >= lim.w_max * (1 - 1e-9) and abs(cmd.w) == lim.w_max
 
 
 def test_preview_shrinks_the_loops_at_the_square_s_corners():

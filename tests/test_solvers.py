@@ -166,6 +166,9 @@ def test_exact_sent_command_inside_bounds_and_status_consistent(p):
 def test_exact_never_infeasible_when_a_coarse_grid_finds_a_point(p, keep_curvature):
     sol = solve_gains(p, keep_curvature=keep_curvature)
     assert 0.0 <= sol.v <= p.v_max and abs(sol.w) <= p.w_max
+    if sol.status in FEASIBLE:  # the NLP's solution itself, Eq. 11 at the gains before the final clamp
+        v_law, w_law = p.commands(sol.kv, sol.kw)
+        assert -v_tol(p) <= v_law <= p.v_max + v_tol(p) and abs(w_law) <= p.w_max + w_tol(p)
     if sol.status.startswith("infeasible"):
         assert grid_best(p, nv=201, nw=41) is None, f"exact said {sol.status} but a grid point is feasible"
     if keep_curvature and sol.status == "infeasible_w" and sol.w_cmd != 0.0:
@@ -179,6 +182,12 @@ def test_slsqp_sent_command_inside_bounds(p):
     sol = solve_gains(p, "slsqp")
     assert 0.0 <= sol.v <= p.v_max and -p.w_max <= sol.w <= p.w_max
     assert sol.status in FEASIBLE + ("infeasible_w", "infeasible_v")
+    if sol.status in FEASIBLE:
+        # A feasible status is a claim about SLSQP's point before the clamp: Eq. 11 at its gains is inside the
+        # bounds up to the tolerance it is classified with (1e-7 of the bound, solvers/api.py) and the rounding.
+        v_law, w_law = p.commands(sol.kv, sol.kw)
+        assert -1e-7 * p.v_max - v_tol(p) <= v_law <= p.v_max * (1 + 1e-7) + v_tol(p)
+        assert abs(w_law) <= p.w_max * (1 + 1e-7) + w_tol(p)
 
 
 @pytest.mark.parametrize("mode", LOOKAHEADS)
