@@ -23,17 +23,20 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from matplotlib.colors import to_hex
 
 from boundtrack.cli.main import main
+from boundtrack.plot.compare import figure_bars
 from boundtrack.report import Image, Link, Panel, Plot, Section, Table, Trace, render_html, write_html_report
 from boundtrack.report.html import NEEDS_EXTRA, format_cell
 
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
                   "--window-size=1280,1600")
-#: Schemes a self-contained page may load from (chrome:// is the browser's own UI, never the page's).
-# chrome-untrusted: is the browser's own new-tab page (seen with Chromium 150 before the report loads), not network.
-LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:", "chrome:", "chrome-untrusted:", "chrome-extension:", "devtools:")
+#: Schemes a self-contained page may load from (chrome:// and chrome-untrusted:// are the browser's own UI, e.g.
+#: its new-tab page, never the page's).
+LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:", "chrome:", "chrome-untrusted:", "chrome-extension:",
+                 "devtools:")
 
 
 def _binary(name: str) -> str | None:
@@ -96,6 +99,7 @@ def open_page(driver: Any, page: Path, shot: Path) -> dict[str, Any]:
         const plots = Array.from(document.querySelectorAll('.plotly-graph-div')).map(d => ({
             svg: d.querySelectorAll('.main-svg').length,
             traces: (d.data || []).length,
+            colors: (d.data || []).map(t => [t.name, (t.line || {}).color]),
             lines: Array.from(d.querySelectorAll('.scatterlayer path.js-line'))
                         .filter(p => (p.getAttribute('d') || '').length > 1).length}));
         return {images: Array.from(document.images).map(i => ({alt: i.alt, complete: i.complete,
@@ -136,9 +140,26 @@ def assert_page_ok(seen: dict[str, Any], root: Path, pngs: list[Path], n_plots: 
     assert shot.stat().st_size > 10_000
 
 
-def test_reproduce_report_html_in_chromium(browser: Any, tmp_path: Path, capsys) -> None:
-    out = tmp_path / "reproduce"
-    assert main(["reproduce", "--out", str(out)]) == 0, capsys.readouterr().err
+@pytest.fixture(scope="module")
+def reproduce_out(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One ``reproduce`` output for the tests of its page."""
+    out = tmp_path_factory.mktemp("reproduce") / "reproduce"
+    assert main(["reproduce", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def compare_out(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One small ``compare --quick`` output (2 scenarios, 2 controllers, arc, no disturbance)."""
+    out = tmp_path_factory.mktemp("compare") / "compare"
+    rc = main(["compare", "--quick", "--scenarios", "paper-4.1-line-circle", "random-01", "--controllers",
+               "boundtrack", "kanayama-clip", "--plant", "arc", "--disturbance", "none", "--out", str(out)])
+    assert rc == 0
+    return out
+
+
+def test_reproduce_report_html_in_chromium(browser: Any, tmp_path: Path, reproduce_out: Path) -> None:
+    out = reproduce_out
     claims = json.loads((out / "claims.json").read_text())
     runs = [d for d in out.iterdir() if (d / "summary.json").is_file()]
     pngs = sorted(out.glob("*.png")) + sorted(p for d in runs for p in d.glob("*.png"))
@@ -151,11 +172,8 @@ def test_reproduce_report_html_in_chromium(browser: Any, tmp_path: Path, capsys)
         assert c["claim"] in seen["text"]
 
 
-def test_compare_report_html_in_chromium(browser: Any, tmp_path: Path, capsys) -> None:
-    out = tmp_path / "compare"
-    rc = main(["compare", "--quick", "--scenarios", "paper-4.1-line-circle", "random-01", "--controllers",
-               "boundtrack", "kanayama-clip", "--plant", "arc", "--disturbance", "none", "--out", str(out)])
-    assert rc == 0, capsys.readouterr().err
+def test_compare_report_html_in_chromium(browser: Any, tmp_path: Path, compare_out: Path) -> None:
+    out = compare_out
     shot = tmp_path / "compare.png"
     seen = open_page(browser, out / "report.html", shot)
     assert_page_ok(seen, out, sorted((out / "figures").glob("*.png")), 2, shot)
@@ -163,6 +181,74 @@ def test_compare_report_html_in_chromium(browser: Any, tmp_path: Path, capsys) -
     assert [p["traces"] for p in seen["plots"]] == [4, 4]
     for name in ("paper-4.1-line-circle", "random-01", "kanayama-clip"):
         assert name in seen["text"]
+    # One colour per controller: the interactive plot's lines have the colours of the PNG figures' bars.
+    bars = figure_bars(["g"], {c: [1.0] for c in ("boundtrack", "kanayama-clip")}, ylabel="IAE", log=True)
+    png = {c.get_label(): to_hex(c.patches[0].get_facecolor()) for c in bars.axes[0].containers}
+    for plot in seen["plots"]:
+        drawn = {name: color for name, color in plot["colors"] if name in png}
+        assert drawn == png, (drawn, png)
+
+
+#: A laptop's browser window (the most common screen size below full HD).
+LAPTOP = (1366, 768)
+
+
+def _laptop_view(driver: Any, page: Path, shot: Path) -> dict[str, Any]:
+    """Load ``page`` in a 1366 x 768 window; screenshots of its top and of its last table; what a reader sees."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    driver.set_window_size(*LAPTOP)
+    driver.get(page.resolve().as_uri())
+    WebDriverWait(driver, 120).until(lambda d: d.execute_script("return document.readyState") == "complete")
+    seen = driver.execute_script("""
+        const inner = window.innerWidth;
+        return {scroll: document.documentElement.scrollWidth, inner: inner, text: document.body.innerText,
+                tables: Array.from(document.querySelectorAll('div.table')).map(t => ({
+                    right: t.getBoundingClientRect().right, wide: t.scrollWidth > t.clientWidth,
+                    scrolls: ['auto', 'scroll'].includes(getComputedStyle(t).overflowX)}))};
+    """)
+    driver.save_screenshot(str(shot))
+    driver.execute_script("const t = document.querySelectorAll('div.table'); t[t.length - 1].scrollIntoView()")
+    driver.save_screenshot(str(shot.with_name(shot.stem + "-last-table.png")))
+    return seen
+
+
+def test_reports_read_well_in_a_laptop_window(browser: Any, tmp_path: Path, reproduce_out: Path,
+                                              compare_out: Path) -> None:
+    for name, out in (("reproduce", reproduce_out), ("compare", compare_out)):
+        shot = tmp_path / f"{name}-laptop.png"
+        seen = _laptop_view(browser, out / "report.html", shot)
+        assert seen["inner"] == LAPTOP[0]
+        # Nothing runs off the right edge: the page has no horizontal scroll, and a table wider than the page
+        # scrolls inside its own box.
+        assert seen["scroll"] <= seen["inner"], (name, seen["scroll"], seen["inner"])
+        assert seen["tables"] and all(t["right"] <= seen["inner"] and t["scrolls"] for t in seen["tables"])
+        # Text a person can read: no Python object shown by its repr.
+        for raw in ("<function", "object at 0x", "<locals>", "Claim(", "Outcome("):
+            assert raw not in seen["text"], (name, raw)
+        assert shot.stat().st_size > 10_000
+    text = _laptop_view(browser, reproduce_out / "report.html", tmp_path / "again.png")["text"]
+    assert "claims take their expected value from the paper" in text
+    assert "expected value from" in text and "prototype" in text
+
+
+def test_iae_bars_show_the_winner_and_keep_the_legend_off_the_bars() -> None:
+    # The IAE of one quick-comparison group (m s): the winner is 14x below the worst.
+    iae = {"boundtrack-paper": [13.0], "boundtrack": [1.07], "fixed-clipped": [15.2], "kanayama-clip": [6.6],
+           "kanayama-scale": [5.9], "mpc": [8.5], "pure-pursuit": [11.4], "fixed": [1.6]}
+    fig = figure_bars(["random-01"], iae, ylabel="IAE (m s)", log=True)
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    low = min(v[0] for v in iae.values())
+    # On the log axis the winner's bar is drawn from the axis' bottom to its value: a visible share of the axis.
+    assert lo < low and np.log10(low / lo) >= 0.15 * np.log10(hi / lo), (lo, hi)
+    assert hi > max(v[0] for v in iae.values())
+    fig.canvas.draw()  # the Agg canvas of Figure: the artists' extents in pixels
+    legend = ax.get_legend().get_window_extent()
+    assert legend.x0 >= ax.get_window_extent().x1  # beside the axes, not on the bars
+    assert legend.x1 <= fig.bbox.x1 and legend.y0 >= fig.bbox.y0  # and inside the figure
+    bars = [p.get_window_extent() for c in ax.containers for p in c.patches]
+    assert not any(legend.overlaps(b) for b in bars)
 
 
 def test_campaign_report_html_in_chromium(browser: Any, tmp_path: Path, capsys) -> None:
@@ -214,6 +300,11 @@ def test_cells_are_formatted_and_escaped() -> None:
     assert format_cell({"interior": 3, "v_bound": 2}) == "interior 3, v_bound 2"
     assert format_cell("<b>&") == "&lt;b&gt;&amp;"
     assert format_cell(Link("a<b", "run/summary.json")) == '<a href="run/summary.json">a&lt;b</a>'
+    assert format_cell("no") == format_cell(False) and format_cell("yes") == "yes"
+    # A raw object never reaches the page as its repr (``<function ... at 0x...>``): the caller's bug is refused.
+    for raw in (len, lambda: 0, object(), {"measure": print}, [object()]):
+        with pytest.raises(TypeError, match="table cell: expected text"):
+            format_cell(raw)
 
 
 class _Parsed(HTMLParser):

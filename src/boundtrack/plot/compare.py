@@ -106,12 +106,24 @@ def draw_ratio_strip(
     return artists
 
 
+#: Inches on the right of a bar figure for its legend (controller names up to ~18 characters at 7 pt).
+LEGEND_WIDTH = 1.6
+#: On a log axis the bottom sits this factor below the lowest bar, so that the lowest bar (often the winner)
+#: is drawn as a bar of log10(3) ~ 0.5 decade, not a sliver at the axis.
+LOG_FLOOR = 3.0
+
+
 def draw_grouped_bars(
     ax: Axes, groups: Sequence[str], series: Mapping[str, Sequence[float]], *, ylabel: str,
     log: bool = False, title: str | None = None,
 ) -> list[Container]:
     """One cluster of bars per group, one bar per series (controller); NaN values are left empty. Returns the
-    bar containers, one per series."""
+    bar containers, one per series.
+
+    With ``log`` the axis runs from the lowest positive value over :data:`LOG_FLOOR` to 1.5 x the highest, so
+    every bar, the lowest included, has a visible length. The legend is outside the axes, on the right, so it
+    covers no bar.
+    """
     artists: list[Container] = []
     k = max(1, len(series))
     width = 0.8 / k
@@ -123,9 +135,14 @@ def draw_grouped_bars(
     ax.set_ylabel(ylabel)
     if log:
         ax.set_yscale("log")
+        every = np.concatenate([np.asarray(v, dtype=float).ravel() for v in series.values()]) if series \
+            else np.empty(0)
+        pos = every[np.isfinite(every) & (every > 0)]
+        if pos.size:
+            ax.set_ylim(float(pos.min()) / LOG_FLOOR, 1.5 * float(pos.max()))
     if title:
         ax.set_title(title)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     ax.grid(True, axis="y", lw=0.3)
     return artists
 
@@ -163,9 +180,11 @@ def figure_paths(reference_xy: np.ndarray, paths: Mapping[str, np.ndarray], *,
 def figure_bars(groups: Sequence[str], series: Mapping[str, Sequence[float]], *, ylabel: str,
                 log: bool = False, title: str | None = None) -> Figure:
     """A stand-alone figure of :func:`draw_grouped_bars`, one Axes wide enough for many groups, room below
-    for the rotated group names."""
-    width = max(6.4, 0.45 * len(groups) * max(1, len(series)) / 3 + 3)
-    fig, ax = new_figure((width, 4.8), bottom=1.5)
+    for the rotated group names and on the right for the legend (:data:`LEGEND_WIDTH`)."""
+    width = max(6.4, 0.45 * len(groups) * max(1, len(series)) / 3 + 3) + LEGEND_WIDTH
+    # Room below for the rotated group names (up to ~20 characters) and on the right for the legend.
+    bottom = 0.6 + 0.055 * max((len(g) for g in groups), default=0)
+    fig, ax = new_figure((width, 3.3 + bottom), bottom=bottom, right=LEGEND_WIDTH)
     draw_grouped_bars(ax, groups, series, ylabel=ylabel, log=log, title=title)
     return fig
 

@@ -299,7 +299,8 @@ body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;c
 main{max-width:1200px;margin:0 auto;padding:1rem 1.5rem 3rem}
 h1{font-size:1.6rem}h2{font-size:1.3rem;border-bottom:1px solid #ddd;padding-bottom:.2rem;margin-top:2rem}
 h3{font-size:1.1rem}p.meta{color:#666}p.missing{background:#fff6e0;border:1px solid #e8c56b;padding:.5rem}
-nav ul{columns:2;font-size:.9rem}div.table{overflow-x:auto;margin:.8rem 0}
+nav ul{columns:2;font-size:.9rem}
+div.table{overflow:auto;max-height:75vh;max-width:100%;margin:.8rem 0;border-bottom:1px solid #eee}
 table{border-collapse:collapse;font-size:.85rem}caption{text-align:left;font-weight:600;padding:.3rem 0}
 th,td{border:1px solid #ccc;padding:.25rem .5rem;text-align:left;vertical-align:top}
 th{background:#f3f3f3;position:sticky;top:0}tr:nth-child(even) td{background:#fafafa}

@@ -19,9 +19,13 @@ from boundtrack.plot.palette import BOUND_COLOR, REFERENCE_COLOR, RUN_REFERENCE_
 from boundtrack.report.html import Image, Link, Panel, Plot, Section, Table, Trace
 from boundtrack.sim.loop import RunResult
 
-#: Columns of the reproduce runs table, taken from each run's summary.json when present.
-RUN_COLUMNS = ("samples", "cost", "max_abs_v", "max_abs_w", "violations", "error_after_convergence_max",
-               "convergence_time", "convergence_ratio", "status_counts")
+#: Columns of the reproduce runs table, taken from each run's summary.json when present, and their headings.
+RUN_COLUMNS: dict[str, str] = {
+    "samples": "samples", "cost": "cost C", "max_abs_v": "max |V| [m/s]", "max_abs_w": "max |W| [rad/s]",
+    "violations": "violations", "error_after_convergence_max": "error after convergence, max [m]",
+    "convergence_time": "convergence [s]", "convergence_ratio": "convergence / fastest possible",
+    "status_counts": "statuses",
+}
 
 
 def _pngs(folder: Path) -> list[Path]:
@@ -81,7 +85,7 @@ def reproduce_sections(out: str | Path, runs: Mapping[tuple[str, str], tuple[Run
     run_rows = []
     for (_, plant), (run, s) in runs.items():
         row: dict[str, Any] = {"run": Link(run.name, f"{run.name}/summary.json"), "plant": plant}
-        row.update({k: s[k] for k in RUN_COLUMNS if k in s})
+        row.update({label: s[k] for k, label in RUN_COLUMNS.items() if k in s})
         run_rows.append(row)
     sections.append(Section("Every run", paragraphs=["Each run's folder holds timeseries.csv, summary.json and "
                                                      "its figures."], tables=[Table(run_rows)]))
