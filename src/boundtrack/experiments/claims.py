@@ -426,13 +426,14 @@ def _square_between(runs: Runs) -> Measure:
 _41, _42, _43 = "paper-4.1-line-circle", "paper-4.2-disturbance", "paper-4.3-disturbance-T0-0.05"
 _SQ, _44N, _44F = "paper-4.1-square", "paper-4.4-nlp", "paper-4.4-fixed"
 _HALF_DIGIT = "the source prints it to {p}: half a unit of its last digit"
+_REL = f"{BOUND_REL:.0e}".replace("e-0", "e-")  # 1e-9
 _PROTO = "the project's prototype measured {v}; the paper prints no number"
 _BOUNDS_QUOTE = ("never exceeded: \"the control actions do not exceed the maximum allowable\" (Sec. 4.1, "
                  "Fig. 8a; likewise Figs. 5a, 10, 13b)")
 _BOUNDS_HOW = ("samples of the five NLP scenarios where Eq. 11 at the logged gains (recomputed from the logged "
                "pose and reference, before the final clamp) is outside V in [0, 0.5] m/s or |W| <= 0.45 rad/s; "
                "the square's corner samples, where no gains are feasible, are left out (square-corners)")
-_BOUNDS_WHY = (f"none allowed beyond the feasibility tolerance, {BOUND_REL:g} of the bound (the solver places a "
+_BOUNDS_WHY = (f"none allowed beyond the feasibility tolerance, {_REL} of the bound (the solver places a "
                "bound's root to 1e-14 in 1 - kv). The paper's square (Fig. 8a) stays inside too; ours, whose "
                "heading jumps 90 degrees at each corner, has no feasible gains there and its W is saturated")
 _EQ26_DERIVATION = ("Eq. 26 removes 0.1 Vd from the applied V; on the Euler model (Eq. 2) Eq. 11 gives "
@@ -460,7 +461,7 @@ CLAIMS: tuple[Claim, ...] = (
           "are chosen through NLP\" (Sec. 4.4)",
           "samples of 4.1 line-circle and 4.4 NLP (arc) with an infeasible status, or whose sent V, W differ from "
           "the law's output (v_cmd, w_cmd) by more than the feasibility tolerance", 0, 0,
-          f"none allowed ({BOUND_REL:g} of the bound)", _no_saturation, ((_41, "arc"), (_44N, "arc")), "samples"),
+          f"none allowed ({_REL} of the bound)", _no_saturation, ((_41, "arc"), (_44N, "arc")), "samples"),
     Claim("closed-form", "4.1 and 4.4: every sample's optimum is on the closed-form path (both gains at their "
           "lower bounds, or kv on the V bound with kw at its lower bound)",
           "none in the paper (Sec. 3.2 poses the NLP, solved there by fmincon)", "prototype",
@@ -509,7 +510,7 @@ CLAIMS: tuple[Claim, ...] = (
           "saturation: \"the values of control actions, when the controller parameters are chosen empirically, "
           "saturate the actuators at the beginning\" (Sec. 4.4)",
           f"max of |V|/Vmax and |W|/Wmax over the first {BEGINNING:g} s of 4.4 fixed (arc)", 1 + BOUND_REL,
-          math.inf, f"above 1: beyond a bound by more than the feasibility tolerance ({BOUND_REL:g})",
+          math.inf, f"above 1: beyond a bound by more than the feasibility tolerance ({_REL})",
           _fixed_saturates, ((_44F, "arc"),), shown="> 1"),
     Claim("fixed-v-peak", "Original controller (fixed gains): peak V ~1.7 m/s at the start",
           "Sec. 4.4, Fig. 13a (saturation at the start; no peak value given)", "prototype",

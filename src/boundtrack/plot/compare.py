@@ -183,7 +183,7 @@ def figure_bars(groups: Sequence[str], series: Mapping[str, Sequence[float]], *,
     for the rotated group names and on the right for the legend (:data:`LEGEND_WIDTH`)."""
     width = max(6.4, 0.45 * len(groups) * max(1, len(series)) / 3 + 3) + LEGEND_WIDTH
     # Room below for the rotated group names (up to ~20 characters) and on the right for the legend.
-    bottom = 0.6 + 0.055 * max((len(g) for g in groups), default=0)
+    bottom = 0.5 + 0.045 * max((len(g) for g in groups), default=0)
     fig, ax = new_figure((width, 3.3 + bottom), bottom=bottom, right=LEGEND_WIDTH)
     draw_grouped_bars(ax, groups, series, ylabel=ylabel, log=log, title=title)
     return fig
