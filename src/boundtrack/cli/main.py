@@ -415,7 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--no-figures", action="store_true", help="skip the figures (faster)")
     sp.set_defaults(func=_cmd_reproduce)
 
-    for module in ("boundtrack.cli.compare", "boundtrack.cli.reach", "boundtrack.cli.export", "boundtrack.cli.sweep"):
+    for module in ("boundtrack.cli.compare", "boundtrack.cli.reach", "boundtrack.cli.export", "boundtrack.cli.sweep",
+                   "boundtrack.cli.ros2"):
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:
