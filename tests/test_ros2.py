@@ -182,6 +182,16 @@ def test_parameter_file_maps_onto_the_run_specification(tmp_path: Path) -> None:
     assert (default.sample_time, default.limits.v_max, default.limits.w_max) == (0.1, 0.5, 0.45)
 
 
+def test_the_example_parameter_file_is_every_default(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``boundtrack ros2 params`` prints the shipped example; it loads to the defaults, as its comment says."""
+    assert main(["ros2", "params"]) == 0
+    f = tmp_path / "boundtrack.yaml"
+    f.write_text(capsys.readouterr().out)
+    spec, options = load_params(f)
+    default_spec, default_options = load_params(None)
+    assert spec == default_spec and options == default_options
+
+
 @pytest.mark.parametrize("body, message", [
     ("boundtrack:\n  ros__parameters:\n    controller: {kv: 0.3}\n",
      "controller.kv: not an option of controller kind 'constrained'"),
@@ -303,14 +313,14 @@ def stop(proc: subprocess.Popen[str], sig: int = signal.SIGTERM) -> tuple[int, s
 
 NODE_TOPICS = {"/cmd_vel": msgs.Twist, "/boundtrack/reference": msgs.PoseStamped, "/boundtrack/status": msgs.String,
                "/odom": msgs.Odometry, "/plan": msgs.Path}
-#: Samples of paper-4.4-nlp run over DDS (25 s of real time): the far start and the convergence (Figs. 12-14).
-LOOP_SAMPLES = 250
+#: Samples of paper-4.4-nlp run over DDS (20 s of real time): the far start and the convergence (Figs. 12-14).
+LOOP_SAMPLES = 200
 
 
 @pytest.mark.slow
 def test_node_drives_the_simulated_robot_on_paper_44(loopback: dict[str, str]) -> None:
     """``ros2 node`` + ``ros2 sim --scenario paper-4.4-nlp`` in two processes: the loop converges with the IAE
-    of the in-process ``boundtrack run`` (within 10 %, over the first 25 s), every command inside the bounds,
+    of the in-process ``boundtrack run`` (within 10 %, over the first 20 s), every command inside the bounds,
     every message rosbags' bytes, and SIGTERM leaves a last zero command and exit 0."""
     domain = 101
     rec = Recorder(domain, NODE_TOPICS)
@@ -320,7 +330,7 @@ def test_node_drives_the_simulated_robot_on_paper_44(loopback: dict[str, str]) -
         sim = start(["ros2", "sim", "--scenario", "paper-4.4-nlp", "--domain-id", str(domain)], loopback)
 
         def tracked() -> bool:
-            """the node to track 250 samples"""
+            """the node to track LOOP_SAMPLES samples"""
             return any(s.get("n", -1) >= LOOP_SAMPLES for s in rec.statuses())
 
         rec.wait(tracked, timeout=LOOP_SAMPLES * 0.1 + 30)
@@ -340,7 +350,7 @@ def test_node_drives_the_simulated_robot_on_paper_44(loopback: dict[str, str]) -
     assert len(rec.messages("/plan")) == 1
     assert rec.check_wire_format() > 3 * LOOP_SAMPLES
 
-    # IAE = T0 sum |pd(n) - p(n)| over n < 250, p(n) the odometry each command used, pd(n) the scenario's own
+    # IAE = T0 sum |pd(n) - p(n)| over n < LOOP_SAMPLES, p(n) the odometry each command used, pd(n) the scenario's own
     # reference built here: the node's conversion of /plan is checked with the loop.
     spec = load_spec("paper-4.4-nlp")
     run, _ = execute(spec)

@@ -175,6 +175,18 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def example_params() -> str:
+    """The shipped example parameter file (``boundtrack/integrations/ros2/boundtrack.yaml``): every default."""
+    from importlib import resources
+
+    return resources.files("boundtrack.integrations.ros2").joinpath("boundtrack.yaml").read_text(encoding="utf-8")
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    sys.stdout.write(example_params())
+    return 0
+
+
 def register(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``ros2`` subcommand (``node``, ``sim``) to ``subparsers``."""
     sp = subparsers.add_parser(
@@ -221,6 +233,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--cmd-timeout", type=float, default=0.5, metavar="S",
                    help="a /cmd_vel older than this is treated as zero, s (default 0.5)")
     p.set_defaults(func=_cmd_sim)
+
+    p = sub.add_parser("params", help="print the example parameter file (every default, commented)",
+                       description="Print the node's parameter file with every default and a comment on each "
+                                   "(boundtrack ros2 params > boundtrack.yaml).")
+    p.set_defaults(func=_cmd_params)
 
     def usage(args: argparse.Namespace) -> int:
         sp.print_help(sys.stderr)

@@ -10,7 +10,8 @@ this module moves messages, the numerics are the library's.
 Timing. Commands come from a T0 timer. When the odometry arrives at the controller's rate (its period within
 :data:`LOCK_TOLERANCE` of T0), the timer locks onto it: a command is computed as soon as a new odometry
 message arrives, so no command waits up to a period on a pose that is already there, and the timer is only
-a watchdog (``1 + LOCK_TOLERANCE`` periods). The sample index of a plan is its time since the first command
+a watchdog (``1 + LOCK_TOLERANCE`` periods); odometry that comes early (jitter) is answered at once too.
+The sample index of a plan is its time since the first command
 of the plan, in periods, rounded: wall time, so a late command does not slow the reference down.
 
 Safety. No plan, no odometry, odometry older than ``odom_timeout`` (s, measured from its arrival on this
@@ -211,8 +212,7 @@ class TrackingNode:
             now = self.clock()
             with self._lock:
                 fresh = self._odom_fresh
-                by_odom = fresh and self._locked(now) and (
-                    now >= self._last_send + 0.5 * self.sample_time or not self._last_by_odom)
+                by_odom = fresh and self._locked(now)
                 due = by_odom or now >= self._deadline(now) - 1e-6
             if due:
                 self.tick(now, by_odom=by_odom)
