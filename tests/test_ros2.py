@@ -211,9 +211,18 @@ def test_a_bad_parameter_file_is_one_line_exit_2(tmp_path: Path, capsys: pytest.
     assert err.count("\n") == 1 and message in err and str(f) in err
 
 
-def test_bad_domain_id_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_domain_id_or_dds_config_is_one_line_exit_2(capsys: pytest.CaptureFixture[str],
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     assert main(["ros2", "node", "--domain-id", "300"]) == 2
     assert "--domain-id: expected an integer 0..232" in capsys.readouterr().err
+    monkeypatch.setenv("ROS_DOMAIN_ID", "seven")
+    assert main(["ros2", "sim"]) == 2
+    assert "ROS_DOMAIN_ID: expected an integer 0..232, got 'seven'" in capsys.readouterr().err
+    monkeypatch.delenv("ROS_DOMAIN_ID")
+    monkeypatch.setenv("CYCLONEDDS_URI", "<CycloneDDS><Domain><General><NoSuchOption/></General></Domain></CycloneDDS>")
+    assert main(["ros2", "sim", "--domain-id", "103"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "CYCLONEDDS_URI" in err
 
 
 def test_without_cyclonedds_one_line_names_the_extra(monkeypatch: pytest.MonkeyPatch,

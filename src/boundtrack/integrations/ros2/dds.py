@@ -17,7 +17,7 @@ import os
 from collections.abc import Callable
 from typing import Any
 
-from cyclonedds.core import Listener, Qos
+from cyclonedds.core import DDSException, Listener, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy
@@ -79,7 +79,13 @@ class Bus:
 
     def __init__(self, domain_id: int) -> None:
         self.domain_id = int(domain_id)
-        self.participant = DomainParticipant(self.domain_id)
+        try:
+            self.participant = DomainParticipant(self.domain_id)
+        except DDSException as exc:  # a bad CYCLONEDDS_URI, or no usable network interface
+            uri = os.environ.get("CYCLONEDDS_URI")
+            where = f"CYCLONEDDS_URI ({' '.join(uri.split())[:80]!r})" if uri else "Cyclone DDS's default configuration"
+            raise ValueError(f"DDS: no participant on domain {self.domain_id} with {where}: "
+                             f"{' '.join(str(exc).split())}") from None
         self._topics: dict[str, Topic[Any]] = {}
         self._keep: list[object] = []
 

@@ -11,8 +11,9 @@ Timing. Commands come from a T0 timer. When the odometry arrives at the controll
 :data:`LOCK_TOLERANCE` of T0), the timer locks onto it: a command is computed as soon as a new odometry
 message arrives, so no command waits up to a period on a pose that is already there, and the timer is only
 a watchdog (``1 + LOCK_TOLERANCE`` periods); odometry that comes early (jitter) is answered at once too.
-The sample index of a plan is its time since the first command
-of the plan, in periods, rounded: wall time, so a late command does not slow the reference down.
+The sample index of a plan follows the odometry while locked (one message, one sample; a watchdog command repeats
+the sample whose odometry is late), and the wall clock since the plan's first command otherwise or when the two
+part by more than a sample: a late robot or node never slows the reference down for long.
 
 Safety. No plan, no odometry, odometry older than ``odom_timeout`` (s, measured from its arrival on this
 node's clock), odometry in another frame, a refused plan: the command is zero (V = W = 0), and the status says
@@ -135,6 +136,7 @@ class TrackingNode:
         self._plan: Plan | None = None
         self._plan_note: str = "no plan yet"
         self._anchor: float | None = None
+        self._n: int | None = None
         self._need_reset = True
         self._last_send = -math.inf
         self._last_by_odom = False
@@ -230,19 +232,41 @@ class TrackingNode:
             self._plan, self._plan_note = None, f"refused: {exc}"
             self._publish_status({"state": "plan_refused", "plan": self._plan_note, "v": 0.0, "w": 0.0})
             return
-        self._plan, self._anchor, self._need_reset = plan, None, True
+        self._plan, self._anchor, self._n, self._need_reset = plan, None, None, True
         kind = "timed by its stamps" if plan.timed else "a path, timed within the limits"
         note = f"accepted: {plan.poses} poses, {len(plan.reference)} samples, {kind}"
         if plan.exceeds is not None:
             note += f"; asks more than the limits ({plan.exceeds}): tracked with bounded commands"
         self._plan_note = note
 
+    def _sample(self, now: float, by_odom: bool) -> int:
+        """The plan's sample index for a command at ``now`` (module docstring, "Timing").
+
+        Locked onto the odometry, each new odometry message is the next sample and a watchdog command repeats
+        the sample whose odometry is late; the wall clock since the plan's first command takes over when the
+        two differ by more than a sample, and whenever the timer runs on its own.
+        """
+        t0, prev = self.sample_time, self._n
+        if prev is None or self._anchor is None:
+            self._anchor, n = now, 0
+        else:
+            wall = (now - self._anchor) / t0
+            if by_odom:
+                n = prev + 1 if abs(prev + 1 - wall) <= 1.0 else int(round(wall))
+            elif self._last_by_odom and now - self._last_send < (1.0 + 2 * LOCK_TOLERANCE) * t0:
+                n = prev
+            else:
+                n = int(round(wall))
+            n = max(n, prev)
+        self._n = n
+        return n
+
     def tick(self, now: float, *, by_odom: bool = False) -> tuple[float, float]:
         """One command, with the reference point and the status; returns ``(v, w)`` sent (m/s, rad/s)."""
         with self._lock:
             odom = self._odom
             self._odom_fresh = False
-        plan, t0 = self._plan, self.sample_time
+        plan = self._plan
         status: dict[str, Any] = {"plan": self._plan_note}
         age = None if odom is None else now - odom.arrival
         v = w = 0.0
@@ -257,14 +281,10 @@ class TrackingNode:
             status["state"] = "odom_frame"
             status["message"] = f"odometry in frame {odom.frame!r}, expected {self.options.frame_id!r}"
         else:
-            if self._anchor is None:
-                self._anchor = now
             if self._need_reset:
                 self.controller.reset()  # the robot was sent zero: it starts from rest
                 self._need_reset = False
-            n = int(round((now - self._anchor) / t0))
-            if by_odom and not self._last_by_odom:  # (re)locked onto the odometry: its phase is the grid's
-                self._anchor = now - n * t0
+            n = self._sample(now, by_odom)
             cmd = self.controller.step(odom.pose, plan.reference, n)
             v, w = float(cmd.v), float(cmd.w)
             ref = plan.reference.state(n)
