@@ -106,9 +106,10 @@ def _drive(seconds: float) -> dict[str, np.ndarray]:
         with lock:
             v, w = (cmds[-1][1], cmds[-1][2]) if cmds else (0.0, 0.0)
         state = plant.step(state, v, w)
-        odom.write(msgs.Odometry(msgs.Header(msgs.Time.from_ns(time.time_ns()), "odom"), "base_link",
-                                 msgs.PoseWithCovariance(msgs.planar_pose(state[0], state[1], state[2]))))
-        writes.append(time.monotonic())
+        message = msgs.Odometry(msgs.Header(msgs.Time.from_ns(time.time_ns()), "odom"), "base_link",
+                                msgs.PoseWithCovariance(msgs.planar_pose(state[0], state[1], state[2])))
+        writes.append(time.monotonic())  # before write(): Cyclone delivers on loopback inside the call
+        odom.write(message)
         nxt += T0
         time.sleep(max(0.0, nxt - time.monotonic()))
     time.sleep(0.1)
