@@ -322,14 +322,16 @@ class TrackingNode:
         self.status_writer.write(msgs.String(json.dumps(status, separators=(",", ":"))))
 
     def close(self) -> None:
-        """Send the last zero command and a ``stopped`` status; wait (at most :data:`FINAL_ACK_TIMEOUT` s) for
-        the readers to acknowledge them."""
+        """Send the last zero command and a ``stopped`` status; wait (at most :data:`FINAL_ACK_TIMEOUT` s in all)
+        for the readers to acknowledge them."""
         self._publish_cmd(0.0, 0.0)
         self._publish_status({"state": "stopped", "v": 0.0, "w": 0.0, "plan": self._plan_note})
         from cyclonedds.util import duration
 
-        for writer in (self.cmd_writer, self.status_writer):
+        end = time.monotonic() + FINAL_ACK_TIMEOUT
+        for writer in (self.cmd_writer, self.status_writer):  # a reader that died never acknowledges: bounded
+            left = max(0.0, end - time.monotonic())
             try:
-                writer.wait_for_acks(duration(seconds=FINAL_ACK_TIMEOUT))
+                writer.wait_for_acks(duration(seconds=left))
             except Exception:  # noqa: BLE001  (an unacknowledged last message must not hide the exit)
                 pass
