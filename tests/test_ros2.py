@@ -117,6 +117,15 @@ def test_type_and_topic_names_are_rmw_cyclonedds() -> None:
         dds_topic("/a b")
 
 
+@pytest.mark.parametrize("store", [Stores.ROS2_HUMBLE, Stores.ROS2_IRON, Stores.ROS2_KILTED])
+def test_the_definitions_are_the_same_on_other_distributions(store: Stores) -> None:
+    """Every message used has Jazzy's definition on Humble, Iron and Kilted too: one layout serves them all."""
+    other = get_typestore(store)
+    for cls in msgs.MESSAGES:
+        ros = msgs.ROS_TYPES[cls.__idl_typename__]
+        assert other.generate_msgdef(ros) == TYPESTORE.generate_msgdef(ros), ros
+
+
 def test_quaternion_yaw_round_trip() -> None:
     for yaw in np.linspace(-math.pi + 1e-9, math.pi, 17):
         assert msgs.Quaternion.from_yaw(float(yaw)).yaw() == pytest.approx(yaw, abs=1e-12)
@@ -215,6 +224,11 @@ def test_bad_domain_id_or_dds_config_is_one_line_exit_2(capsys: pytest.CaptureFi
                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     assert main(["ros2", "node", "--domain-id", "300"]) == 2
     assert "--domain-id: expected an integer 0..232" in capsys.readouterr().err
+    for args, message in ((["--cmd-timeout", "0"], "--cmd-timeout: expected seconds > 0"),
+                          (["--plan-delay", "nan"], "--plan-delay: expected seconds >= 0"),
+                          (["--scenario", "no-such"], "unknown scenario 'no-such'")):
+        assert main(["ros2", "sim", *args]) == 2
+        assert message in capsys.readouterr().err
     monkeypatch.setenv("ROS_DOMAIN_ID", "seven")
     assert main(["ros2", "sim"]) == 2
     assert "ROS_DOMAIN_ID: expected an integer 0..232, got 'seven'" in capsys.readouterr().err

@@ -128,9 +128,14 @@ def _cmd_node(args: argparse.Namespace) -> int:
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
+    import math
+
     from boundtrack.cli.main import _floats
     from boundtrack.sim.plants import make_plant
 
+    for opt, value, low in (("--cmd-timeout", args.cmd_timeout, 0.0), ("--plan-delay", args.plan_delay, None)):
+        if not math.isfinite(value) or (value <= low if low is not None else value < 0.0):
+            raise ValueError(f"{opt}: expected seconds {'> 0' if low is not None else '>= 0'}, got {value:g}")
     spec, options = load_params(args.params)
     reference = None
     start: tuple[float, ...] = (0.0, 0.0, 0.0)
