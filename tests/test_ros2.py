@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -316,7 +317,8 @@ def start(args: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
     proc = subprocess.Popen([sys.executable, "-m", "boundtrack", *args], env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     assert proc.stderr is not None
-    line = proc.stderr.readline()
+    readable, _, _ = select.select([proc.stderr], [], [], START_TIMEOUT)
+    line = proc.stderr.readline() if readable else f"no output in {START_TIMEOUT} s\n"
     if "ready" not in line:
         proc.kill()
         raise AssertionError(f"boundtrack {' '.join(args)} did not start: {line}{proc.stderr.read()}")
