@@ -23,6 +23,7 @@ boundtrack:
       # track_width: 0.33         #   m
     controller:
       kind: constrained           # the paper's controller; also fixed, kanayama, mpc, pure-pursuit
+      # preset: tuned             # the latest comparison's tuned settings (docs/spec.md); or paper
       kv_min: 0.92                # the gain intervals of Eqs. 23-24
       kw_min: 0.94
       kv_max: 1.0
@@ -33,3 +34,8 @@ boundtrack:
       speed_law: paper
       direction: forward
       observer: 0.0
+      # preview: 0.8              # corner preview, turns at preview * w_max (off by default)
+      goal_tolerance: 0.05        # m: at the plan's end, at rest within this (status arrived) ...
+      restart_tolerance: 0.15     # m: ... until pushed beyond this
+      goal_heading: false         # true: then turn in place to the plan's last heading
+      heading_tolerance: 0.05     # rad
