@@ -464,6 +464,12 @@ def test_node_safety_refusals_timeout_and_sigint(loopback: dict[str, str], tmp_p
         assert max(abs(m.twist.linear.x) for _, m in cmds) <= 0.5
         assert max(abs(m.twist.angular.z) for _, m in cmds) <= 0.45
 
+        robot.pose = (math.nan, 0.0, 0.0)  # a broken pose never makes a command: it ages out like silence
+        rec.wait(state("odom_timeout"), timeout=5)
+        assert rec.statuses()[-1]["odom_rejected"] >= 1
+        robot.pose = (0.0, 0.0, 0.0)
+        rec.wait(state("tracking"), timeout=5)
+
         last_odom = robot.halt()
         rec.wait(state("odom_timeout"), timeout=5)
         zero_at = next(t for t, m in rec.messages("/cmd_vel")

@@ -7,6 +7,6 @@
 * :mod:`~boundtrack.integrations.ros2.node`: :class:`TrackingNode`, ``boundtrack ros2 node``.
 * :mod:`~boundtrack.integrations.ros2.sim`: :class:`SimRobot`, ``boundtrack ros2 sim``.
 
-Importing this package needs nothing; its modules need ``cyclonedds`` (``pip install 'boundtrack[ros2]'``)
-and raise a one-line ``ImportError`` saying so without it. See docs/ros2.md.
+Importing this package (and ``plan``) needs nothing; the other modules need ``cyclonedds``
+(``pip install 'boundtrack[ros2]'``) and raise a one-line ``ImportError`` saying so without it. See docs/ros2.md.
 """

@@ -141,6 +141,8 @@ class TrackingNode:
         self._last_send = -math.inf
         self._last_by_odom = False
         self.ticks = 0
+        #: Odometry messages ignored because their pose is not finite.
+        self.odom_rejected = 0
         o = options
         self.bus = Bus(domain_id)
         self._cmd_type = msgs.TwistStamped if o.cmd_vel_stamped else msgs.Twist
@@ -159,6 +161,10 @@ class TrackingNode:
         now = self.clock()
         p = m.pose.pose
         pose = (float(p.position.x), float(p.position.y), float(p.orientation.yaw()))
+        if not all(math.isfinite(c) for c in pose):  # never a command from it: counted, and it ages out
+            with self._lock:
+                self.odom_rejected += 1
+            return
         with self._lock:
             prev = self._odom
             if prev is not None:
@@ -301,6 +307,8 @@ class TrackingNode:
         self._last_send, self._last_by_odom = now, by_odom
         self.ticks += 1
         # latency: odometry arrival -> command written, s (only for a command the odometry triggered)
+        if self.odom_rejected:
+            status["odom_rejected"] = self.odom_rejected
         status.update(v=v, w=w, odom_age=age,
                       latency=sent - odom.arrival if (odom is not None and by_odom) else None)
         self._publish_status(status)
