@@ -52,9 +52,12 @@ def measure(seconds: float = SECONDS) -> dict[str, np.ndarray]:
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         try:
             assert node.stderr is not None
-            line = node.stderr.readline()
-            if "ready" not in line:
-                raise RuntimeError(f"the node did not start: {line}")
+            said = ""
+            while "ready" not in said:  # a first run may say first that it compiles the solver
+                line = node.stderr.readline()
+                if not line:
+                    raise RuntimeError(f"the node did not start: {said}")
+                said += line
             return _drive(seconds)
         finally:
             node.send_signal(signal.SIGTERM)

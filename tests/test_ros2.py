@@ -313,15 +313,18 @@ def loopback(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
 
 
 def start(args: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
-    """``boundtrack ARGS`` as a child process, returned once it says it is ready (its first stderr line)."""
+    """``boundtrack ARGS`` as a child process, returned once it says it is ready (on stderr)."""
     proc = subprocess.Popen([sys.executable, "-m", "boundtrack", *args], env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     assert proc.stderr is not None
-    readable, _, _ = select.select([proc.stderr], [], [], START_TIMEOUT)
-    line = proc.stderr.readline() if readable else f"no output in {START_TIMEOUT} s\n"
-    if "ready" not in line:
-        proc.kill()
-        raise AssertionError(f"boundtrack {' '.join(args)} did not start: {line}{proc.stderr.read()}")
+    end, said = time.monotonic() + START_TIMEOUT, ""
+    while "ready" not in said:  # a first run on a machine may say first that it compiles the solver
+        readable, _, _ = select.select([proc.stderr], [], [], max(0.0, end - time.monotonic()))
+        line = proc.stderr.readline() if readable else ""
+        if not line:
+            proc.kill()
+            raise AssertionError(f"boundtrack {' '.join(args)} did not start: {said}{proc.stderr.read()}")
+        said += line
     return proc
 
 

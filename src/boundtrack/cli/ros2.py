@@ -109,8 +109,12 @@ def _domain(args: argparse.Namespace) -> int:
 def _cmd_node(args: argparse.Namespace) -> int:
     spec, options = load_params(args.params)
     domain = _domain(args)
+    from boundtrack.cli.firstrun import prepare_solver
     from boundtrack.integrations.ros2.node import TrackingNode
+    from boundtrack.spec.models import ConstrainedSpec
 
+    if isinstance(spec.controller, ConstrainedSpec) and spec.controller.method == "exact":
+        prepare_solver()  # compiled once per machine (the user is told), before the node is ready
     controller = spec.build_controller()
     node = TrackingNode(controller, spec.limits.path_limits(), spec.sample_time, options, domain_id=domain)
     cmd = "TwistStamped" if options.cmd_vel_stamped else "Twist"
