@@ -157,6 +157,11 @@ def test_an_unstamped_plan_is_timed_within_the_limits() -> None:
     plan = reference_from_plan(_path([(0, 0), (1, 0), (2, 0.5), (3, 0.5)]), "odom", 0.1, limits)
     assert not plan.timed and plan.exceeds is None
     assert plan.reference.first_violation(limits) is None
+    assert plan.deviation is not None and plan.deviation <= 0.05  # the default corner_tolerance
+    square = _path([(0, 0), (2, 0), (2, 2), (0, 2), (0, 0)])
+    stop = reference_from_plan(square, "odom", 0.1, limits, corners="stop", corner_tolerance=0.01, start_heading=1.0)
+    assert stop.deviation is not None and stop.deviation <= 0.01
+    assert stop.reference.first_violation(limits) is None
 
 
 @pytest.mark.parametrize("path, message", [
@@ -209,6 +214,7 @@ def test_the_example_parameter_file_is_every_default(tmp_path: Path, capsys: pyt
     ("boundtrack:\n  ros__parameters:\n    odom_timout: 1\n", "odom_timout: not a parameter of the node"),
     ("boundtrack:\n  ros__parameters:\n    odom_timeout: 0\n", "odom_timeout"),
     ("boundtrack:\n  ros__parameters:\n    cmd_vel_topic: 'a b'\n", "cmd_vel_topic"),
+    ("boundtrack:\n  ros__parameters:\n    corners: round\n", "corners: expected blend or stop"),
     ("other_node:\n  ros__parameters: {}\n", "expected 'boundtrack:'"),
     ("boundtrack: [\n", "malformed YAML"),
 ])

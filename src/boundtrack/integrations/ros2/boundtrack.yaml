@@ -9,6 +9,8 @@ boundtrack:
     cmd_vel_stamped: false        # true: geometry_msgs/msg/TwistStamped (Nav2 on Jazzy), else Twist
     frame_id: odom                # the frame of /odom's pose and of every /plan (no tf here)
     base_frame_id: base_link      # the frame of a TwistStamped command
+    corners: blend                # a plan without stamps: corners blended (or stop: stop and turn in place)
+    corner_tolerance: 0.05        # m: ... within this of its poses (docs/paths.md)
     odom_topic: /odom             # nav_msgs/msg/Odometry in
     plan_topic: /plan             # nav_msgs/msg/Path in (Nav2's planner topic)
     cmd_vel_topic: /cmd_vel       # geometry_msgs/msg/Twist (or TwistStamped) out

@@ -32,6 +32,7 @@ from typing import Any
 
 from boundtrack.control.base import Controller
 from boundtrack.core.params import PathLimits, check_positive
+from boundtrack.core.path import CORNER_TOLERANCE
 from boundtrack.integrations.ros2 import msgs
 from boundtrack.integrations.ros2.dds import Bus, dds_topic
 from boundtrack.integrations.ros2.plan import Plan, PlanRefused, reference_from_plan
@@ -52,6 +53,8 @@ class NodeOptions:
     ``cmd_vel_stamped``: publish ``TwistStamped`` (Nav2 on Jazzy) instead of ``Twist``.
     ``frame_id``: the frame of the odometry's pose and of every plan (REP 105's ``odom``).
     ``base_frame_id``: the frame of a ``TwistStamped`` command (the robot's).
+    ``corners``, ``corner_tolerance`` (m): how a plan without stamps is timed, as a ``path`` reference
+    (:func:`boundtrack.core.path.from_path`: corners blended within the tolerance, or stop and turn in place).
     ``*_topic``: the ROS 2 topic names.
     """
 
@@ -59,6 +62,8 @@ class NodeOptions:
     cmd_vel_stamped: bool = False
     frame_id: str = "odom"
     base_frame_id: str = "base_link"
+    corners: str = "blend"
+    corner_tolerance: float = CORNER_TOLERANCE
     odom_topic: str = "/odom"
     plan_topic: str = "/plan"
     cmd_vel_topic: str = "/cmd_vel"
@@ -69,6 +74,11 @@ class NodeOptions:
         if isinstance(self.odom_timeout, bool) or not isinstance(self.odom_timeout, (int, float)):
             raise ValueError(f"odom_timeout: expected seconds > 0, got {self.odom_timeout!r}")
         check_positive("odom_timeout", float(self.odom_timeout))
+        if self.corners not in ("blend", "stop"):
+            raise ValueError(f"corners: expected blend or stop, got {self.corners!r}")
+        if isinstance(self.corner_tolerance, bool) or not isinstance(self.corner_tolerance, (int, float)):
+            raise ValueError(f"corner_tolerance: expected metres > 0, got {self.corner_tolerance!r}")
+        check_positive("corner_tolerance", float(self.corner_tolerance))
         if not isinstance(self.cmd_vel_stamped, bool):
             raise ValueError(f"cmd_vel_stamped: expected true or false, got {self.cmd_vel_stamped!r}")
         for f in fields(self):
@@ -232,14 +242,18 @@ class TrackingNode:
             raw, self._raw_plan = self._raw_plan, None
         if raw is None:
             return
+        odom, o = self._odom, self.options
         try:
-            plan = reference_from_plan(raw, self.options.frame_id, self.sample_time, self.limits)
+            plan = reference_from_plan(raw, o.frame_id, self.sample_time, self.limits, corners=o.corners,
+                                       corner_tolerance=float(o.corner_tolerance),
+                                       start_heading=None if odom is None else odom.pose[2])
         except PlanRefused as exc:
             self._plan, self._plan_note = None, f"refused: {exc}"
             self._publish_status({"state": "plan_refused", "plan": self._plan_note, "v": 0.0, "w": 0.0})
             return
         self._plan, self._anchor, self._n, self._need_reset = plan, None, None, True
-        kind = "timed by its stamps" if plan.timed else "a path, timed within the limits"
+        kind = "timed by its stamps" if plan.timed else (
+            f"a path, timed within the limits, within {plan.deviation:.3f} m of its poses")
         note = f"accepted: {plan.poses} poses, {len(plan.reference)} samples, {kind}"
         if plan.exceeds is not None:
             note += f"; asks more than the limits ({plan.exceeds}): tracked with bounded commands"

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from boundtrack.core.params import PathLimits
-from boundtrack.core.path import from_path
+from boundtrack.core.path import CORNER_TOLERANCE, TimedPath, from_path
 from boundtrack.core.reference import LimitViolation, Reference, from_samples
 
 
@@ -35,6 +35,8 @@ class Plan:
     timed: bool
     poses: int
     exceeds: LimitViolation | None
+    #: A geometric plan's largest distance from the polyline of its poses, m (None for a timed plan).
+    deviation: float | None = None
 
 
 def plan_arrays(path: object) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
@@ -47,11 +49,14 @@ def plan_arrays(path: object) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[
     return stamps, xy, quat, [p.header.frame_id for p in poses]
 
 
-def reference_from_plan(path: object, frame_id: str, sample_time: float, limits: PathLimits) -> Plan:
+def reference_from_plan(path: object, frame_id: str, sample_time: float, limits: PathLimits, *,
+                        corners: str = "blend", corner_tolerance: float = CORNER_TOLERANCE,
+                        start_heading: float | None = None) -> Plan:
     """The reference of a ``nav_msgs/Path`` message at T0 = ``sample_time`` s (module docstring).
 
     ``frame_id``: the frame the plan must be in (the odometry's); a pose may leave its own frame empty.
-    Raises :class:`PlanRefused`.
+    ``corners``, ``corner_tolerance`` (m), ``start_heading`` (rad, the robot's): how a geometric plan is timed
+    (:func:`boundtrack.core.path.from_path`). Raises :class:`PlanRefused`.
     """
     frame = path.header.frame_id  # type: ignore[attr-defined]
     if frame != frame_id:
@@ -70,8 +75,9 @@ def reference_from_plan(path: object, frame_id: str, sample_time: float, limits:
     dt = np.diff(stamps)
     try:
         if np.all(dt == 0):
-            ref = from_path(xy, sample_time, limits)
-            return Plan(ref, False, xy.shape[0], None)
+            timed: TimedPath = from_path(xy, sample_time, limits, corners=corners, corner_tolerance=corner_tolerance,
+                                         start_heading=start_heading)
+            return Plan(timed, False, xy.shape[0], None, timed.deviation)
         if np.all(dt > 0):
             same = bool(np.all(quat == quat[0]))
             ref = from_samples((stamps - stamps[0]) * 1e-9, xy, sample_time, theta=None if same else yaw)
