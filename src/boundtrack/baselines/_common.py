@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from boundtrack.control.base import Command, Pose, Status, check_pose, check_reference  # noqa: F401  (re-exported)
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
@@ -65,3 +67,65 @@ def enforce(v: float, w: float, limits: Limits | None, mode: str) -> Command:
     vc = min(max(v, -limits.v_max), limits.v_max)
     wc = min(max(w, -limits.w_max), limits.w_max)
     return Command(vc, wc, v, w, NAN, NAN, Status.CLIPPED)
+
+
+class PathLength:
+    """Cumulative path length of a reference's samples, cached for the last reference seen (m).
+
+    ``between(n0, n1)``: the path length from sample n0 to n1, the last step extended past the end (as
+    :meth:`Reference.point` extrapolates). ``to_end(n)``: from sample n to the last one (0 past it).
+    """
+
+    def __init__(self) -> None:
+        self._ref: Reference | None = None
+        self._cum = np.zeros(1)
+
+    def cum(self, reference: Reference) -> np.ndarray:
+        """The cumulative length (N,) m of ``reference`` (computed once per reference)."""
+        if self._ref is not reference:
+            steps = np.hypot(*np.diff(reference.xy, axis=0).T)
+            self._cum = np.concatenate(([0.0], np.cumsum(steps)))
+            self._ref = reference
+        return self._cum
+
+    def at(self, reference: Reference, k: int) -> float:
+        """Length from sample 0 to sample ``k`` (m), extrapolated past the end by the last step."""
+        cum = self.cum(reference)
+        last = cum.size - 1
+        if k <= last:
+            return float(cum[k])
+        step = float(cum[-1] - cum[-2]) if last >= 1 else 0.0
+        return float(cum[-1]) + (k - last) * step
+
+    def between(self, reference: Reference, n0: int, n1: int) -> float:
+        """Reference path length from sample n0 to n1 (m)."""
+        return self.at(reference, n1) - self.at(reference, n0)
+
+    def to_end(self, reference: Reference, n: int) -> float:
+        """Path length left from sample ``n`` to the reference's last sample (m, >= 0)."""
+        cum = self.cum(reference)
+        return max(0.0, float(cum[-1]) - self.at(reference, n))
+
+
+def carrot_index(reference: Reference, n: int, x: float, y: float, distance: float, span: int) -> int:
+    """The first sample ``m`` in ``n .. n + span`` whose point is at least ``distance`` m from ``(x, y)``
+    (Nav2's look-ahead point on the pruned path: the path starts at the timed point pd(n)); the last of those
+    samples when none is that far. Past the reference's end the points are extrapolated.
+    """
+    last = len(reference) - 1
+    stop = n + max(1, span)
+    d2 = distance * distance
+    m = n
+    while m < stop:
+        px, py = reference.point(m) if m > last else (reference.xy[m, 0], reference.xy[m, 1])
+        if (px - x) ** 2 + (py - y) ** 2 >= d2:
+            return m
+        m += 1
+    return stop
+
+
+def timed_speed(v_ref: float, along: float, gain: float, v_max: float) -> float:
+    """The forward speed that keeps up with a timed reference: ``clip(v_r + gain e_x, 0, v_max)`` (m/s), with
+    ``e_x`` (m) the reference point ahead of the robot along its heading. A path follower's "desired speed"
+    (Nav2's ``max_linear_vel`` / ``v_linear_max``) replaced by what the timed reference asks [choice]."""
+    return min(max(v_ref + gain * along, 0.0), v_max)

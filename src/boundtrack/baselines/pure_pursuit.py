@@ -5,9 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
-from boundtrack.baselines._common import check_limit_mode, check_pose, check_reference, enforce
+from boundtrack.baselines._common import PathLength, check_limit_mode, check_pose, check_reference, enforce
 from boundtrack.control.base import Command, Pose
 from boundtrack.core.params import Limits, check_finite, check_positive
 from boundtrack.core.reference import Reference
@@ -76,28 +74,15 @@ class PurePursuitController:
         self.limit_mode = check_limit_mode(limit_mode)
         self.name = name
         self.lookahead = max(1, int(round(params.lookahead_time / self.sample_time)))
-        self._ref: Reference | None = None
-        self._cum: np.ndarray | None = None
+        self._length = PathLength()
 
     def reset(self) -> None:
         """Forget the cached path length of the last reference."""
-        self._ref = None
-        self._cum = None
+        self._length = PathLength()
 
     def _path_length(self, reference: Reference, n0: int, n1: int) -> float:
         """Reference path length from sample n0 to n1 (m), the last step extended past the end."""
-        if self._ref is not reference or self._cum is None:
-            steps = np.hypot(*np.diff(reference.xy, axis=0).T)
-            self._cum = np.concatenate(([0.0], np.cumsum(steps)))
-            self._ref = reference
-        cum = self._cum
-        last = cum.size - 1
-        step = float(cum[-1] - cum[-2])
-
-        def at(k: int) -> float:
-            return float(cum[k]) if k <= last else float(cum[-1]) + (k - last) * step
-
-        return at(n1) - at(n0)
+        return self._length.between(reference, n0, n1)
 
     def law(self, pose: Pose, reference: Reference, n: int) -> tuple[float, float]:
         """The unconstrained pure-pursuit command ``(v m/s, w rad/s)`` at sample n."""

@@ -38,6 +38,67 @@ def reach_bound(t: np.ndarray, ref_xy: np.ndarray, start_xy: tuple[float, float]
     return None if ok.size == 0 else float(tt[ok[0]])
 
 
+#: |W| below this (rad/s) has no sign for the heading-oscillation count (a robot driving straight).
+W_SIGN_DEADBAND = 1e-3
+
+
+def cross_track(x: np.ndarray, y: np.ndarray, path_xy: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """Distance (m) of each point ``(x[i], y[i])`` (shape (N,)) to the polyline ``path_xy`` (M, 2): the lateral
+    (cross-track) error, whatever the timing. Computed in chunks of ``chunk`` points (N x M segments)."""
+    a = path_xy[:-1]
+    d = np.diff(path_xy, axis=0)
+    if d.shape[0] == 0:
+        return np.hypot(x - path_xy[0, 0], y - path_xy[0, 1])
+    dd = np.einsum("ij,ij->i", d, d)
+    dd = np.where(dd > 0.0, dd, 1.0)
+    out = np.empty(x.shape[0])
+    for i in range(0, x.shape[0], chunk):
+        px, py = x[i:i + chunk, None], y[i:i + chunk, None]
+        t = np.clip(((px - a[:, 0]) * d[:, 0] + (py - a[:, 1]) * d[:, 1]) / dd, 0.0, 1.0)
+        out[i:i + chunk] = np.hypot(px - a[:, 0] - t * d[:, 0], py - a[:, 1] - t * d[:, 1]).min(axis=1)
+    return out
+
+
+def sign_changes(w: np.ndarray, deadband: float = W_SIGN_DEADBAND) -> int:
+    """How many times ``w`` changes sign, values within ``deadband`` of 0 skipped."""
+    sg = np.sign(w[np.abs(w) > deadband])
+    return int(np.count_nonzero(sg[1:] != sg[:-1])) if sg.size > 1 else 0
+
+
+def path_following(t: np.ndarray, x: np.ndarray, y: np.ndarray, v: np.ndarray, w: np.ndarray,
+                   path_xy: np.ndarray, sample_time: float, threshold: float) -> dict[str, Any]:
+    """The path-following figures of a run, as published comparisons of path followers report them.
+
+    From the logged arrays (shape (N,): time s, robot position m, sent commands m/s and rad/s) and the
+    reference's path ``path_xy`` (M, 2) m:
+
+    * ``lateral_rmse`` (m): RMS of the cross-track error (:func:`cross_track`: distance to the path, not to
+      the timed point);
+    * ``w_sign_changes_per_min``: heading oscillation, sign changes of W (:func:`sign_changes`) per minute;
+    * ``control_effort`` (m^2/s^3 + rad^2/s^3): ``sum_n (dV_n^2 + dW_n^2) / T0``, the integral of the squared
+      accelerations (``dV_0`` from rest);
+    * ``max_jerk`` (m/s^3): the largest ``|V(n) - 2 V(n-1) + V(n-2)| / T0^2`` (from rest);
+    * ``time_to_end`` (s): the first time in the run's second half at which the robot is within ``threshold``
+      m of the path's last point; None if it never is.
+    """
+    lat = cross_track(x, y, path_xy)
+    minutes = (float(t[-1] - t[0]) + sample_time) / 60.0
+    vv = np.concatenate(([0.0, 0.0], v))
+    ww = np.concatenate(([0.0], w))
+    dv, dw = np.diff(vv[1:]), np.diff(ww)
+    jerk = np.abs(vv[2:] - 2.0 * vv[1:-1] + vv[:-2]) / sample_time ** 2
+    near = np.hypot(x - path_xy[-1, 0], y - path_xy[-1, 1]) <= threshold
+    near[: x.size // 2] = False
+    hit = np.flatnonzero(near)
+    return {
+        "lateral_rmse": float(np.sqrt(np.mean(lat ** 2))),
+        "w_sign_changes_per_min": sign_changes(w) / minutes,
+        "control_effort": float(np.sum(dv ** 2 + dw ** 2) / sample_time),
+        "max_jerk": float(np.max(jerk)),
+        "time_to_end": None if hit.size == 0 else float(t[hit[0]] - t[0]),
+    }
+
+
 def summarize(
     run: RunResult, *, v_max: float | None = None, w_max: float | None = None, threshold: float = 0.05,
     steady_after: float | None = None,
@@ -107,6 +168,7 @@ def summarize(
         "error_after_convergence_max": float(np.max(err[steady])),
         "error_after_convergence_mean": float(np.mean(err[steady])),
         "status_counts": {s: int(counts.get(s, 0)) for s in Status.ALL if counts.get(s, 0)},
+        **path_following(t, run["x"], run["y"], v, w, np.column_stack((run["x_ref"], run["y_ref"])), t0, threshold),
         "solve_time_us_median": float(np.median(solve)),
         "solve_time_us_p99": float(np.percentile(solve, 99)),
         "solve_time_us_max": float(np.max(solve)),

@@ -19,9 +19,13 @@ from typing import Annotated, Any, ClassVar, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from boundtrack.baselines.graceful import GracefulController, GracefulParams
 from boundtrack.baselines.kanayama import KanayamaController, KanayamaGains
 from boundtrack.baselines.mpc import MPCController, MPCParams
+from boundtrack.baselines.mppi import MPPIController, MPPIParams
+from boundtrack.baselines.nmpc import NMPCController, NMPCParams
 from boundtrack.baselines.pure_pursuit import PurePursuitController, PurePursuitParams
+from boundtrack.baselines.rpp import RPPController, RPPParams
 from boundtrack.baselines.smoother import VelocitySmoother
 from boundtrack.control import ConstrainedController, FixedGainController
 from boundtrack.control.arrival import GOAL_TOLERANCE, HEADING_TOLERANCE, RESTART_TOLERANCE
@@ -453,8 +457,155 @@ class PurePursuitSpec(Kind):
         return _smoothed(ctl, self.smoother, limits, robot)
 
 
+_NM, _MI, _RP, _GR = NMPCParams(), MPPIParams(), RPPParams(), GracefulParams()
+PositiveInt = Annotated[int, Field(ge=1)]
+
+
+class NMPCSpec(Kind):
+    """Nonlinear MPC on the exact unicycle, cost the IAE's integrand (a smoothed |e|) plus small weights on the
+    command's change, every limit of ``[limits]`` a hard constraint (CasADi / IPOPT, extra ``optimal``)."""
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["nmpc"] = "nmpc"
+    horizon: PositiveInt = _NM.horizon
+    smoothing: Positive = _NM.smoothing
+    r_v: NonNegative = _NM.r_v
+    r_w: NonNegative = _NM.r_w
+    max_iter: PositiveInt = _NM.max_iter
+    tol: Positive = _NM.tol
+
+    def build(self, limits: Limits, sample_time: float, name: str = "nmpc", *,
+              robot: PathLimits | None = None) -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the robot limits it holds."""
+        return NMPCController(limits, sample_time, params=NMPCParams(**self.model_dump(exclude={"kind"})),
+                              name=name, robot=robot)
+
+
+class MPPISpec(Kind):
+    """MPPI as in Nav2's ``nav2_mppi_controller`` (sampled sequences, critics, softmax, Savitzky-Golay, clip
+    after the optimisation), Nav2's defaults; ``seed`` seeds its noise; ``smoother``: then the velocity
+    smoother (as :class:`FixedSpec`)."""
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["mppi"] = "mppi"
+    batch_size: PositiveInt = _MI.batch_size
+    time_steps: Annotated[int, Field(ge=2)] = _MI.time_steps
+    model_dt: Positive = _MI.model_dt
+    iteration_count: PositiveInt = _MI.iteration_count
+    temperature: Positive = _MI.temperature
+    gamma: NonNegative = _MI.gamma
+    vx_std: Positive = _MI.vx_std
+    wz_std: Positive = _MI.wz_std
+    ax_max: Positive = _MI.ax_max
+    az_max: Positive = _MI.az_max
+    reverse: bool = _MI.reverse
+    regenerate_noises: bool = _MI.regenerate_noises
+    constraint_weight: NonNegative = _MI.constraint_weight
+    goal_weight: NonNegative = _MI.goal_weight
+    goal_threshold: Positive = _MI.goal_threshold
+    path_align_weight: NonNegative = _MI.path_align_weight
+    path_follow_weight: NonNegative = _MI.path_follow_weight
+    follow_offset: PositiveInt = _MI.follow_offset
+    prefer_forward_weight: NonNegative = _MI.prefer_forward_weight
+    tracking_weight: NonNegative = _MI.tracking_weight
+    point_step: PositiveInt = _MI.point_step
+    seed: Annotated[int, Field(ge=0)] = _MI.seed
+    smoother: bool = False
+
+    def build(self, limits: Limits, sample_time: float, name: str = "mppi", *,
+              robot: PathLimits | None = None) -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: its accelerations and the limits
+        of its smoother."""
+        params = MPPIParams(**self.model_dump(exclude={"kind", "smoother"}))
+        ctl = MPPIController(limits, sample_time, params=params, name=name, robot=robot)
+        return _smoothed(ctl, self.smoother, limits, robot)
+
+
+class RPPSpec(Kind):
+    """Regulated Pure Pursuit as in Nav2 (velocity-scaled look-ahead, curvature and approach regulation, rotate
+    to heading; ``dynamic_window``: its acceleration-limited variant), on the timed reference; ``smoother``:
+    then the velocity smoother (as :class:`FixedSpec`)."""
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["rpp"] = "rpp"
+    lookahead_dist: Positive = _RP.lookahead_dist
+    min_lookahead_dist: Positive = _RP.min_lookahead_dist
+    max_lookahead_dist: Positive = _RP.max_lookahead_dist
+    lookahead_time: Positive = _RP.lookahead_time
+    velocity_scaled: bool = _RP.velocity_scaled
+    min_radius: Positive = _RP.min_radius
+    min_speed: NonNegative = _RP.min_speed
+    approach_dist: Positive = _RP.approach_dist
+    min_approach_speed: NonNegative = _RP.min_approach_speed
+    rotate_to_heading: bool = _RP.rotate_to_heading
+    rotate_min_angle: Positive = _RP.rotate_min_angle
+    rotate_speed: Positive = _RP.rotate_speed
+    max_linear_accel: Positive = _RP.max_linear_accel
+    max_angular_accel: Positive = _RP.max_angular_accel
+    dynamic_window: bool = _RP.dynamic_window
+    speed_gain: NonNegative = _RP.speed_gain
+    smoother: bool = False
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RPPSpec:
+        self.params()  # raises ValueError naming the inverted look-ahead bound
+        return self
+
+    def params(self) -> RPPParams:
+        """The numeric :class:`~boundtrack.baselines.rpp.RPPParams`."""
+        return RPPParams(**self.model_dump(exclude={"kind", "smoother"}))
+
+    def build(self, limits: Limits, sample_time: float, name: str = "rpp", *,
+              robot: PathLimits | None = None) -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: its accelerations and the limits
+        of its smoother."""
+        ctl = RPPController(limits, sample_time, params=self.params(), name=name, robot=robot)
+        return _smoothed(ctl, self.smoother, limits, robot)
+
+
+class GracefulSpec(Kind):
+    """Nav2's Graceful controller (Park & Kuipers 2011 smooth control law, speed
+    ``v_max / (1 + beta |kappa|^lambda_)``, its explicit limit rule) on the timed reference; ``smoother``: then
+    the velocity smoother (as :class:`FixedSpec`)."""
+
+    axis: ClassVar[str] = "controller"
+    kind: Literal["graceful"] = "graceful"
+    k_phi: Positive = _GR.k_phi
+    k_delta: Positive = _GR.k_delta
+    beta: NonNegative = _GR.beta
+    lambda_: Positive = _GR.lambda_
+    v_linear_min: NonNegative = _GR.v_linear_min
+    slowdown_radius: Positive = _GR.slowdown_radius
+    deceleration_max: Positive = _GR.deceleration_max
+    min_lookahead: Positive = _GR.min_lookahead
+    max_lookahead: Positive = _GR.max_lookahead
+    initial_rotation: bool = _GR.initial_rotation
+    initial_rotation_tolerance: Positive = _GR.initial_rotation_tolerance
+    rotation_scaling_factor: Positive = _GR.rotation_scaling_factor
+    v_angular_min_in_place: NonNegative = _GR.v_angular_min_in_place
+    speed_gain: NonNegative = _GR.speed_gain
+    smoother: bool = False
+
+    @model_validator(mode="after")
+    def _ordered(self) -> GracefulSpec:
+        self.params()  # raises ValueError naming the inverted look-ahead bound
+        return self
+
+    def params(self) -> GracefulParams:
+        """The numeric :class:`~boundtrack.baselines.graceful.GracefulParams`."""
+        return GracefulParams(**self.model_dump(exclude={"kind", "smoother"}))
+
+    def build(self, limits: Limits, sample_time: float, name: str = "graceful", *,
+              robot: PathLimits | None = None) -> Controller:
+        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the limits of its smoother."""
+        ctl = GracefulController(limits, sample_time, params=self.params(), name=name)
+        return _smoothed(ctl, self.smoother, limits, robot)
+
+
 ControllerSpec = Annotated[
-    ConstrainedSpec | FixedSpec | KanayamaSpec | MPCSpec | PurePursuitSpec, Field(discriminator="kind")
+    ConstrainedSpec | FixedSpec | KanayamaSpec | MPCSpec | PurePursuitSpec | NMPCSpec | MPPISpec | RPPSpec
+    | GracefulSpec,
+    Field(discriminator="kind"),
 ]
 
 
@@ -683,7 +834,8 @@ class RunSpec(Model):
 AXES: dict[str, tuple[type[Kind], ...]] = {
     "reference": (SegmentsReference, SquareReference, FigureEightReference, CsvReference, PathReference,
                   BagReference, RandomReference),
-    "controller": (ConstrainedSpec, FixedSpec, KanayamaSpec, MPCSpec, PurePursuitSpec),
+    "controller": (ConstrainedSpec, FixedSpec, KanayamaSpec, MPCSpec, PurePursuitSpec, NMPCSpec, MPPISpec, RPPSpec,
+                   GracefulSpec),
     "disturbance": (NoDisturbance, Eq26Disturbance, GaussianDisturbance, SlipDisturbance),
     "plant": (ModelPlantSpec, ActuatorPlantSpec),
 }

@@ -32,6 +32,7 @@ from boundtrack.experiments.compare.catalogue import (
     CONTROLLERS,
     EVAL_SEED,
     HIGHLIGHTS,
+    QUICK_OPTIONS,
     QUICK_SCENARIOS,
     TUNING_SEED,
     Scenario,
@@ -202,11 +203,15 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                           for k, v in SEARCH_SPACES.items()},
         "controllers": {},
     }
+    fixed = {k: dict(v) for k, v in QUICK_OPTIONS.items() if k in settings.controllers} if settings.quick else {}
+    if fixed:
+        tuning["quick_options"] = fixed
     store = TaskStore(Path(out_dir) / "tasks", definition(settings, scenarios, tuning_set, budget), restart=restart)
     ex = executor if executor is not None else Executor()
     throughput: list[Throughput] = []
     try:
-        searched = {name: tuning_tasks(name, tuning_set, budget=budget, seed=settings.tuning_seed)
+        searched = {name: tuning_tasks(name, tuning_set, budget=budget, seed=settings.tuning_seed,
+                                       fixed=fixed.get(name))
                     for name in settings.controllers
                     if name not in settings.tuned and name in SEARCH_SPACES and budget > 1}
         chosen: dict[str, dict[str, Any]] = {}
@@ -222,15 +227,15 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
         params: dict[str, dict[str, Any]] = {}
         for name in settings.controllers:
             if name in settings.tuned:
-                params[name] = dict(settings.tuned[name])
+                params[name] = {**fixed.get(name, {}), **dict(settings.tuned[name])}
                 tuning["controllers"][name] = {"tuned": False, "source": "given", "params": params[name]}
             elif name in chosen:
                 params[name] = dict(chosen[name]["params"])
                 tuning["controllers"][name] = {"tuned": True, "source": "random search", **chosen[name]}
             else:
-                params[name] = {}
+                params[name] = dict(fixed.get(name, {}))
                 why = "paper's values (not tuned)" if name not in SEARCH_SPACES else "defaults (search disabled)"
-                tuning["controllers"][name] = {"tuned": False, "source": why, "params": {}}
+                tuning["controllers"][name] = {"tuned": False, "source": why, "params": params[name]}
 
         first_plant, first_dist = settings.plants[0], settings.disturbances[0]
         combos = [(sc, plant, dist, ctl) for sc in scenarios for plant in settings.plants

@@ -30,9 +30,13 @@ from boundtrack.spec import (
     ConstrainedSpec,
     ControllerSpec,
     FixedSpec,
+    GracefulSpec,
     KanayamaSpec,
     MPCSpec,
+    MPPISpec,
+    NMPCSpec,
     PurePursuitSpec,
+    RPPSpec,
     RunSpec,
     load_spec,
     spec_from_dict,
@@ -82,10 +86,17 @@ LINEUP: dict[str, ControllerSpec] = {
     "kanayama-clip": KanayamaSpec(limit_mode="clip"),
     "kanayama-scale": KanayamaSpec(limit_mode="scale"),
     "mpc": MPCSpec(),
+    "nmpc": NMPCSpec(),
+    "mppi": MPPISpec(),
     "pure-pursuit": PurePursuitSpec(),
+    "rpp": RPPSpec(),
+    "graceful": GracefulSpec(),
     "fixed": FixedSpec(limit_mode="none"),
 }
 CONTROLLERS: tuple[str, ...] = tuple(LINEUP)
+#: What ``--quick`` changes in the costliest controllers, to keep a quick comparison quick (said in
+#: comparison.md and tuning.json): MPPI with 500 sampled sequences instead of Nav2's 2000.
+QUICK_OPTIONS: dict[str, dict[str, Any]] = {"mppi": {"batch_size": 500}}
 
 DESCRIPTIONS: dict[str, str] = {
     "boundtrack-paper": "Eq. 11 with gains chosen each sample by the NLP of Sec. 3.2, the paper's settings",
@@ -95,7 +106,15 @@ DESCRIPTIONS: dict[str, str] = {
     "kanayama-clip": "Kanayama et al. 1990, commands clipped per axis",
     "kanayama-scale": "Kanayama et al. 1990, v and w scaled by one factor (curvature kept)",
     "mpc": "linear tracking-error MPC after Klancar & Skrjanc 2007, limits as hard QP constraints (OSQP)",
+    "nmpc": ("nonlinear MPC on the exact unicycle, cost the IAE's integrand, every limit a hard constraint "
+             "(CasADi / IPOPT, warm-started)"),
+    "mppi": ("MPPI as in Nav2's nav2_mppi_controller (2000 sampled sequences, critics, softmax, Savitzky-Golay, "
+             "clip after the optimisation) with a time-indexed tracking critic"),
     "pure-pursuit": "pure pursuit (Coulter 1992) on the timed reference, v and w scaled to the limits",
+    "rpp": ("Regulated Pure Pursuit as in Nav2 (curvature and approach regulation, rotate to heading, dynamic "
+            "window with robot limits), its speed kept with the timed reference"),
+    "graceful": ("Nav2's Graceful controller (Park & Kuipers 2011 smooth law, curvature-dependent speed, its "
+                 "explicit limit rule), its speed kept with the timed reference"),
     "fixed": "the paper's original fixed-gain law, unclipped (sends what the law says, Sec. 4.4)",
 }
 

@@ -19,6 +19,13 @@ IAE_TOLERANCE = 0.10
 #: baseline's but the MPC's, and the lowest IAE in at least :data:`WINS_TARGET` groups.
 GEOMEAN_BEST_TARGET = 1.20
 WINS_TARGET = 15
+#: The controllers boundtrack's geometric mean of IAE / best need not be below: itself, the paper's settings,
+#: the MPC (a compute-heavy optimiser with a long view) and the NMPC (judged by :data:`NMPC_RATIO_TARGET`).
+EXEMPT: tuple[str, ...] = ("boundtrack", "boundtrack-paper", "mpc", "nmpc")
+#: Tuned boundtrack's IAE over the tuned NMPC's, geometric mean over :data:`TARGET_GROUP`: at most this.
+NMPC_RATIO_TARGET = 1.20
+#: The NMPC's own quality on :data:`TARGET_GROUP`: its geometric mean of IAE / optimum at most this.
+NMPC_QUALITY_TARGET = 1.10
 #: Required ratio of the MPC's median compute per sample to boundtrack's (at most 1/20).
 COMPUTE_RATIO_TARGET = 20.0
 #: The target of tuned boundtrack's geometric mean of IAE / optimum on ``arc`` without disturbance.
@@ -61,7 +68,26 @@ def optimal_summary(rows: Sequence[Mapping[str, Any]], optima: Mapping[tuple[str
     if bt is not None:
         out["target"] = {"controller": "boundtrack", "value": bt, "limit": OPTIMAL_RATIO_TARGET,
                          "met": bt <= OPTIMAL_RATIO_TARGET}
+    nm = out["geomean_ratio_target_group"].get("nmpc")
+    if nm is not None:
+        out["nmpc_quality"] = {"value": nm, "limit": NMPC_QUALITY_TARGET, "met": nm <= NMPC_QUALITY_TARGET}
     return out
+
+
+def nmpc_ratio(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any] | None:
+    """Tuned boundtrack's IAE over the NMPC's, geometric mean over the :data:`TARGET_GROUP` scenarios where both
+    ran without out-of-bound commands; None when there are none. With the NMPC's median compute per sample
+    over boundtrack's is reported elsewhere (``compute``)."""
+    by = {(r["scenario"], r["controller"]): r for r in rows if (r["plant"], r["disturbance"]) == TARGET_GROUP}
+    ratios = [by[(s, "boundtrack")]["iae"] / by[(s, "nmpc")]["iae"] for (s, c) in by
+              if c == "boundtrack" and (s, "nmpc") in by and not by[(s, c)]["violations"]
+              and not by[(s, "nmpc")]["violations"] and by[(s, "nmpc")]["iae"] > 0]
+    g = geomean(ratios)
+    if g is None:
+        return None
+    worst = max(ratios)
+    return {"value": g, "scenarios": len(ratios), "worst": worst, "limit": NMPC_RATIO_TARGET,
+            "met": g <= NMPC_RATIO_TARGET}
 
 
 def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Mapping[str, float]], *,
@@ -71,8 +97,8 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
 
     1. boundtrack sends zero out-of-bound commands in every row;
     2. over the scenario x plant x disturbance groups (IAE / the best zero-violation IAE of the group),
-       boundtrack's geometric mean is <= :data:`GEOMEAN_BEST_TARGET` and below every other controller's but the
-       MPC's, and boundtrack has the lowest IAE in >= :data:`WINS_TARGET` groups (the groups within
+       boundtrack's geometric mean is <= :data:`GEOMEAN_BEST_TARGET` and below every other controller's but
+       those of :data:`EXEMPT`, and boundtrack has the lowest IAE in >= :data:`WINS_TARGET` groups (the groups within
        :data:`IAE_TOLERANCE` of the best are counted too);
     3. the MPC's pooled median compute per sample is >= :data:`COMPUTE_RATIO_TARGET` x boundtrack's;
     4. with ``optima`` (task results of :func:`~boundtrack.experiments.compare.optimum.optimal_task` by group)
@@ -112,7 +138,7 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
     if total:
         geo = {c: float(np.exp(np.mean(np.log(v)))) for c, v in ratio.items()}
         mine = geo.get("boundtrack", math.inf)
-        below = all(mine < g for c, g in geo.items() if c not in ("boundtrack", "mpc", "boundtrack-paper"))
+        below = all(mine < g for c, g in geo.items() if c not in EXEMPT)
         out["iae"] = {"groups": total, "boundtrack_best": best, "boundtrack_within_10pct": within,
                       "met": mine <= GEOMEAN_BEST_TARGET and below and best >= WINS_TARGET,
                       "lost": sorted(lost, key=lambda d: -d["ratio"]), "wins": dict(wins),
@@ -122,6 +148,13 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
         out["compute"] = {"boundtrack_median_us": compute["boundtrack"]["median_us"],
                           "mpc_median_us": compute["mpc"]["median_us"], "ratio": ratio_c,
                           "met": ratio_c >= COMPUTE_RATIO_TARGET}
+    peers = {c: compute[c]["median_us"] / compute["boundtrack"]["median_us"]
+             for c in ("nmpc", "mppi") if c in compute and "boundtrack" in compute}
+    if peers:
+        out["compute_peers"] = peers
+    nr = nmpc_ratio(rows)
+    if nr is not None:
+        out["nmpc"] = nr
     if optima is not None or optimal_missing is not None:
         out["optimal"] = optimal_summary(rows, optima or {}, optimal_missing)
     return out
@@ -146,6 +179,11 @@ def _optimal_verdict(op: Mapping[str, Any]) -> list[str]:
     if t is not None:
         lines.append(f"  - boundtrack's geometric mean of IAE / optimum on {'/'.join(op['target_group'])}: "
                      f"{t['value']:.3g} - target (<= {t['limit']:g}) {'met' if t['met'] else 'NOT met'}.")
+    q = op.get("nmpc_quality")
+    if q is not None:
+        lines.append(f"  - the NMPC's own geometric mean of IAE / optimum on {'/'.join(op['target_group'])}: "
+                     f"{q['value']:.3g} - a peer near the bound is needed for the comparison to mean anything "
+                     f"(<= {q['limit']:g}) {'met' if q['met'] else 'NOT met'}.")
     return lines
 
 
@@ -186,6 +224,32 @@ def _optimal_section(op: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], s
     return lines
 
 
+def _path_section(rows: Sequence[Mapping[str, Any]], ctl: Sequence[str]) -> list[str]:
+    """``## Path following``: per controller, the medians over its rows of the path-following figures
+    (:func:`boundtrack.sim.metrics.path_following`) and how many runs reached the reference's end."""
+    lines = ["", "## Path following (all rows)", "",
+             "Medians over each controller's rows: lateral (cross-track) RMSE to the reference's path, heading "
+             "oscillation (sign changes of W per minute), control effort (sum of squared command changes / T0), "
+             "largest jerk of V; and the runs within the convergence threshold of the path's end in their second "
+             "half (median time of those).", "",
+             "| controller | lateral RMSE (m) | W sign changes / min | control effort | max jerk (m/s^3) | "
+             "reached the end | time to the end (s) |", "|---|---|---|---|---|---|---|"]
+    for c in ctl:
+        rs = [r for r in rows if r["controller"] == c]
+        if not rs:
+            continue
+
+        def med(key: str, rs: Sequence[Mapping[str, Any]] = rs) -> float | None:
+            vals = [float(r[key]) for r in rs if r.get(key) is not None]
+            return float(np.median(vals)) if vals else None
+
+        reached = [r for r in rs if r.get("time_to_end") is not None]
+        lines.append(f"| `{c}` | {_fmt(med('lateral_rmse'), 3)} | {_fmt(med('w_sign_changes_per_min'), 3)} | "
+                     f"{_fmt(med('control_effort'), 3)} | {_fmt(med('max_jerk'), 3)} | {len(reached)} of "
+                     f"{len(rs)} | {_fmt(med('time_to_end') if reached else None, 4)} |")
+    return lines
+
+
 def _fmt(v: Any, digits: int = 4) -> str:
     if v is None:
         return "n/a"
@@ -210,6 +274,9 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
                  f"x {len(settings.disturbances)} disturbances ({', '.join(settings.disturbances)}) x "
                  f"{len(ctl)} controllers = {len(rows)} rows. Tuning budget {tuning['budget']} candidates per "
                  f"baseline{' (quick mode)' if settings.quick else ''}.")
+    for name, opts in tuning.get("quick_options", {}).items():
+        lines.append(f"Quick mode runs `{name}` reduced: "
+                     + ", ".join(f"{k} = {x}" for k, x in opts.items()) + " (not its full setting).")
     for name, twin in skipped:
         lines.append(f"`{name}` is the same work as `{twin}` here (its disturbance / controller is an axis of "
                      f"the comparison), so its rows are those of `{twin}`.")
@@ -232,7 +299,8 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
         lines.append(f"- **IAE**: boundtrack is the best in {iae['boundtrack_best']} of {iae['groups']} "
                      f"scenario x plant x disturbance groups and within 10 % of the best zero-violation controller "
                      f"in {iae['boundtrack_within_10pct']}; geometric mean of IAE / best {gm_text} - target "
-                     f"(<= {GEOMEAN_BEST_TARGET}, below every baseline but the MPC, best in >= {WINS_TARGET}) "
+                     f"(<= {GEOMEAN_BEST_TARGET}, below every baseline but the MPC and the NMPC, best in >= "
+                     f"{WINS_TARGET}) "
                      f"{'met' if iae['met'] else 'NOT met'}.")
         if iae["lost"]:
             by_winner: dict[str, list[str]] = defaultdict(list)
@@ -244,6 +312,15 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
                              f"{'; '.join(where)}.")
         lines.append("  - Groups won (lowest IAE among zero-violation controllers): "
                      + ", ".join(f"`{c}` {n}" for c, n in sorted(iae["wins"].items(), key=lambda x: -x[1])) + ".")
+    nm = verdict.get("nmpc")
+    if nm is not None:
+        lines.append(f"- **Against the NMPC** ({'/'.join(TARGET_GROUP)}): tuned boundtrack's IAE / the NMPC's, "
+                     f"geometric mean over {nm['scenarios']} scenarios {nm['value']:.3g} (worst {nm['worst']:.3g}) "
+                     f"- target (<= {nm['limit']:g}) {'met' if nm['met'] else 'NOT met'}.")
+    peers = verdict.get("compute_peers")
+    if peers:
+        lines.append("- **Compute of the predictive peers**, median per sample over boundtrack's: "
+                     + ", ".join(f"`{c}` {r:.0f}x" for c, r in peers.items()) + ".")
     op = verdict.get("optimal")
     if op is not None:
         lines += _optimal_verdict(op)
@@ -281,6 +358,7 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
                      f"{wins.get(c, 0)} | {sum(r['violations'] for r in rs)} | "
                      f"{sum(r['saturated'] for r in rs)} | {_fmt(compute[c]['median_us'], 3)} | "
                      f"{_fmt(compute[c]['p99_us'], 3)} |")
+    lines += _path_section(rows, ctl)
     if op is not None:
         lines += _optimal_section(op, rows, scenarios, settings)
     for plant in settings.plants:

@@ -23,11 +23,14 @@ SATURATING: frozenset[str] = frozenset({Status.CLIPPED, Status.SCALED, Status.IN
 
 #: Columns the open-loop optimum of the row's group adds (:mod:`~boundtrack.experiments.compare.optimum`).
 OPTIMAL_COLUMNS: tuple[str, ...] = ("iae_optimal", "iae_ratio_optimal", "optimal_status")
+#: The path-following figures of each row (:func:`boundtrack.sim.metrics.path_following`).
+PATH_COLUMNS: tuple[str, ...] = ("lateral_rmse", "w_sign_changes_per_min", "control_effort", "max_jerk",
+                                 "time_to_end")
 #: Columns of comparison.csv, in order (:func:`run_one` fills all but :data:`OPTIMAL_COLUMNS`).
 ROW_COLUMNS: tuple[str, ...] = (
     "scenario", "group", "controller", "plant", "disturbance", "samples", "iae", "error_after_convergence_max",
     "convergence_time", "reach_bound", "convergence_ratio", "cost", "violations", "saturated", "max_abs_v",
-    "max_abs_w", "compute_median_us", "compute_p99_us", *OPTIMAL_COLUMNS,
+    "max_abs_w", *PATH_COLUMNS, "compute_median_us", "compute_p99_us", *OPTIMAL_COLUMNS,
 )
 
 
@@ -48,12 +51,17 @@ def run_spec(scenario: Scenario, controller: str, plant: str, disturbance: str,
     options updated by ``params``), ``plant`` and ``disturbance`` kinds.
 
     A scenario with robot limits (acceleration, wheel speeds) keeps its ``actuator`` plant, around ``plant``;
-    and there the baselines that bound their own commands (``limit_mode`` clip or scale) run with the velocity
-    smoother after them (``smoother = true``), the pipeline people use; the MPC holds the limits in its QP.
+    and there the baselines that bound their own commands (``limit_mode`` clip or scale; MPPI, RPP and Graceful,
+    whose bounds are a clip or a regulation rule) run with the velocity smoother after them (``smoother =
+    true``), the pipeline people use, RPP in its dynamic-window variant (``dynamic_window = true``); the MPC
+    and the NMPC hold the limits in their optimisation.
     """
     ctl = {**LINEUP[controller].model_dump(), **dict(params or {})}
-    if scenario.robot_limits and ctl.get("limit_mode") in ("clip", "scale") and "smoother" in ctl:
+    if scenario.robot_limits and "smoother" in ctl and ctl.get("limit_mode", "regulated") in ("clip", "scale",
+                                                                                              "regulated"):
         ctl["smoother"] = True
+    if scenario.robot_limits and "dynamic_window" in ctl:
+        ctl["dynamic_window"] = True
     plant_spec: dict[str, Any] = {"kind": plant}
     if scenario.spec.plant.kind == "actuator":
         plant_spec = {"kind": "actuator", "base": plant}
@@ -85,7 +93,7 @@ def run_one(scenario: Scenario, controller: str, plant: str, disturbance: str,
         "convergence_time": s["convergence_time"], "reach_bound": s["reach_bound"],
         "convergence_ratio": s["convergence_ratio"], "cost": s["cost"], "violations": s["violations"],
         "saturated": int(np.isin(run["status"], sorted(SATURATING)).sum()),
-        "max_abs_v": s["max_abs_v"], "max_abs_w": s["max_abs_w"],
+        "max_abs_v": s["max_abs_v"], "max_abs_w": s["max_abs_w"], **{k: s[k] for k in PATH_COLUMNS},
         "compute_median_us": s["solve_time_us_median"], "compute_p99_us": s["solve_time_us_p99"],
     }
     return CompareRun(row, np.column_stack((run["x"], run["y"])), run["solve_time_us"], spec)

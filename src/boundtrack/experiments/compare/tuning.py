@@ -39,19 +39,24 @@ class SearchParam:
     high: float = 0.0
     log: bool = True
     choices: tuple[str, ...] = ()
+    integer: bool = False
 
-    def draw(self, rng: np.random.Generator) -> float | str:
-        """One value in ``[low, high]`` from ``rng`` (log-uniform if ``log``, else uniform), or one of
-        ``choices``."""
+    def draw(self, rng: np.random.Generator) -> float | int | str:
+        """One value in ``[low, high]`` from ``rng`` (log-uniform if ``log``, else uniform; rounded to the
+        nearest integer if ``integer``), or one of ``choices``."""
         if self.choices:
             return self.choices[int(rng.integers(len(self.choices)))]
         if self.log:
-            return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
-        return float(rng.uniform(self.low, self.high))
+            x = float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
+        else:
+            x = float(rng.uniform(self.low, self.high))
+        return int(round(x)) if self.integer else x
 
 
 #: The search box of each tuned controller. Candidate 0 is always the controller's default point.
-#: MPC: r_v stays at its default 0.1 (only the weights' ratios matter); horizon fixed at 10 samples (1 s).
+#: MPC: r_v stays at its default 0.1 (only the weights' ratios matter). The horizons of the MPC and the NMPC
+#: are searched (samples: 0.5-4 s at T0 = 0.1 s), so neither is held to a shorter view than boundtrack's
+#: corner preview.
 SEARCH_SPACES: dict[str, tuple[SearchParam, ...]] = {
     "boundtrack": (SearchParam("kv_min", 0.5, 0.97, log=False), SearchParam("kw_min", 0.5, 0.97, log=False),
                    SearchParam("preview", 0.5, 2.0, log=False),
@@ -62,8 +67,19 @@ SEARCH_SPACES: dict[str, tuple[SearchParam, ...]] = {
     "kanayama-clip": (SearchParam("kx", 0.1, 5.0), SearchParam("ky", 0.5, 50.0), SearchParam("kth", 0.3, 20.0)),
     "kanayama-scale": (SearchParam("kx", 0.1, 5.0), SearchParam("ky", 0.5, 50.0), SearchParam("kth", 0.3, 20.0)),
     "mpc": (SearchParam("q_x", 0.1, 100.0), SearchParam("q_y", 0.1, 100.0), SearchParam("q_th", 0.01, 10.0),
-            SearchParam("r_w", 0.001, 1.0)),
+            SearchParam("r_w", 0.001, 1.0), SearchParam("horizon", 5, 40, integer=True)),
+    "nmpc": (SearchParam("horizon", 10, 40, integer=True), SearchParam("smoothing", 0.001, 0.05),
+             SearchParam("r_v", 1e-4, 0.1), SearchParam("r_w", 1e-5, 0.01)),
+    "mppi": (SearchParam("temperature", 0.05, 1.0), SearchParam("vx_std", 0.05, 0.4),
+             SearchParam("wz_std", 0.1, 0.8), SearchParam("tracking_weight", 1.0, 50.0),
+             SearchParam("path_align_weight", 0.0, 20.0, log=False)),
     "pure-pursuit": (SearchParam("lookahead_time", 0.2, 3.0), SearchParam("speed_gain", 0.2, 2.0, log=False)),
+    "rpp": (SearchParam("lookahead_time", 0.3, 3.0), SearchParam("min_lookahead_dist", 0.1, 0.6),
+            SearchParam("max_lookahead_dist", 0.6, 2.0), SearchParam("min_radius", 0.1, 1.5),
+            SearchParam("approach_dist", 0.05, 1.0), SearchParam("speed_gain", 0.2, 3.0)),
+    "graceful": (SearchParam("k_phi", 0.5, 5.0), SearchParam("k_delta", 0.3, 5.0), SearchParam("beta", 0.01, 2.0),
+                 SearchParam("lambda_", 1.0, 3.0, log=False), SearchParam("max_lookahead", 0.3, 2.0),
+                 SearchParam("slowdown_radius", 0.1, 2.0), SearchParam("speed_gain", 0.2, 3.0)),
 }
 
 TUNING_PROCEDURE = (
@@ -92,19 +108,21 @@ def _round4(x: float) -> float:
     return float(f"{x:.4g}")
 
 
-def _rounded(value: float | str) -> float | str:
-    return value if isinstance(value, str) else _round4(value)
+def _rounded(value: float | int | str) -> float | int | str:
+    return value if isinstance(value, (str, int)) else _round4(value)
 
 
-def candidates(controller: str, budget: int, seed: int = TUNING_SEED) -> list[dict[str, float | str]]:
+def candidates(controller: str, budget: int, seed: int = TUNING_SEED,
+               fixed: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
     """Candidate 0 (``{}``: the defaults) and ``budget - 1`` draws from :data:`SEARCH_SPACES` (numbers
-    rounded to 4 significant digits, choices as they are)."""
+    rounded to 4 significant digits, integers and choices as they are); ``fixed`` options are added to every
+    candidate (``--quick``'s :data:`~boundtrack.experiments.compare.catalogue.QUICK_OPTIONS`)."""
     space = SEARCH_SPACES[controller]
     rng = search_rng(controller, seed)
-    out: list[dict[str, float | str]] = [{}]
+    out: list[dict[str, Any]] = [{}]
     for _ in range(max(0, budget - 1)):
         out.append({p.name: _rounded(p.draw(rng)) for p in space})
-    return out
+    return [{**dict(fixed or {}), **c} for c in out]
 
 
 def evaluate(controller: str, scenarios: Sequence[Scenario], plants: Sequence[str],
@@ -125,11 +143,11 @@ def evaluate(controller: str, scenarios: Sequence[Scenario], plants: Sequence[st
 
 
 def tuning_tasks(controller: str, scenarios: Sequence[Scenario], *, budget: int, seed: int = TUNING_SEED,
-                 plants: Sequence[str] = TUNING_PLANTS) -> list[Task]:
+                 plants: Sequence[str] = TUNING_PLANTS, fixed: Mapping[str, Any] | None = None) -> list[Task]:
     """One :class:`~boundtrack.experiments.executor.Task` of :func:`evaluate` per candidate, keyed
-    ``tune-<controller>-<j>``; the candidate is the task's last argument."""
+    ``tune-<controller>-<j>``; the candidate (with the ``fixed`` options) is the task's last argument."""
     return [Task(f"tune-{controller}-{j:03d}", evaluate, (controller, tuple(scenarios), tuple(plants), cand))
-            for j, cand in enumerate(candidates(controller, budget, seed))]
+            for j, cand in enumerate(candidates(controller, budget, seed, fixed))]
 
 
 def choose(cands: Sequence[Mapping[str, Any]], objectives: Sequence[float | None]) -> dict[str, Any]:
