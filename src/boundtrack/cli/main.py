@@ -343,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results)")
     sp.add_argument("--controller", choices=kinds("controller"),
                     help="controller kind (default: constrained, the paper's NLP gains; fixed: the original "
-                         "fixed gains; kanayama, mpc, pure-pursuit: baselines)")
+                         "fixed gains; kanayama, mpc, pure-pursuit, nmpc, mppi, rpp, graceful: baselines)")
     sp.add_argument("--method", choices=METHODS, help="gain solver of the constrained controller (default: exact)")
     sp.add_argument("--heading-lookahead", choices=LOOKAHEADS,
                     help="how Eq. 11's th_ez(n+1) is formed (default: predict; docs/design.md)")

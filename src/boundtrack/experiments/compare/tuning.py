@@ -85,7 +85,8 @@ SEARCH_SPACES: dict[str, tuple[SearchParam, ...]] = {
 TUNING_PROCEDURE = (
     "Random search, per tuned controller: candidate 0 is the controller's default parameters, the others are "
     "drawn from the search box (log-uniform for gains and weights, uniform for kv/kw and speed_gain; values "
-    "rounded to 4 significant digits) by numpy.random.default_rng(SeedSequence([tuning_seed, crc32(name)])), "
+    "rounded to 4 significant digits; horizons rounded to whole samples) by "
+    "numpy.random.default_rng(SeedSequence([tuning_seed, crc32(name)])), "
     "name the controller's name in the line-up. Each candidate runs on every tuning scenario (random "
     "references of a root seed different from the evaluation set's, one of them started 3 m away with the "
     "heading reversed, and a random polygon with sharp corners) on the arc and pioneer plants without "
@@ -95,7 +96,9 @@ TUNING_PROCEDURE = (
     "lowest objective is kept. boundtrack is tuned the same way "
     "over its options (gain intervals, corner preview, speed law paper/projected, direction forward/reverse, "
     "drift observer gain; candidate 0: the paper's settings); controllers without a search space keep their "
-    "defaults ('boundtrack-paper': the paper's controller as published; the unclipped 'fixed': kv = kw = 0.94)."
+    "defaults ('boundtrack-paper': the paper's controller as published; the unclipped 'fixed': kv = kw = 0.94). "
+    "The Nav2 controllers' candidate 0 is Nav2's defaults. With --quick the options of quick_options (MPPI's "
+    "smaller batch) are fixed in every candidate."
 )
 
 
