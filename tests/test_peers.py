@@ -277,3 +277,19 @@ def test_quick_compare_runs_every_controller(tmp_path, capsys):
         assert all(by[c][k] != "" for k in PATH_COLUMNS if k != "time_to_end")
     md = (out / "comparison.md").read_text()
     assert "Quick mode runs `mppi` reduced: batch_size = 500" in md and "## Path following" in md
+
+
+def test_nmpc_does_not_care_whether_the_heading_is_wrapped():
+    # A robot's odometry wraps theta to (-pi, pi]; the plant here does not. Same poses, headings 2 pi apart:
+    # the same commands (the warm start follows the measured heading).
+    pytest.importorskip("casadi")
+    ref = circle()
+    a = NMPCController(PAPER, T0, params=NMPCParams(horizon=10))
+    b = NMPCController(PAPER, T0, params=NMPCParams(horizon=10))
+    plant = make_plant("arc", T0)
+    state = plant.initial((0.2, -0.1, 0.3))
+    for n in range(6):
+        ca = a.step(state, ref, n)
+        cb = b.step((state[0], state[1], state[2] + (2.0 * math.pi if n % 2 else 0.0)), ref, n)
+        assert (cb.v, cb.w) == pytest.approx((ca.v, ca.w), abs=1e-5)
+        state = plant.step(state, ca.v, ca.w)

@@ -227,6 +227,8 @@ class NMPCController:
             args: dict[str, Any] = {}
         else:
             z0 = self._shifted(self._z, 0)
+            # A pose whose heading was wrapped (a robot's odometry) keeps the warm start's headings beside it.
+            z0[2 * h + 2::3] -= 2.0 * math.pi * round((float(z0[2 * h + 2]) - th) / (2.0 * math.pi))
             args = {"lam_x0": self._shifted(self._lam_x, 0), "lam_g0": self._shifted(self._lam_g, self._per)}
         sol = self._solver(x0=z0, p=par, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg, **args)
         status = self._solver.stats().get("return_status", "")

@@ -49,7 +49,7 @@ from boundtrack.experiments.compare.optimum import (
     optimal_missing,
     optimal_task,
 )
-from boundtrack.experiments.compare.report import evaluate_targets, render_markdown
+from boundtrack.experiments.compare.report import evaluate_targets, path_summary, render_markdown
 from boundtrack.experiments.compare.runs import DISTURBANCES, ROW_COLUMNS, run_task
 from boundtrack.experiments.compare.tuning import (
     QUICK_TUNING_BUDGET,
@@ -64,7 +64,7 @@ from boundtrack.experiments.compare.tuning import (
 from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
-from boundtrack.report import compare_sections, write_html_report
+from boundtrack.report import Section, Table, compare_sections, write_html_report
 from boundtrack.sim.plants import PLANTS
 from boundtrack.spec import spec_to_json
 
@@ -294,8 +294,11 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     if settings.figures:
         with staged_dir(out / "figures") as tmp:
             _write_figures(tmp, rows, scenarios, paths, compute, settings)
-    write_html_report(out / "report.html", "boundtrack compare",
-                      compare_sections(out, rows, verdict, compute, scenarios, paths))
+    sections = compare_sections(out, rows, verdict, compute, scenarios, paths)
+    after_compute = sum(isinstance(v, Mapping) for v in verdict.values()) + 1  # the verdict's, then compute's
+    sections.insert(after_compute, Section("Path following (medians per controller)",
+                                           tables=[Table(path_summary(rows, settings.controllers))]))
+    write_html_report(out / "report.html", "boundtrack compare", sections)
     return CompareOutcome(out, rows, tuning, verdict, throughput, missing)
 
 

@@ -224,16 +224,11 @@ def _optimal_section(op: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], s
     return lines
 
 
-def _path_section(rows: Sequence[Mapping[str, Any]], ctl: Sequence[str]) -> list[str]:
-    """``## Path following``: per controller, the medians over its rows of the path-following figures
-    (:func:`boundtrack.sim.metrics.path_following`) and how many runs reached the reference's end."""
-    lines = ["", "## Path following (all rows)", "",
-             "Medians over each controller's rows: lateral (cross-track) RMSE to the reference's path, heading "
-             "oscillation (sign changes of W per minute), control effort (sum of squared command changes / T0), "
-             "largest jerk of V; and the runs within the convergence threshold of the path's end in their second "
-             "half (median time of those).", "",
-             "| controller | lateral RMSE (m) | W sign changes / min | control effort | max jerk (m/s^3) | "
-             "reached the end | time to the end (s) |", "|---|---|---|---|---|---|---|"]
+def path_summary(rows: Sequence[Mapping[str, Any]], ctl: Sequence[str]) -> list[dict[str, Any]]:
+    """Per controller, the medians over its rows of the path-following figures
+    (:func:`boundtrack.sim.metrics.path_following`), how many runs reached the reference's end and the median
+    time of those; one JSON-ready dict per controller with rows."""
+    out = []
     for c in ctl:
         rs = [r for r in rows if r["controller"] == c]
         if not rs:
@@ -243,10 +238,26 @@ def _path_section(rows: Sequence[Mapping[str, Any]], ctl: Sequence[str]) -> list
             vals = [float(r[key]) for r in rs if r.get(key) is not None]
             return float(np.median(vals)) if vals else None
 
-        reached = [r for r in rs if r.get("time_to_end") is not None]
-        lines.append(f"| `{c}` | {_fmt(med('lateral_rmse'), 3)} | {_fmt(med('w_sign_changes_per_min'), 3)} | "
-                     f"{_fmt(med('control_effort'), 3)} | {_fmt(med('max_jerk'), 3)} | {len(reached)} of "
-                     f"{len(rs)} | {_fmt(med('time_to_end') if reached else None, 4)} |")
+        out.append({"controller": c, "lateral_rmse": med("lateral_rmse"),
+                    "w_sign_changes_per_min": med("w_sign_changes_per_min"), "control_effort": med("control_effort"),
+                    "max_jerk": med("max_jerk"), "reached_end": sum(r.get("time_to_end") is not None for r in rs),
+                    "runs": len(rs), "time_to_end": med("time_to_end")})
+    return out
+
+
+def _path_section(rows: Sequence[Mapping[str, Any]], ctl: Sequence[str]) -> list[str]:
+    """``## Path following``: :func:`path_summary` as a table."""
+    lines = ["", "## Path following (all rows)", "",
+             "Medians over each controller's rows: lateral (cross-track) RMSE to the reference's path, heading "
+             "oscillation (sign changes of W per minute), control effort (sum of squared command changes / T0), "
+             "largest jerk of V; and the runs within the convergence threshold of the path's end in their second "
+             "half (median time of those).", "",
+             "| controller | lateral RMSE (m) | W sign changes / min | control effort | max jerk (m/s^3) | "
+             "reached the end | time to the end (s) |", "|---|---|---|---|---|---|---|"]
+    for d in path_summary(rows, ctl):
+        lines.append(f"| `{d['controller']}` | {_fmt(d['lateral_rmse'], 3)} | {_fmt(d['w_sign_changes_per_min'], 3)} "
+                     f"| {_fmt(d['control_effort'], 3)} | {_fmt(d['max_jerk'], 3)} | {d['reached_end']} of "
+                     f"{d['runs']} | {_fmt(d['time_to_end'], 4)} |")
     return lines
 
 
