@@ -111,7 +111,7 @@ def _build(h: int, t0: float, accel: bool, wheels: bool, half_track: float, max_
     nlp = {"x": ca.vertcat(u, s), "p": p, "f": cost, "g": ca.vertcat(*g)}
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": max_iter,
             "ipopt.tol": tol, "ipopt.acceptable_tol": 1e-4, "ipopt.warm_start_init_point": "yes",
-            "ipopt.mu_init": 1e-3, "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+            "ipopt.mu_init": 1e-5, "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
             "ipopt.bound_relax_factor": 0.0, "expand": True}
     return ca.nlpsol("nmpc", "ipopt", nlp, opts)
 
