@@ -189,19 +189,32 @@ class NMPCController:
         self._lam_g: np.ndarray | None = None
         self.failures = 0
 
-    def _initial(self, pose: tuple[float, float, float], reference: Reference, n: int) -> np.ndarray:
+    def _guesses(self, pose: tuple[float, float, float], reference: Reference, n: int) -> list[np.ndarray]:
+        """Starting points of the first solve (a local solver needs one near the right basin): the reference's
+        velocities; turning in place towards the reference point half a horizon ahead, then driving to it;
+        and backing towards it. Each as controls rolled out on the exact model from ``pose``."""
         h, lim, t0 = self.params.horizon, self.limits, self.sample_time
         last = len(reference) - 1
         k = np.minimum(np.arange(n, n + h), last)
-        vr = np.clip(reference.v[k], -lim.v_max, lim.v_max)
-        wr = np.clip(reference.w[k], -lim.w_max, lim.w_max)
-        s = np.empty(3 * h)
         x, y, th = pose
-        for j in range(h):
-            x, y, th = exact_step(x, y, th, float(vr[j]), float(wr[j]), t0, math.sin, math.cos, abs,
-                                  lambda c, a, b: a if c else b)
-            s[3 * j:3 * j + 3] = (x, y, th)
-        return np.concatenate((np.column_stack((vr, wr)).ravel(), s))
+        gx, gy = reference.point(n + h // 2)
+        bearing = (math.atan2(gy - y, gx - x) - th + math.pi) % (2.0 * math.pi) - math.pi
+        turn = min(h, int(math.ceil(abs(bearing) / (lim.w_max * t0))))
+        w_turn = math.copysign(min(lim.w_max, abs(bearing) / max(turn * t0, t0)), bearing)
+        seqs = [(np.clip(reference.v[k], -lim.v_max, lim.v_max), np.clip(reference.w[k], -lim.w_max, lim.w_max)),
+                (np.where(np.arange(h) < turn, 0.0, lim.v_max), np.where(np.arange(h) < turn, w_turn, 0.0))]
+        back = (bearing - math.copysign(math.pi, bearing)) if abs(bearing) > 0.5 * math.pi else 0.0
+        seqs.append((np.full(h, -lim.v_max), np.full(h, max(-lim.w_max, min(lim.w_max, back / (h * t0))))))
+        out = []
+        for vs, ws in seqs:
+            st = np.empty(3 * h)
+            px, py, pth = pose
+            for j in range(h):
+                px, py, pth = exact_step(px, py, pth, float(vs[j]), float(ws[j]), t0, math.sin, math.cos, abs,
+                                         lambda c, a, b: a if c else b)
+                st[3 * j:3 * j + 3] = (px, py, pth)
+            out.append(np.concatenate((np.column_stack((vs, ws)).ravel(), st)))
+        return out
 
     def _shifted(self, z: np.ndarray, per: int) -> np.ndarray:
         """``z`` (controls then states, or their multipliers with ``per`` rows a sample) moved one sample on."""
@@ -222,16 +235,23 @@ class NMPCController:
         p, lim, h = self.params, self.limits, self.params.horizon
         pts = np.array([reference.point(n + k) for k in range(1, h + 1)], dtype=float).ravel()
         par = np.concatenate(([x, y, th], self._prev, pts, [p.r_v, p.r_w, p.smoothing]))
+        solver, bounds = self._solver, {"p": par, "lbx": self._lbx, "ubx": self._ubx, "lbg": self._lbg,
+                                         "ubg": self._ubg}
         if self._z is None or self._lam_x is None or self._lam_g is None:
-            z0 = self._initial((x, y, th), reference, n)
-            args: dict[str, Any] = {}
+            best = None
+            for z0 in self._guesses((x, y, th), reference, n):
+                one = solver(x0=z0, **bounds)
+                status = solver.stats().get("return_status", "")
+                if status in USABLE and (best is None or float(one["f"]) < float(best[0]["f"])):
+                    best = (one, status)
+            sol, status = best if best is not None else (one, status)
         else:
             z0 = self._shifted(self._z, 0)
             # A pose whose heading was wrapped (a robot's odometry) keeps the warm start's headings beside it.
             z0[2 * h + 2::3] -= 2.0 * math.pi * round((float(z0[2 * h + 2]) - th) / (2.0 * math.pi))
-            args = {"lam_x0": self._shifted(self._lam_x, 0), "lam_g0": self._shifted(self._lam_g, self._per)}
-        sol = self._solver(x0=z0, p=par, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg, **args)
-        status = self._solver.stats().get("return_status", "")
+            sol = solver(x0=z0, lam_x0=self._shifted(self._lam_x, 0), lam_g0=self._shifted(self._lam_g, self._per),
+                         **bounds)
+            status = solver.stats().get("return_status", "")
         z = np.asarray(sol["x"]).ravel()
         ok = status in USABLE and bool(np.all(np.isfinite(z)))
         if ok:
