@@ -161,7 +161,7 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
 
 
 def _optimal_verdict(op: Mapping[str, Any]) -> list[str]:
-    """The verdict's lines on the optimum: solved / failed, the bound check, the issue's target."""
+    """The verdict's lines on the optimum: solved / failed, the bound check, the IAE / optimum targets."""
     if op.get("missing"):
         return [f"- **Optimum**: not computed: {op['missing']}."]
     lines = [f"- **Optimum** (non-causal, a bound, not a controller): solved in {op['solved']} of {op['groups']} "
