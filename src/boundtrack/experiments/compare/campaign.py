@@ -32,6 +32,7 @@ from boundtrack.experiments.compare.catalogue import (
     CONTROLLERS,
     EVAL_SEED,
     HIGHLIGHTS,
+    QUICK_OPTIONS,
     QUICK_SCENARIOS,
     TUNING_SEED,
     Scenario,
@@ -48,7 +49,7 @@ from boundtrack.experiments.compare.optimum import (
     optimal_missing,
     optimal_task,
 )
-from boundtrack.experiments.compare.report import evaluate_targets, render_markdown
+from boundtrack.experiments.compare.report import evaluate_targets, path_summary, render_markdown
 from boundtrack.experiments.compare.runs import DISTURBANCES, ROW_COLUMNS, run_task
 from boundtrack.experiments.compare.tuning import (
     QUICK_TUNING_BUDGET,
@@ -63,7 +64,7 @@ from boundtrack.experiments.compare.tuning import (
 from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
-from boundtrack.report import compare_sections, write_html_report
+from boundtrack.report import Section, Table, compare_sections, write_html_report
 from boundtrack.sim.plants import PLANTS
 from boundtrack.spec import spec_to_json
 
@@ -202,11 +203,15 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                           for k, v in SEARCH_SPACES.items()},
         "controllers": {},
     }
+    fixed = {k: dict(v) for k, v in QUICK_OPTIONS.items() if k in settings.controllers} if settings.quick else {}
+    if fixed:
+        tuning["quick_options"] = fixed
     store = TaskStore(Path(out_dir) / "tasks", definition(settings, scenarios, tuning_set, budget), restart=restart)
     ex = executor if executor is not None else Executor()
     throughput: list[Throughput] = []
     try:
-        searched = {name: tuning_tasks(name, tuning_set, budget=budget, seed=settings.tuning_seed)
+        searched = {name: tuning_tasks(name, tuning_set, budget=budget, seed=settings.tuning_seed,
+                                       fixed=fixed.get(name))
                     for name in settings.controllers
                     if name not in settings.tuned and name in SEARCH_SPACES and budget > 1}
         chosen: dict[str, dict[str, Any]] = {}
@@ -222,15 +227,15 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
         params: dict[str, dict[str, Any]] = {}
         for name in settings.controllers:
             if name in settings.tuned:
-                params[name] = dict(settings.tuned[name])
+                params[name] = {**fixed.get(name, {}), **dict(settings.tuned[name])}
                 tuning["controllers"][name] = {"tuned": False, "source": "given", "params": params[name]}
             elif name in chosen:
                 params[name] = dict(chosen[name]["params"])
                 tuning["controllers"][name] = {"tuned": True, "source": "random search", **chosen[name]}
             else:
-                params[name] = {}
+                params[name] = dict(fixed.get(name, {}))
                 why = "paper's values (not tuned)" if name not in SEARCH_SPACES else "defaults (search disabled)"
-                tuning["controllers"][name] = {"tuned": False, "source": why, "params": {}}
+                tuning["controllers"][name] = {"tuned": False, "source": why, "params": params[name]}
 
         first_plant, first_dist = settings.plants[0], settings.disturbances[0]
         combos = [(sc, plant, dist, ctl) for sc in scenarios for plant in settings.plants
@@ -289,8 +294,11 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     if settings.figures:
         with staged_dir(out / "figures") as tmp:
             _write_figures(tmp, rows, scenarios, paths, compute, settings)
-    write_html_report(out / "report.html", "boundtrack compare",
-                      compare_sections(out, rows, verdict, compute, scenarios, paths))
+    sections = compare_sections(out, rows, verdict, compute, scenarios, paths)
+    after_compute = sum(isinstance(v, Mapping) for v in verdict.values()) + 1  # the verdict's, then compute's
+    sections.insert(after_compute, Section("Path following (medians per controller)",
+                                           tables=[Table(path_summary(rows, settings.controllers))]))
+    write_html_report(out / "report.html", "boundtrack compare", sections)
     return CompareOutcome(out, rows, tuning, verdict, throughput, missing)
 
 

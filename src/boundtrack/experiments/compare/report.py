@@ -15,13 +15,21 @@ from boundtrack.experiments.compare.runs import ROW_COLUMNS
 
 #: Relative margin of "within 10 % of the best zero-violation controller" (reported beside the wins).
 IAE_TOLERANCE = 0.10
-#: The comparison's IAE targets for tuned boundtrack: geometric mean of IAE / best at most this, below every
-#: baseline's but the MPC's, and the lowest IAE in at least :data:`WINS_TARGET` of the :data:`FULL_RUN_GROUPS`
+#: The comparison's IAE target for tuned boundtrack: geometric mean of IAE / best at most this and below every
+#: controller's but those of :data:`EXEMPT` (the NMPC in the line-up makes the best of many groups).
+GEOMEAN_BEST_TARGET = 1.30
+#: The wins aim, judged on its own line: the lowest IAE in at least this many of the :data:`FULL_RUN_GROUPS`
 #: groups of a full run (a smaller run's share: :func:`wins_target`).
-GEOMEAN_BEST_TARGET = 1.20
 WINS_TARGET = 15
 #: The groups of a full run with the paper's bounds, which :data:`WINS_TARGET` is set against.
 FULL_RUN_GROUPS = 68
+#: The controllers boundtrack's geometric mean of IAE / best need not be below: itself, the paper's settings
+#: and the NMPC (judged by :data:`NMPC_RATIO_TARGET` instead).
+EXEMPT: tuple[str, ...] = ("boundtrack", "boundtrack-paper", "nmpc")
+#: Tuned boundtrack's IAE over the tuned NMPC's, geometric mean over :data:`TARGET_GROUP`: at most this.
+NMPC_RATIO_TARGET = 1.20
+#: The NMPC's own quality on :data:`TARGET_GROUP`: its geometric mean of IAE / optimum at most this.
+NMPC_QUALITY_TARGET = 1.10
 #: Required ratio of the MPC's median compute per sample to boundtrack's (boundtrack at most 1/20 of it).
 COMPUTE_RATIO_TARGET = 20.0
 #: Target of tuned boundtrack's geometric mean of IAE / optimum on ``arc`` without disturbance.
@@ -82,7 +90,26 @@ def optimal_summary(rows: Sequence[Mapping[str, Any]], optima: Mapping[tuple[str
     if bt is not None:
         out["target"] = {"controller": "boundtrack", "value": bt, "limit": OPTIMAL_RATIO_TARGET,
                          "met": bt <= OPTIMAL_RATIO_TARGET}
+    nm = out["geomean_ratio_target_group"].get("nmpc")
+    if nm is not None:
+        out["nmpc_quality"] = {"value": nm, "limit": NMPC_QUALITY_TARGET, "met": nm <= NMPC_QUALITY_TARGET}
     return out
+
+
+def nmpc_ratio(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any] | None:
+    """Tuned boundtrack's IAE over the NMPC's, geometric mean over the :data:`TARGET_GROUP` scenarios where both
+    ran without out-of-bound commands; None when there are none. With the NMPC's median compute per sample
+    over boundtrack's is reported elsewhere (``compute``)."""
+    by = {(r["scenario"], r["controller"]): r for r in rows if (r["plant"], r["disturbance"]) == TARGET_GROUP}
+    ratios = [by[(s, "boundtrack")]["iae"] / by[(s, "nmpc")]["iae"] for (s, c) in by
+              if c == "boundtrack" and (s, "nmpc") in by and not by[(s, c)]["violations"]
+              and not by[(s, "nmpc")]["violations"] and by[(s, "nmpc")]["iae"] > 0]
+    g = geomean(ratios)
+    if g is None:
+        return None
+    worst = max(ratios)
+    return {"value": g, "scenarios": len(ratios), "worst": worst, "limit": NMPC_RATIO_TARGET,
+            "met": g <= NMPC_RATIO_TARGET}
 
 
 def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Mapping[str, float]], *,
@@ -92,8 +119,9 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
 
     1. boundtrack sends zero out-of-bound commands in every row;
     2. over the scenario x plant x disturbance groups (IAE / the best zero-violation IAE of the group),
-       boundtrack's geometric mean is <= :data:`GEOMEAN_BEST_TARGET` and below every other controller's but the
-       MPC's, and boundtrack has the lowest IAE in >= :func:`wins_target` groups (the groups within
+       boundtrack's geometric mean is <= :data:`GEOMEAN_BEST_TARGET` and below every other controller's but
+       those of :data:`EXEMPT`; the groups where boundtrack has the lowest IAE are judged against
+       :func:`wins_target` on their own (``wins_met``; the groups within
        :data:`IAE_TOLERANCE` of the best are counted too);
     3. the MPC's pooled median compute per sample is >= :data:`COMPUTE_RATIO_TARGET` x boundtrack's;
     4. with ``optima`` (task results of :func:`~boundtrack.experiments.compare.optimum.optimal_task` by group)
@@ -133,12 +161,13 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
     if total:
         geo = {c: float(np.exp(np.mean(np.log(v)))) for c, v in ratio.items()}
         mine = geo.get("boundtrack", math.inf)
-        below = all(mine < g for c, g in geo.items() if c not in ("boundtrack", "mpc", "boundtrack-paper"))
+        below = all(mine < g for c, g in geo.items() if c not in EXEMPT)
         out["iae"] = {"groups": total, "boundtrack_best": best, "boundtrack_within_10pct": within,
                       "wins_target": wins_target(total),
-                      "target": f"geometric mean of IAE / best <= {GEOMEAN_BEST_TARGET:g}, below every baseline's "
-                                f"but the MPC's, and {wins_target_text(total)}",
-                      "met": mine <= GEOMEAN_BEST_TARGET and below and best >= wins_target(total),
+                      "target": f"geometric mean of IAE / best <= {GEOMEAN_BEST_TARGET:g} and below every "
+                                f"baseline's but the NMPC's",
+                      "met": mine <= GEOMEAN_BEST_TARGET and below,
+                      "wins_aim": wins_target_text(total), "wins_met": best >= wins_target(total),
                       "lost": sorted(lost, key=lambda d: -d["ratio"]), "wins": dict(wins),
                       "geomean_ratio_to_best": geo}
     if "boundtrack" in compute and "mpc" in compute:
@@ -146,6 +175,13 @@ def evaluate_targets(rows: Sequence[Mapping[str, Any]], compute: Mapping[str, Ma
         out["compute"] = {"boundtrack_median_us": compute["boundtrack"]["median_us"],
                           "mpc_median_us": compute["mpc"]["median_us"], "ratio": ratio_c,
                           "met": ratio_c >= COMPUTE_RATIO_TARGET}
+    peers = {c: compute[c]["median_us"] / compute["boundtrack"]["median_us"]
+             for c in ("nmpc", "mppi") if c in compute and "boundtrack" in compute}
+    if peers:
+        out["compute_peers"] = peers
+    nr = nmpc_ratio(rows)
+    if nr is not None:
+        out["nmpc"] = nr
     if optima is not None or optimal_missing is not None:
         out["optimal"] = optimal_summary(rows, optima or {}, optimal_missing)
     return out
@@ -170,6 +206,11 @@ def _optimal_verdict(op: Mapping[str, Any]) -> list[str]:
     if t is not None:
         lines.append(f"  - boundtrack's geometric mean of IAE / optimum on {'/'.join(op['target_group'])}: "
                      f"{t['value']:.3g} - target (<= {t['limit']:g}) {'met' if t['met'] else 'NOT met'}.")
+    q = op.get("nmpc_quality")
+    if q is not None:
+        lines.append(f"  - the NMPC's own geometric mean of IAE / optimum on {'/'.join(op['target_group'])}: "
+                     f"{q['value']:.3g} - a peer near the bound is needed for the comparison to mean anything "
+                     f"(<= {q['limit']:g}) {'met' if q['met'] else 'NOT met'}.")
     return lines
 
 
@@ -210,6 +251,43 @@ def _optimal_section(op: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], s
     return lines
 
 
+def path_summary(rows: Sequence[Mapping[str, Any]], ctl: Sequence[str]) -> list[dict[str, Any]]:
+    """Per controller, the medians over its rows of the path-following figures
+    (:func:`boundtrack.sim.metrics.path_following`), how many runs reached the reference's end and the median
+    time of those; one JSON-ready dict per controller with rows."""
+    out = []
+    for c in ctl:
+        rs = [r for r in rows if r["controller"] == c]
+        if not rs:
+            continue
+
+        def med(key: str, rs: Sequence[Mapping[str, Any]] = rs) -> float | None:
+            vals = [float(r[key]) for r in rs if r.get(key) is not None]
+            return float(np.median(vals)) if vals else None
+
+        out.append({"controller": c, "lateral_rmse": med("lateral_rmse"),
+                    "w_sign_changes_per_min": med("w_sign_changes_per_min"), "control_effort": med("control_effort"),
+                    "max_jerk": med("max_jerk"), "reached_end": sum(r.get("time_to_end") is not None for r in rs),
+                    "runs": len(rs), "time_to_end": med("time_to_end")})
+    return out
+
+
+def _path_section(rows: Sequence[Mapping[str, Any]], ctl: Sequence[str]) -> list[str]:
+    """``## Path following``: :func:`path_summary` as a table."""
+    lines = ["", "## Path following (all rows)", "",
+             "Medians over each controller's rows: lateral (cross-track) RMSE to the reference's path, heading "
+             "oscillation (sign changes of W per minute), control effort (sum of squared command changes / T0), "
+             "largest jerk of V; and the runs within the convergence threshold of the path's end in their second "
+             "half (median time of those).", "",
+             "| controller | lateral RMSE (m) | W sign changes / min | control effort | max jerk (m/s^3) | "
+             "reached the end | time to the end (s) |", "|---|---|---|---|---|---|---|"]
+    for d in path_summary(rows, ctl):
+        lines.append(f"| `{d['controller']}` | {_fmt(d['lateral_rmse'], 3)} | {_fmt(d['w_sign_changes_per_min'], 3)} "
+                     f"| {_fmt(d['control_effort'], 3)} | {_fmt(d['max_jerk'], 3)} | {d['reached_end']} of "
+                     f"{d['runs']} | {_fmt(d['time_to_end'], 4)} |")
+    return lines
+
+
 def _fmt(v: Any, digits: int = 4) -> str:
     if v is None:
         return "n/a"
@@ -234,6 +312,9 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
                  f"x {len(settings.disturbances)} disturbances ({', '.join(settings.disturbances)}) x "
                  f"{len(ctl)} controllers = {len(rows)} rows. Tuning budget {tuning['budget']} candidates per "
                  f"baseline{' (quick mode)' if settings.quick else ''}.")
+    for name, opts in tuning.get("quick_options", {}).items():
+        lines.append(f"Quick mode runs `{name}` reduced: "
+                     + ", ".join(f"{k} = {x}" for k, x in opts.items()) + " (not its full setting).")
     for name, twin in skipped:
         lines.append(f"`{name}` is the same work as `{twin}` here (its disturbance / controller is an axis of "
                      f"the comparison), so its rows are those of `{twin}`.")
@@ -256,7 +337,8 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
         lines.append(f"- **IAE**: boundtrack is the best in {iae['boundtrack_best']} of {iae['groups']} "
                      f"scenario x plant x disturbance groups and within 10 % of the best zero-violation controller "
                      f"in {iae['boundtrack_within_10pct']}; geometric mean of IAE / best {gm_text} - target "
-                     f"({iae['target']}) {'met' if iae['met'] else 'NOT met'}.")
+                     f"({iae['target']}) {'met' if iae['met'] else 'NOT met'}; wins aim ({iae['wins_aim']}) "
+                     f"{'met' if iae['wins_met'] else 'NOT met'}.")
         if iae["lost"]:
             by_winner: dict[str, list[str]] = defaultdict(list)
             for d in iae["lost"]:
@@ -267,6 +349,15 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
                              f"{'; '.join(where)}.")
         lines.append("  - Groups won (lowest IAE among zero-violation controllers): "
                      + ", ".join(f"`{c}` {n}" for c, n in sorted(iae["wins"].items(), key=lambda x: -x[1])) + ".")
+    nm = verdict.get("nmpc")
+    if nm is not None:
+        lines.append(f"- **Against the NMPC** ({'/'.join(TARGET_GROUP)}): tuned boundtrack's IAE / the NMPC's, "
+                     f"geometric mean over {nm['scenarios']} scenarios {nm['value']:.3g} (worst {nm['worst']:.3g}) "
+                     f"- target (<= {nm['limit']:g}) {'met' if nm['met'] else 'NOT met'}.")
+    peers = verdict.get("compute_peers")
+    if peers:
+        lines.append("- **Compute of the predictive peers**, median per sample over boundtrack's: "
+                     + ", ".join(f"`{c}` {r:.0f}x" for c, r in peers.items()) + ".")
     op = verdict.get("optimal")
     if op is not None:
         lines += _optimal_verdict(op)
@@ -304,6 +395,7 @@ def render_markdown(rows: Sequence[Mapping[str, Any]], verdict: Mapping[str, Any
                      f"{wins.get(c, 0)} | {sum(r['violations'] for r in rs)} | "
                      f"{sum(r['saturated'] for r in rs)} | {_fmt(compute[c]['median_us'], 3)} | "
                      f"{_fmt(compute[c]['p99_us'], 3)} |")
+    lines += _path_section(rows, ctl)
     if op is not None:
         lines += _optimal_section(op, rows, scenarios, settings)
     for plant in settings.plants:
