@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from boundtrack.core.preview import corner_preview
 from boundtrack.sim import batch
 from boundtrack.sim.loop import simulate
 from boundtrack.spec import load_spec
@@ -57,6 +58,48 @@ def batched_rates(max_robots: int) -> list[dict[str, Any]]:
                      "ns_per_robot_sample": 1e9 * best / samples, "cpu_ns_per_robot_sample": 1e9 * cpu / samples,
                      "closed_form_share": closed})
         n *= 10
+    return rows
+
+
+#: Controller settings timed at 10^4 robots besides the paper's: the tuned controller of the README
+#: (``tuning.json``: gains, projected speed law, reversing, observer, corner preview) and the robot limits of a
+#: Pioneer 3-DX. ``preview``: the corner preview's margin (the robots' controllers track the previewed reference).
+_ROBOT = {"a_max": 0.5, "alpha_max": 1.5, "wheel_speed_max": 0.6, "track_width": 0.381}
+_TUNED = {"gains": (0.913, 0.8474, 1.0, 1.0), "speed_law": "projected", "direction": "reverse",
+          "observer": 0.1716, "preview": 0.8919}
+SETTINGS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "paper + robot limits (a 0.5, alpha 1.5, wheels 0.6)": _ROBOT,
+    "tuned (README)": _TUNED,
+    "tuned + robot limits": {**_TUNED, **_ROBOT},
+}
+
+
+def settings_rates(n: int) -> list[dict[str, Any]]:
+    """Robot-samples/s at ``n`` robots for each of :data:`SETTINGS` (best of 3)."""
+    spec = load_spec(SCENARIO)
+    ref = spec.build_reference()
+    start = np.array(spec.resolved_start(ref))
+    rng = np.random.default_rng(n)
+    starts = start + rng.uniform(-0.02, 0.02, (n, 3))
+    rows = []
+    for label, given in SETTINGS.items():
+        options = dict(given)
+        refs = [ref]
+        margin = options.pop("preview", None)
+        if margin is not None:
+            refs.append(corner_preview(ref, spec.limits.w_max, margin=margin))
+            options["control_reference"] = np.ones(n, dtype=np.int64)
+        fleet = batch.Fleet.build(np.zeros(n, dtype=np.int64), starts, plant=spec.plant.kind,
+                                  limits=(spec.limits.v_max, spec.limits.w_max), **options)
+        best, cpu = math.inf, math.inf
+        for _ in range(3):
+            c0 = time.process_time()
+            res = batch.simulate_batch(fleet, refs)
+            best, cpu = min(best, res.wall_s), min(cpu, time.process_time() - c0)
+        rows.append({"settings": label, "robots": n, "robot_samples_per_s": res.robot_samples / best,
+                     "ns_per_robot_sample": 1e9 * best / res.robot_samples,
+                     "cpu_ns_per_robot_sample": 1e9 * cpu / res.robot_samples})
     return rows
 
 
@@ -114,13 +157,14 @@ def main(max_robots: int = 100_000, sweep_runs: int = 10_000) -> str:
     batch.available()  # compile or load the engine before any timing
     load = os.getloadavg()
     rows = batched_rates(max_robots)
+    per_settings = settings_rates(min(max_robots, 10_000))
     scalar = scalar_rate()
     sweep = sweep_wall(sweep_runs) if sweep_runs else None
     load_after = os.getloadavg()
     OUT.mkdir(exist_ok=True)
     data = {"scenario": SCENARIO, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
-            "load_average_before_after": [load[0], load_after[0]], "batched": rows, "scalar": scalar,
-            "sweep": sweep}
+            "load_average_before_after": [load[0], load_after[0]], "batched": rows, "settings": per_settings,
+            "scalar": scalar, "sweep": sweep}
     (OUT / "batched.json").write_text(json.dumps(data, indent=1) + "\n")
     figure(rows, scalar, OUT / "batched.png")
     lines = [
@@ -138,6 +182,11 @@ def main(max_robots: int = 100_000, sweep_runs: int = 10_000) -> str:
         f"{scalar['cpu_ns_per_sample']:.0f} | |",
         "",
         "Target: >= 5,000,000 robot-samples/s, flat cost from 10^3 robots.",
+        "",
+        "| settings | robots | robot-samples/s | wall ns per robot-sample | CPU ns per robot-sample |",
+        "|---|---|---|---|---|",
+        *(f"| {r['settings']} | {r['robots']:,} | {r['robot_samples_per_s']:,.0f} | {r['ns_per_robot_sample']:.0f} | "
+          f"{r['cpu_ns_per_robot_sample']:.0f} |" for r in per_settings),
     ]
     if sweep is not None:
         lines += ["", f"`boundtrack {sweep['command']}`: {sweep['runs']:,} runs in **{sweep['wall_s']:.1f} s** end "

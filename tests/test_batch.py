@@ -17,17 +17,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from boundtrack.control import ConstrainedController
-from boundtrack.core.params import GainBounds, Limits
+from boundtrack.core.params import GainBounds, Limits, PathLimits
 from boundtrack.core.reference import from_segments, square
 from boundtrack.experiments.batched import batchable, execute_batch, fleet, unbatchable
 from boundtrack.experiments.executor import Executor
 from boundtrack.experiments.run import execute
 from boundtrack.experiments.sweep import METRICS, WALL_CLOCK, SweepSettings, Vary, run_sweep
-from boundtrack.sim import batch
+from boundtrack.sim import batch, metrics
 from boundtrack.sim.disturbance import ProportionalToReference, WheelSlip
 from boundtrack.sim.loop import COLUMNS, simulate
 from boundtrack.sim.metrics import summarize
 from boundtrack.sim.plants import ActuatorLimits, make_plant
+from boundtrack.solvers import exact
 from boundtrack.spec import load_spec, scenario_names, with_changes
 from conftest import examples
 
@@ -46,18 +47,23 @@ def assert_runs_equal(scalar, batched):
 
 
 def assert_summaries_equal(scalar, batched):
+    """Every key of either summary is in the other, with an equal value of the same type (a scalar summary
+    from ``execute`` adds the run's name, description, version and spec)."""
+    extra = {"name", "description", "boundtrack_version", "spec"}
+    assert set(batched) == set(scalar) - extra, set(batched) ^ (set(scalar) - extra)
     for k, v in batched.items():
         if not k.startswith("solve_time_us"):
             assert v == scalar[k] and type(v) is type(scalar[k]), f"{k}: {v!r} != {scalar[k]!r}"
 
 
 def assert_in_bounds(res, limits):
-    """Every command sent is inside the bounds (V >= 0: the law's speed is |Delta| / T0)."""
+    """Every command sent is inside the bounds (V >= 0 unless the robot may reverse)."""
     for i, (v_max, w_max) in enumerate(limits):
         n = int(res.metrics["samples"][i])
         v = res.log[i, batch.LOG_COLUMNS.index("v"), :n]
         w = res.log[i, batch.LOG_COLUMNS.index("w"), :n]
-        assert np.all(v >= 0.0) and np.all(v <= v_max) and np.all(np.abs(w) <= w_max)
+        v_lo = -v_max if res.fleet.settings[i]["direction"] == exact.REVERSE else 0.0
+        assert np.all(v >= v_lo) and np.all(v <= v_max) and np.all(np.abs(w) <= w_max)
 
 
 def paper_variants():
@@ -73,6 +79,22 @@ def paper_variants():
                     {("disturbance",): {"kind": "slip", "slip_v": 0.1, "slip_w": -0.05}},
                     {("disturbance",): {"kind": "eq26", "factor": 0.2}},
                     {("plant", "actuator_v_max"): 0.4, ("plant", "actuator_w_max"): 0.3},
+                    {("controller", "speed_law"): "projected"},
+                    {("limits", "a_max"): 0.5, ("limits", "alpha_max"): 1.5},
+                    {("limits", "wheel_speed_max"): 0.45, ("limits", "track_width"): 0.381},
+                    {("controller", "speed_law"): "projected", ("limits", "a_max"): 0.4,
+                     ("limits", "wheel_speed_max"): 0.5, ("limits", "track_width"): 0.381},
+                    {("controller", "direction"): "reverse"}, {("controller", "observer"): 0.3},
+                    {("controller", "preview"): 0.9},
+                    {("disturbance",): {"kind": "eq26", "factor": 0.1}, ("controller", "observer"): 0.5},
+                    # The tuned controller of the README (tuning.json), and with the robot limits too.
+                    {("controller", "kv_min"): 0.913, ("controller", "kw_min"): 0.8474, ("controller", "preview"):
+                     0.8919, ("controller", "speed_law"): "projected", ("controller", "direction"): "reverse",
+                     ("controller", "observer"): 0.1716},
+                    {("controller", "kv_min"): 0.913, ("controller", "kw_min"): 0.8474, ("controller", "preview"):
+                     0.8919, ("controller", "speed_law"): "projected", ("controller", "direction"): "reverse",
+                     ("controller", "observer"): 0.1716, ("limits", "a_max"): 0.5, ("limits", "alpha_max"): 1.5,
+                     ("limits", "wheel_speed_max"): 0.6, ("limits", "track_width"): 0.381},
                     {("controller", "kv_min"): 0.3, ("controller", "kw_min"): 0.1},
                     {("start",): (3.0, -2.0, 2.5), ("metrics", "steady_after"): None}):
         out.append(with_changes(base, changes).model_copy(update={"name": "variant"}))
@@ -81,7 +103,7 @@ def paper_variants():
 
 def test_paper_scenarios_are_bit_identical_to_the_scalar_loop_and_in_bounds():
     specs = paper_variants()
-    assert len(specs) >= 14
+    assert len(specs) >= 24
     refs = [s.build_reference() for s in specs]
     robots, distinct = fleet(specs, refs)
     res = batch.simulate_batch(robots, distinct, logs=True)
@@ -113,6 +135,12 @@ robot = st.fixed_dictionaries({
     "plant": st.sampled_from(["euler", "arc"]),
     "dist": st.sampled_from([("none", 0.0, 0.0), ("eq26", 0.1, 0.0), ("slip", 0.05, -0.1)]),
     "actuator": st.sampled_from([(math.inf, math.inf), (0.25, 0.3)]),
+    "law": st.sampled_from(["paper", "projected"]),
+    "direction": st.sampled_from(["forward", "reverse"]),
+    "observer": st.sampled_from([0.0, 0.4]),
+    # a_max, alpha_max, wheel_speed_max, track_width (a Pioneer 3-DX's track width)
+    "robot": st.sampled_from([(None,) * 4, (0.5, 1.5, None, None), (None, None, 0.45, 0.381),
+                              (0.4, None, 0.5, 0.381)]),
 })
 
 
@@ -124,12 +152,17 @@ def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
         gains=[(r["kv"][0], r["kw"][0], r["kv"][1], r["kw"][1]) for r in robots],
         heading_lookahead=[r["mode"] for r in robots], keep_curvature=[r["keep"] for r in robots],
         plant=[r["plant"] for r in robots], disturbance=[r["dist"][0] for r in robots],
-        disturbance_params=[r["dist"][1:] for r in robots], actuator=[r["actuator"] for r in robots])
+        disturbance_params=[r["dist"][1:] for r in robots], actuator=[r["actuator"] for r in robots],
+        speed_law=[r["law"] for r in robots], direction=[r["direction"] for r in robots],
+        observer=[r["observer"] for r in robots],
+        **{k: [r["robot"][j] for r in robots] for j, k in enumerate(("a_max", "alpha_max", "wheel_speed_max",
+                                                                      "track_width"))})
     res = batch.simulate_batch(fl, _REFS, logs=True)
     for i, r in enumerate(robots):
-        lim = Limits(*r["limits"])
+        lim = Limits(*r["limits"]) if r["robot"] == (None,) * 4 else PathLimits(*r["limits"], *r["robot"])
         ctl = ConstrainedController(lim, 0.1, gains=GainBounds(r["kv"][0], r["kw"][0], r["kv"][1], r["kw"][1]),
-                                    heading_lookahead=r["mode"], keep_curvature=r["keep"])
+                                    heading_lookahead=r["mode"], keep_curvature=r["keep"], speed_law=r["law"],
+                                    direction=r["direction"], observer=r["observer"])
         kind, a, b = r["dist"]
         dist = {"none": None, "eq26": ProportionalToReference(a), "slip": WheelSlip(a, b)}[kind]
         act = None if math.isinf(r["actuator"][0]) else ActuatorLimits(*r["actuator"])
@@ -145,16 +178,16 @@ def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
 def test_pairwise_sum_is_numpy_s(values, lo):
     a = np.array(values, dtype=float)
     lo = min(lo, a.size)
-    assert batch._pairwise(a, lo, a.size - lo) == np.sum(a[lo:])  # numpy is the reference
+    assert metrics._pairwise(a, lo, a.size - lo) == np.sum(a[lo:])  # numpy is the reference
 
 
 def test_what_is_not_batchable_says_why():
     base = load_spec("paper-4.4-nlp")
     cases = {("controller",): {"kind": "kanayama"}, ("controller", "method"): "slsqp",
-             ("controller", "preview"): 0.5, ("plant", "kind"): "pioneer", ("disturbance",): {"kind": "gaussian"}}
+             ("plant", "kind"): "pioneer", ("disturbance",): {"kind": "gaussian"}}
     for path, value in cases.items():
         why = unbatchable(with_changes(base, {path: value}))
-        assert why is not None and path[-1].split(".")[-1] in why + " kind preview method"
+        assert why is not None and path[-1].split(".")[-1] in why + " kind method"
     assert unbatchable(base) is None and batchable(base)
     with pytest.raises(ValueError, match="not batchable"):
         fleet([with_changes(base, {("plant", "kind"): "pioneer"})], [base.build_reference()])

@@ -28,17 +28,8 @@ from test_solvers import check_solution, problems
 
 
 def _args(p: GainProblem, keep_curvature: bool = False) -> tuple:
-    mode = exact.MODES[p.heading_lookahead]
-    if p.th_ez_prev is None and mode == exact.PREVIOUS:
-        mode = exact.SAME
-    return (*p.flat, p.sample_time, p.v_max, p.w_max, p.kv_min, p.kw_min, p.kv_max, p.kw_max, mode,
-            0.0 if p.th_ez_prev is None else p.th_ez_prev, keep_curvature, exact.LAWS[p.speed_law],
-            p.direction == "reverse", p.backward, p.v_prev, p.w_prev, _off(p.a_max), _off(p.alpha_max),
-            _off(p.wheel_speed_max), 1.0 if p.track_width is None else p.track_width, p.heading_drift)
-
-
-def _off(limit: float | None) -> float:
-    return math.inf if limit is None else limit
+    return (*p.flat, math.nan if p.th_ez_prev is None else p.th_ez_prev, p.backward, p.v_prev, p.w_prev,
+            p.heading_drift, exact.settings_of(p, keep_curvature=keep_curvature))
 
 
 def interpreted(p: GainProblem, keep_curvature: bool = False) -> GainSolution:
@@ -64,7 +55,7 @@ def assert_same(p: GainProblem, k: GainSolution, py: GainSolution) -> None:
 
 def test_kernel_is_compiled_in_the_default_install():
     assert exact.compiled()
-    assert exact._kernel().py_func is exact._solve
+    assert exact._kernel().py_func is exact._solve_one
 
 
 def test_compiled_and_interpreted_agree_on_random_instances():
@@ -135,7 +126,7 @@ def test_compiled_and_interpreted_agree_in_closed_loop(monkeypatch):
              (square((1.0, 1.0), 4.0, 0.3, 0.1, laps=1), "previous")]
     for ref, mode in cases:
         runs = []
-        for kernel in (exact._kernel(), exact._solve):
+        for kernel in (exact._kernel(), exact._solve_one):
             monkeypatch.setattr(exact, "_kernel", lambda k=kernel: k)
             ctrl = ConstrainedController(Limits(0.5, 0.45), 0.1, heading_lookahead=mode)
             runs.append(simulate(ctrl, make_plant("arc", 0.1), ref, (0.0, 0.0, 0.0)))

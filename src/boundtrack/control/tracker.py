@@ -11,14 +11,21 @@ from boundtrack.control.presets import preset as preset_options
 from boundtrack.control.preview import PreviewCache
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms, choose_backward
 from boundtrack.core.observer import DriftObserver
-from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits, PathLimits, check_finite, check_positive
+from boundtrack.core.params import (
+    DEFAULT_GAINS,
+    PAPER_FIXED_GAIN,
+    GainBounds,
+    Limits,
+    PathLimits,
+    check_finite,
+    check_positive,
+)
 from boundtrack.core.preview import MARGIN_MAX
 from boundtrack.core.reference import Reference, from_velocities
 from boundtrack.solvers import METHODS, GainSolution, exact, solve_gains
 from boundtrack.solvers.exact import STATUSES
 
-#: Fixed gains of the original controller that reproduce Table I best (the paper gives none).
-PAPER_FIXED_GAIN = 0.94
+__all__ = ["PAPER_FIXED_GAIN", "ConstrainedController", "FixedGainController"]
 
 
 def _check_lookahead(heading_lookahead: str) -> str:

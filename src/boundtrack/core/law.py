@@ -30,12 +30,21 @@ kernel (numba's disk cache only notices edits to the kernel's own file), and is 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
 from boundtrack.core.angles import TWO_PI
-from boundtrack.core.params import GainBounds, PathLimits, check_finite, check_positive
+from boundtrack.core.params import (
+    FEASIBILITY_RTOL,
+    PAPER_KV_MIN,
+    PAPER_KW_MIN,
+    GainBounds,
+    PathLimits,
+    check_finite,
+    check_positive,
+)
 
 HeadingLookahead = Literal["predict", "previous", "same"]
 LOOKAHEADS: tuple[str, ...] = ("predict", "previous", "same")
@@ -136,7 +145,7 @@ def _point(name: str, p: Any) -> tuple[float, float]:
     return check_finite(f"{name}.x", px), check_finite(f"{name}.y", py)
 
 
-@dataclass(frozen=True, slots=True, init=False)
+@dataclass(frozen=True, slots=True)
 class GainProblem:
     """The NLP of Section 3.2 at one sample (Eqs. 20-25)::
 
@@ -148,7 +157,7 @@ class GainProblem:
 
         |V - v_prev| <= a_max T0,  |W - w_prev| <= alpha_max T0,  |V| + |W| track_width / 2 <= wheel_speed_max
 
-    i.e. V in :meth:`v_window` and, for that V, W in :meth:`w_window`.
+    (the windows: :func:`boundtrack.solvers.exact.windows`).
 
     Parameters
     ----------
@@ -166,7 +175,8 @@ class GainProblem:
     wheel_speed_max, track_width : the wheel-speed limit u (m/s) of a differential drive with track width b (m),
         ``|V +- W b/2| <= u``; both or neither.
     v_prev, w_prev : the command sent at n-1 (m/s, rad/s); (0, 0) at n = 0 (the robot starts at rest). It must
-        be inside the limits (V in the direction's range, |W| <= w_max, the wheel limit; 1e-9 relative slack).
+        be inside the limits (V in the direction's range, |W| <= w_max, the wheel limit; ``FEASIBILITY_RTOL``
+        relative slack).
     heading_drift : rad per sample the robot turns beyond T0 W (a drift observer's estimate; 0: the paper's
         model): ``a`` becomes ``a - heading_drift`` (:func:`angular_terms`).
     """
@@ -176,8 +186,8 @@ class GainProblem:
     sample_time: float
     v_max: float
     w_max: float
-    kv_min: float = 0.92
-    kw_min: float = 0.94
+    kv_min: float = PAPER_KV_MIN
+    kw_min: float = PAPER_KW_MIN
     kv_max: float = 1.0
     kw_max: float = 1.0
     heading_lookahead: str = "predict"
@@ -193,66 +203,7 @@ class GainProblem:
     w_prev: float = 0.0
     heading_drift: float = 0.0
 
-    def __init__(
-        self, pose: Any, ref: Any, sample_time: float, v_max: float, w_max: float, kv_min: float = 0.92,
-        kw_min: float = 0.94, kv_max: float = 1.0, kw_max: float = 1.0, heading_lookahead: str = "predict",
-        th_ez_prev: float | None = None, speed_law: str = "paper", direction: str = "forward",
-        backward: bool = False, a_max: float | None = None, alpha_max: float | None = None,
-        wheel_speed_max: float | None = None, track_width: float | None = None, v_prev: float = 0.0,
-        w_prev: float = 0.0, heading_drift: float = 0.0,
-    ) -> None:
-        # Written out (not the dataclass's __init__ + __post_init__) because a control loop builds one problem per
-        # sample: plain, finite, in-range values are normalised to floats and set once; anything else goes
-        # through _validate, which names the field that is wrong.
-        setattr_ = object.__setattr__
-        try:
-            x, y, th = pose
-            (x0, y0), (x1, y1), (x2, y2) = ref
-            pose_f = (float(x), float(y), float(th))
-            ref_f = ((float(x0), float(y0)), (float(x1), float(y1)), (float(x2), float(y2)))
-            t0, vm, wm = float(sample_time), float(v_max), float(w_max)
-            kv0, kw0, kv1, kw1 = float(kv_min), float(kw_min), float(kv_max), float(kw_max)
-            prev = None if th_ez_prev is None else float(th_ez_prev)
-            ok = (math.isfinite(pose_f[0] + pose_f[1] + pose_f[2] + ref_f[0][0] + ref_f[0][1] + ref_f[1][0]
-                                + ref_f[1][1] + ref_f[2][0] + ref_f[2][1])
-                  and 0.0 < t0 < math.inf and 0.0 < vm < math.inf and 0.0 < wm < math.inf
-                  and 0.0 <= kv0 <= kv1 <= 1.0 and 0.0 <= kw0 <= kw1 <= 1.0
-                  and heading_lookahead in LOOKAHEADS and (prev is None or math.isfinite(prev))
-                  and speed_law in SPEED_LAWS and direction in DIRECTIONS and backward in (False, True)
-                  and not (backward and direction == "forward")
-                  and a_max is None and alpha_max is None and wheel_speed_max is None and track_width is None
-                  and v_prev == 0.0 and w_prev == 0.0 and heading_drift == 0.0)
-        except (TypeError, ValueError):
-            ok = False
-        if ok:
-            setattr_(self, "pose", pose_f)
-            setattr_(self, "ref", ref_f)
-            setattr_(self, "sample_time", t0)
-            setattr_(self, "v_max", vm)
-            setattr_(self, "w_max", wm)
-            setattr_(self, "kv_min", kv0)
-            setattr_(self, "kw_min", kw0)
-            setattr_(self, "kv_max", kv1)
-            setattr_(self, "kw_max", kw1)
-            setattr_(self, "heading_lookahead", heading_lookahead)
-            setattr_(self, "th_ez_prev", prev)
-            setattr_(self, "speed_law", speed_law)
-            setattr_(self, "direction", direction)
-            setattr_(self, "backward", bool(backward))
-            for name in ("a_max", "alpha_max", "wheel_speed_max", "track_width"):
-                setattr_(self, name, None)
-            setattr_(self, "v_prev", 0.0)
-            setattr_(self, "w_prev", 0.0)
-            setattr_(self, "heading_drift", 0.0)
-            return
-        for name, value in (("pose", pose), ("ref", ref), ("sample_time", sample_time), ("v_max", v_max),
-                            ("w_max", w_max), ("kv_min", kv_min), ("kw_min", kw_min), ("kv_max", kv_max),
-                            ("kw_max", kw_max), ("heading_lookahead", heading_lookahead),
-                            ("th_ez_prev", th_ez_prev), ("speed_law", speed_law), ("direction", direction),
-                            ("backward", backward), ("a_max", a_max), ("alpha_max", alpha_max),
-                            ("wheel_speed_max", wheel_speed_max), ("track_width", track_width),
-                            ("v_prev", v_prev), ("w_prev", w_prev), ("heading_drift", heading_drift)):
-            setattr_(self, name, value)
+    def __post_init__(self) -> None:
         self._validate()
 
     def _validate(self) -> None:
@@ -296,7 +247,7 @@ class GainProblem:
         v_prev = check_finite("v_prev", self.v_prev)
         w_prev = check_finite("w_prev", self.w_prev)
         v_lo, v_hi = self.v_range
-        slack = 1e-9
+        slack = FEASIBILITY_RTOL
         if not v_lo - slack * self.v_max <= v_prev <= v_hi * (1.0 + slack):
             raise ValueError(f"v_prev: the previous command {v_prev} m/s is outside the speed range [{v_lo}, {v_hi}]")
         if abs(w_prev) > self.w_max * (1.0 + slack):
@@ -313,66 +264,14 @@ class GainProblem:
         """True if any robot limit (acceleration, wheel speed) is on."""
         return self.a_max is not None or self.alpha_max is not None or self.wheel_speed_max is not None
 
-    def v_window(self) -> tuple[float, float]:
-        """``(V_lo, V_hi)``, m/s: the V every limit allows, ``v_range`` intersected with
-        ``v_prev -+ a_max T0`` and ``[-u, u]`` (u the wheel-speed limit)."""
-        lo, hi = self.v_range
-        if self.a_max is not None:
-            lo, hi = max(lo, self.v_prev - self.a_max * self.sample_time), min(hi, self.v_prev
-                                                                                + self.a_max * self.sample_time)
-        if self.wheel_speed_max is not None:
-            lo, hi = max(lo, -self.wheel_speed_max), min(hi, self.wheel_speed_max)
-        return lo, hi
-
-    def w_window(self, v: float) -> tuple[float, float]:
-        """``(W_lo, W_hi)``, rad/s: the W every limit allows at speed ``v`` (m/s): ``|W| <= w_max``,
-        ``w_prev -+ alpha_max T0`` and ``|W| <= 2 (u - |v|) / b``."""
-        lo, hi = -self.w_max, self.w_max
-        if self.alpha_max is not None:
-            lo, hi = max(lo, self.w_prev - self.alpha_max * self.sample_time), min(hi, self.w_prev
-                                                                                    + self.alpha_max
-                                                                                    * self.sample_time)
-        if self.wheel_speed_max is not None and self.track_width is not None:
-            wb = 2.0 * (self.wheel_speed_max - abs(v)) / self.track_width
-            lo, hi = max(lo, -wb), min(hi, wb)
-        return lo, hi
-
     def _at(self, pose: tuple[float, float, float],
             ref: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
             th_ez_prev: float | None, backward: bool = False, v_prev: float = 0.0,
             w_prev: float = 0.0, heading_drift: float = 0.0) -> GainProblem:
-        """This problem at another sample of the same run: same T0, bounds, gains, look-ahead and options.
-
-        Nothing is re-validated: ``pose`` and ``ref`` must be finite plain floats (a controller's ``check_pose``
-        and a ``Reference`` give them), ``th_ez_prev`` a finite float or None, ``backward`` a bool (False unless
-        the direction is ``reverse``), ``v_prev, w_prev`` the command sent before (inside the limits). For the
-        controller's loop, where
-        the validating constructor would be 40 % of the cost of a sample.
-        """
-        new = object.__new__(GainProblem)
-        setattr_ = object.__setattr__
-        setattr_(new, "pose", pose)
-        setattr_(new, "ref", ref)
-        setattr_(new, "sample_time", self.sample_time)
-        setattr_(new, "v_max", self.v_max)
-        setattr_(new, "w_max", self.w_max)
-        setattr_(new, "kv_min", self.kv_min)
-        setattr_(new, "kw_min", self.kw_min)
-        setattr_(new, "kv_max", self.kv_max)
-        setattr_(new, "kw_max", self.kw_max)
-        setattr_(new, "heading_lookahead", self.heading_lookahead)
-        setattr_(new, "th_ez_prev", th_ez_prev)
-        setattr_(new, "speed_law", self.speed_law)
-        setattr_(new, "direction", self.direction)
-        setattr_(new, "backward", backward)
-        setattr_(new, "a_max", self.a_max)
-        setattr_(new, "alpha_max", self.alpha_max)
-        setattr_(new, "wheel_speed_max", self.wheel_speed_max)
-        setattr_(new, "track_width", self.track_width)
-        setattr_(new, "v_prev", v_prev)
-        setattr_(new, "w_prev", w_prev)
-        setattr_(new, "heading_drift", heading_drift)
-        return new
+        """This problem at another sample of the same run: the same settings (T0, bounds, gains, look-ahead,
+        options, robot limits) with this sample's pose, reference window and state."""
+        return dataclasses.replace(self, pose=pose, ref=ref, th_ez_prev=th_ez_prev, backward=backward,
+                                   v_prev=v_prev, w_prev=w_prev, heading_drift=heading_drift)
 
     @property
     def v_range(self) -> tuple[float, float]:

@@ -17,14 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from boundtrack.core.params import PathLimits
+from boundtrack.core.params import FEASIBILITY_RTOL, PathLimits
 
 #: The command before sample 0: the robot starts at rest, ``(V m/s, W rad/s)``.
 AT_REST: tuple[float, float] = (0.0, 0.0)
-
-#: A value counts as a violation when it exceeds its bound by more than this relative amount (round-off), as
-#: the ``violations`` count of |V|, |W| always has.
-VIOLATION_RTOL = 1e-9
 
 #: The limits a command sequence is checked against, in report order, with their units.
 LIMIT_UNITS: dict[str, str] = {"v_max": "m/s", "w_max": "rad/s", "a_max": "m/s^2", "alpha_max": "rad/s^2",
@@ -123,13 +119,13 @@ def violations(v: np.ndarray, w: np.ndarray, limits: PathLimits, sample_time: fl
                prev: tuple[float, float] = AT_REST) -> dict[str, dict[str, float | int | str]]:
     """Per enabled limit: ``{"count", "max_excess", "bound", "unit"}`` for the command sequence ``v, w``.
 
-    ``count``: samples whose value (:func:`demands`) exceeds the bound by more than :data:`VIOLATION_RTOL`
+    ``count``: samples whose value (:func:`demands`) exceeds the bound by more than :data:`FEASIBILITY_RTOL`
     relative; ``max_excess``: the largest ``value - bound`` among them (in the limit's unit; 0 when none).
     """
     out: dict[str, dict[str, float | int | str]] = {}
     for name, (values, bound) in demands(v, w, limits, sample_time, prev).items():
         over = values - bound
-        bad = over > bound * VIOLATION_RTOL
+        bad = over > bound * FEASIBILITY_RTOL
         out[name] = {"count": int(np.sum(bad)), "max_excess": float(np.max(over[bad])) if bad.any() else 0.0,
                      "bound": float(bound), "unit": LIMIT_UNITS[name]}
     return out
@@ -140,5 +136,5 @@ def violating_samples(v: np.ndarray, w: np.ndarray, limits: PathLimits, sample_t
     """Boolean mask (N,) of the samples whose command violates any enabled limit (see :func:`violations`)."""
     bad = np.zeros(np.shape(v), dtype=bool)
     for values, bound in demands(v, w, limits, sample_time, prev).values():
-        bad |= values - bound > bound * VIOLATION_RTOL
+        bad |= values - bound > bound * FEASIBILITY_RTOL
     return bad

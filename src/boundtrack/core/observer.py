@@ -33,6 +33,23 @@ from boundtrack.core.params import check_finite
 Window = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 
 
+def observe(gain: float, sample_time: float, bx: float, by: float, bth: float, lx: float, ly: float, lth: float,
+            lv: float, lw: float, x: float, y: float, th: float) -> tuple[float, float, float]:
+    """One update of the drift estimate ``(bx, by, bth)`` (m, m, rad per sample) from the pose ``(x, y, th)``
+    at sample n and the pose ``(lx, ly, lth)`` and command ``(lv, lw)`` of sample n - 1 (module docstring)."""
+    step = sample_time * lv
+    bx += gain * (x - (lx + step * math.cos(lth)) - bx)
+    by += gain * (y - (ly + step * math.sin(lth)) - by)
+    bth += gain * ((th - lth - sample_time * lw + math.pi) % (2.0 * math.pi) - math.pi - bth)
+    return bx, by, bth
+
+
+def shift_window(bx: float, by: float, x1: float, y1: float, x2: float, y2: float
+                 ) -> tuple[float, float, float, float]:
+    """``pd(n+1) - beta`` and ``pd(n+2) - 2 beta`` as ``(x1, y1, x2, y2)`` (m; ``pd(n)`` is kept)."""
+    return x1 - bx, y1 - by, x2 - 2.0 * bx, y2 - 2.0 * by
+
+
 class DriftObserver:
     """The drift estimate ``beta`` (m per sample, world frame) of the module docstring, and the window shift.
 
@@ -73,19 +90,14 @@ class DriftObserver:
         """Take the robot's pose at sample n (m, m, rad); the first sample of a run has no prediction to check."""
         if self._last is None:
             return
-        lx, ly, lth, lv, lw = self._last
-        t0 = self.sample_time
-        step = t0 * lv
-        g = self.gain
-        self._bx += g * (x - (lx + step * math.cos(lth)) - self._bx)
-        self._by += g * (y - (ly + step * math.sin(lth)) - self._by)
-        self._bth += g * ((th - lth - t0 * lw + math.pi) % (2.0 * math.pi) - math.pi - self._bth)
+        self._bx, self._by, self._bth = observe(self.gain, self.sample_time, self._bx, self._by, self._bth,
+                                                *self._last, x, y, th)
 
     def shift(self, window: Window) -> Window:
         """``(pd(n), pd(n+1) - beta, pd(n+2) - 2 beta)``."""
-        bx, by = self._bx, self._by
         (x0, y0), (x1, y1), (x2, y2) = window
-        return (x0, y0), (x1 - bx, y1 - by), (x2 - 2.0 * bx, y2 - 2.0 * by)
+        x1, y1, x2, y2 = shift_window(self._bx, self._by, x1, y1, x2, y2)
+        return (x0, y0), (x1, y1), (x2, y2)
 
     def record(self, x: float, y: float, th: float, v: float, w: float) -> None:
         """The pose at sample n (m, m, rad) and the command sent there (m/s, rad/s), for the next prediction."""

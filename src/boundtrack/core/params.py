@@ -8,6 +8,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+#: The paper's lower gain bounds (Eqs. 23-24): ``0.92 < kv < 1``, ``0.94 < kw < 1``.
+PAPER_KV_MIN, PAPER_KW_MIN = 0.92, 0.94
+#: Fixed gains of the original controller (refs [1], [6]) that reproduce Table I best (the paper gives none).
+PAPER_FIXED_GAIN = 0.94
+#: A command or a demand is feasible when it exceeds its bound by at most this relative amount: the float
+#: rounding of the limits, nothing more. The one tolerance every feasibility check uses (the solver's inputs,
+#: the violation counts, a reference's check against the limits).
+FEASIBILITY_RTOL = 1e-9
+
 
 def check_finite(name: str, value: float) -> float:
     """Return ``value`` as float, or raise ``ValueError`` naming ``name`` if it is NaN/inf/not a number."""
@@ -48,8 +57,8 @@ class GainBounds:
     gain may sit on its bound.
     """
 
-    kv_min: float = 0.92
-    kw_min: float = 0.94
+    kv_min: float = PAPER_KV_MIN
+    kw_min: float = PAPER_KW_MIN
     kv_max: float = 1.0
     kw_max: float = 1.0
 

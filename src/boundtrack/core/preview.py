@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from boundtrack.core.params import check_positive
+from boundtrack.core.params import FEASIBILITY_RTOL, check_positive
 from boundtrack.core.reference import Reference, _heading_of_motion, _make
 
 #: The largest ``margin``: beyond about 2 the previewed corner is barely wider than the reference's.
@@ -46,7 +46,7 @@ def turn_windows(theta: np.ndarray, w_max: float, sample_time: float, *, margin:
     step = np.abs(np.diff(th))
     cum = np.concatenate(([0.0], np.cumsum(step)))  # C(k), heading change from sample 0 to k
     rate = margin * w_max * sample_time  # rad per sample the previewed reference may turn
-    fire = trigger * w_max * sample_time * (1.0 + 1e-9)
+    fire = trigger * w_max * sample_time * (1.0 + FEASIBILITY_RTOL)
     h = np.zeros(n, dtype=int)
     need = np.zeros(n, dtype=bool)
     need[:-1] |= step > fire
@@ -57,7 +57,7 @@ def turn_windows(theta: np.ndarray, w_max: float, sample_time: float, *, margin:
             break
         lo = np.maximum(todo - k, 0)
         hi = np.minimum(todo + k, n - 1)
-        ok = (cum[hi] - cum[lo]) <= rate * 2 * k * (1.0 + 1e-9)
+        ok = (cum[hi] - cum[lo]) <= rate * 2 * k * (1.0 + FEASIBILITY_RTOL)
         h[todo[ok]] = k
         todo = todo[~ok]
     h[todo] = max_half_window

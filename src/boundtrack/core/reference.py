@@ -21,15 +21,12 @@ from typing import NamedTuple
 import numpy as np
 
 from boundtrack.core.angles import wrap_array
-from boundtrack.core.params import Limits, PathLimits, check_finite, check_positive
+from boundtrack.core.params import FEASIBILITY_RTOL, Limits, PathLimits, check_finite, check_positive
 
 Point = tuple[float, float]
 
 #: What a reference does past its last sample: ``hold`` its last point with zero feed-forward, or ``error``.
 END_POLICIES: tuple[str, ...] = ("hold", "error")
-
-# Relative slack of the feasibility check: float round-off of a reference built exactly at a limit.
-_FEASIBILITY_RTOL = 1e-9
 
 
 class ReferenceState(NamedTuple):
@@ -223,7 +220,7 @@ class Reference:
         - accelerations ``(v(n+1) - v(n)) / T0`` and ``(w(n+1) - w(n)) / T0`` of the feed-forward of
           Eqs. 13-14 against ``a_max`` and ``alpha_max`` (when given), reported at sample n+1.
 
-        A value counts as a violation when it exceeds the limit by more than a relative 1e-9 (round-off).
+        A value counts as a violation when it exceeds the limit by more than ``FEASIBILITY_RTOL`` relative (round-off).
         Ties at one sample are reported in the order above.
         """
         first: LimitViolation | None = None
@@ -241,7 +238,7 @@ class Reference:
         both); empty when the reference is within every limit."""
         out: dict[str, dict[str, float | int | str]] = {}
         for name, values, bound, shift in self.demands(limits):
-            bad = np.flatnonzero(values > bound * (1.0 + _FEASIBILITY_RTOL))
+            bad = np.flatnonzero(values > bound * (1.0 + FEASIBILITY_RTOL))
             if bad.size:
                 out[name] = {"count": int(bad.size), "first_time": float(self.t[bad[0] + shift]),
                              "max_value": float(np.max(values)), "bound": float(bound), "unit": _QUANTITIES[name][1]}
@@ -287,7 +284,7 @@ class Reference:
 
 def _first_over(values: np.ndarray, bound: float) -> int | None:
     """Index of the first of ``values`` above ``bound`` by more than the round-off slack, or None."""
-    bad = np.flatnonzero(values > bound * (1.0 + _FEASIBILITY_RTOL))
+    bad = np.flatnonzero(values > bound * (1.0 + FEASIBILITY_RTOL))
     return None if bad.size == 0 else int(bad[0])
 
 

@@ -14,17 +14,20 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel
 
+from boundtrack.control.preview import PreviewCache
 from boundtrack.core.reference import Reference
 from boundtrack.sim import batch
+from boundtrack.solvers.exact import SETTING_NAMES
 from boundtrack.spec import ConstrainedSpec, RunSpec
 
-#: Options of each section the engine knows; any other option (one added later) must keep its default.
+#: Options of each section the engine knows: the controller's are its solver settings record's
+#: (:data:`boundtrack.solvers.exact.SETTINGS`), the preview and the observer; any other option (one added
+#: later) must keep its default.
 _KNOWN: dict[str, frozenset[str]] = {
     # The arrival options act past the reference's last sample only, where a batched run never goes (the run
     # section's hold_after is not known, so such a run stays on the scalar loop); a preset is its values.
-    "controller": frozenset({"kind", "kv_min", "kw_min", "kv_max", "kw_max", "method", "heading_lookahead",
-                             "keep_curvature", "preview", "goal_tolerance", "restart_tolerance", "goal_heading",
-                             "heading_tolerance", "preset"}),
+    "controller": frozenset({"kind", "method", "preview", "observer", "goal_tolerance", "restart_tolerance",
+                             "goal_heading", "heading_tolerance", "preset", *SETTING_NAMES}),
     "plant": frozenset({"kind", "actuator_v_max", "actuator_w_max"}),
     "disturbance": frozenset({"kind", "factor", "slip_v", "slip_w"}),
     "metrics": frozenset({"convergence_threshold", "steady_after"}),
@@ -43,24 +46,20 @@ def _unknown_option(section: str, model: BaseModel) -> str | None:
 def unbatchable(spec: RunSpec) -> str | None:
     """Why ``spec`` cannot run on the batched engine, in words; None if it can.
 
-    Batchable: the constrained controller with the exact solver and no preview, on the ``euler`` or ``arc``
-    plant, with no disturbance, ``eq26`` or ``slip`` (not ``gaussian``: its random stream is the scalar
-    loop's), with or without actuator clipping, on any reference.
+    Batchable: the constrained controller with the exact solver and any of its options (gains, look-ahead,
+    speed law, direction, preview, observer, robot limits), on the ``euler`` or ``arc`` plant, with no
+    disturbance, ``eq26`` or ``slip`` (not ``gaussian``: its random stream is the scalar loop's), with or without
+    actuator clipping, on any reference.
     """
     c = spec.controller
     if c.kind != "constrained":
         return f"controller kind {c.kind!r} (only constrained)"
     if c.method != "exact":
         return f"controller.method {c.method!r} (only exact)"
-    if c.preview is not None:
-        return "controller.preview (the corner preview is not batched)"
     if spec.plant.kind not in batch.PLANTS:
         return f"plant kind {spec.plant.kind!r} (only {', '.join(batch.PLANTS)})"
     if spec.disturbance.kind not in batch.DISTURBANCES:
         return f"disturbance kind {spec.disturbance.kind!r} (only {', '.join(batch.DISTURBANCES)})"
-    for name in ("a_max", "alpha_max", "wheel_speed_max"):
-        if getattr(spec.limits, name) is not None:
-            return f"limits.{name} (robot limits are not batched)"
     for section in _KNOWN:
         why = _unknown_option(section, getattr(spec, section))
         if why is not None:
@@ -79,8 +78,9 @@ def fleet(specs: Sequence[RunSpec], references: Sequence[Reference]) -> tuple[ba
     distinct: list[Reference] = []
     index: dict[int, int] = {}
     cols: dict[str, list[Any]] = {k: [] for k in (
-        "reference", "start", "limits", "gains", "heading_lookahead", "keep_curvature", "sample_time", "plant",
-        "disturbance", "disturbance_params", "actuator", "threshold", "steady_after")}
+        "reference", "control_reference", "start", "plant", "disturbance", "disturbance_params", "actuator",
+        "threshold", "steady_after", "observer", *SETTING_NAMES)}
+    previewed: dict[tuple[int, float, float], int] = {}
     for spec, ref in zip(specs, references, strict=True):
         why = unbatchable(spec)
         if why is not None:
@@ -91,12 +91,22 @@ def fleet(specs: Sequence[RunSpec], references: Sequence[Reference]) -> tuple[ba
         c, d, p = spec.controller, spec.disturbance, spec.plant
         assert isinstance(c, ConstrainedSpec)  # unbatchable() said so
         cols["reference"].append(index[id(ref)])
+        if c.preview is None:
+            cols["control_reference"].append(index[id(ref)])
+        else:  # the reference the controller's preview tracks, built once per reference, w_max and margin
+            key = (id(ref), spec.limits.w_max, c.preview)
+            if key not in previewed:
+                previewed[key] = len(distinct)
+                distinct.append(PreviewCache(spec.limits.w_max, margin=c.preview).previewed(ref))
+            cols["control_reference"].append(previewed[key])
+        cols["observer"].append(c.observer)
         cols["start"].append(spec.resolved_start(ref))
-        cols["limits"].append((spec.limits.v_max, spec.limits.w_max))
-        cols["gains"].append((c.kv_min, c.kw_min, c.kv_max, c.kw_max))
-        cols["heading_lookahead"].append(c.heading_lookahead)
-        cols["keep_curvature"].append(c.keep_curvature)
-        cols["sample_time"].append(spec.sample_time)
+        # The solver's settings by their names: the controller's options, the limits and T0.
+        for name in SETTING_NAMES:
+            if name in cols:
+                owner = c if name in type(c).model_fields else spec.limits if name in type(spec.limits).model_fields \
+                    else spec
+                cols[name].append(getattr(owner, name))
         cols["plant"].append(p.kind)
         cols["disturbance"].append(d.kind)
         cols["disturbance_params"].append({"eq26": (getattr(d, "factor", 0.0), 0.0),
@@ -118,5 +128,5 @@ def execute_batch(specs: Sequence[RunSpec], references: Sequence[Reference], *,
     if not specs:
         return []
     robots, refs = fleet(specs, references)
-    res = batch.simulate_batch(robots, refs, threads=threads)
+    res = batch.simulate_batch(robots, refs, threads=threads, logs=True)  # the path-following figures need them
     return [res.summary(i) for i in range(len(specs))]

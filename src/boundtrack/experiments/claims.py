@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from boundtrack.core.law import GainProblem
+from boundtrack.core.params import FEASIBILITY_RTOL, PAPER_KV_MIN, PAPER_KW_MIN
 from boundtrack.sim.loop import RunResult
 from boundtrack.sim.metrics import first_time_at_bound, table1_cost
 
@@ -45,11 +46,11 @@ ORIGINS: dict[str, str] = {
 }
 
 # The bounds and sample time of every paper scenario (Sec. 4.1), the lower gain bounds (Eqs. 23-24).
-V_MAX, W_MAX, T0, KV_MIN, KW_MIN = 0.5, 0.45, 0.1, 0.92, 0.94
+V_MAX, W_MAX, T0, KV_MIN, KW_MIN = 0.5, 0.45, 0.1, PAPER_KV_MIN, PAPER_KW_MIN
 #: Feasibility tolerance of a bound, relative: the solver places a bound's root to 1e-14 in s = 1 - kv, and
-#: recomputing Eq. 11 at the logged gains rounds at ~1e-15 m/s; 1e-9 covers both with a wide margin and is far
-#: below anything a robot could act on.
-BOUND_REL = 1e-9
+#: recomputing Eq. 11 at the logged gains rounds at ~1e-15 m/s; the feasibility tolerance (1e-9) covers both with
+#: a wide margin and is far below anything a robot could act on.
+BOUND_REL = FEASIBILITY_RTOL
 #: Start of the window "after convergence", s: the scenarios' ``[metrics] steady_after`` (the 4.4 approach at
 #: Vmax ends at ~8.7 s, the 4.1 one at ~3.4 s).
 STEADY_AFTER = 20.0

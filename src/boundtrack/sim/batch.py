@@ -1,26 +1,29 @@
 """The batched closed loop: N robots through the exact gain solver and the plant, compiled with numba.
 
 Each robot is the closed loop of :func:`boundtrack.sim.loop.simulate` with a
-:class:`~boundtrack.control.tracker.ConstrainedController` (``method="exact"``, no preview) on a kinematic
-plant (``euler``: Eq. 2, or ``arc``: exact Eq. 1), optionally with a deterministic disturbance (``eq26``:
-Eq. 26, or ``slip``) and actuator clipping. Robots differ in start, reference, limits, gain intervals, heading
-look-ahead, ``keep_curvature``, plant and disturbance; references may have different lengths (each robot runs
-``len(reference)`` samples, as ``simulate`` does by default).
+:class:`~boundtrack.control.tracker.ConstrainedController` (``method="exact"``, no preview, no observer,
+forward driving) on a kinematic plant (``euler``: Eq. 2, or ``arc``: exact Eq. 1), optionally with a
+deterministic disturbance (``eq26``: Eq. 26, or ``slip``) and actuator clipping. Robots differ in start,
+reference, their controller's settings (one :data:`boundtrack.solvers.exact.SETTINGS` record each: bounds, gain
+intervals, heading look-ahead, speed law, ``keep_curvature``, robot limits), plant and disturbance; references
+may have different lengths (each robot runs ``len(reference)`` samples, as ``simulate`` does by default).
 
-**Exactness.** The kernel runs the same operations in the same order as the scalar loop: the gain problem is
-solved by the exact solver's one source (:func:`boundtrack.solvers.exact.jitable`, i.e. ``_solve``), the plant
-by the same functions as the plant classes (:func:`~boundtrack.sim.plants.euler_step`,
-:func:`~boundtrack.sim.plants.arc_step`), the metrics by the definitions of
-:func:`boundtrack.sim.metrics.summarize` with numpy's pairwise summation reproduced (:func:`_pairwise`).
-Every logged command, pose and metric is bit-identical to the scalar loop's (``tests/test_batch.py`` checks
-it with ``==``), and every command sent is inside the bounds (the solver saturates).
+**One source.** The kernel is the scalar loop's parts run over many robots: the gain problem is solved by the
+exact solver's one source (:func:`boundtrack.solvers.exact.jitable`, i.e. ``_solve``, on the robot's settings
+record), the plant by the plant classes' functions (:func:`~boundtrack.sim.plants.euler_step`,
+:func:`~boundtrack.sim.plants.arc_step`), the disturbances and the actuator clipping by the functions their
+classes call (:func:`~boundtrack.sim.disturbance.eq26_step`, :func:`~boundtrack.sim.disturbance.slip_step`,
+:func:`~boundtrack.sim.plants.clip_command`), the metrics by the function
+:func:`~boundtrack.sim.metrics.summarize` runs (:func:`boundtrack.sim.metrics.jitable`) on the robot's logs.
+Every logged command, pose and metric is bit-identical to the scalar loop's (``tests/test_batch.py`` checks it
+with ``==``), and every command sent is inside the limits (the solver saturates).
 
 **Order.** The robots are independent, so the kernel gives each thread blocks of robots and advances each robot
 through all of its samples (``prange`` over blocks): the same numbers as advancing them all sample by sample,
 without a barrier between threads at every sample.
 
-**Numba's disk cache** sees edits to this file only, not to the solver or the plants it compiles in; the
-kernel therefore carries a stamp of the three sources (:data:`_STAMP`), and a cached kernel with another stamp
+**Numba's disk cache** sees edits to this file only, not to the solver, plants or metrics it compiles in; the
+kernel therefore carries a stamp of those sources (:data:`_STAMP`), and a cached kernel with another stamp
 is discarded and compiled again (:func:`_kernel`).
 """
 
@@ -38,215 +41,98 @@ from typing import Any
 
 import numpy as np
 
-from boundtrack.control.base import Status
-from boundtrack.core.params import Limits
+from boundtrack.core import law, observer
+from boundtrack.core.params import Limits, PathLimits
 from boundtrack.core.reference import Reference
-from boundtrack.sim import plants
+from boundtrack.sim import disturbance as disturbances
+from boundtrack.sim import metrics, plants
 from boundtrack.sim.loop import RunResult
-from boundtrack.sim.metrics import reach_bound
-from boundtrack.sim.plants import arc_step, euler_step
+from boundtrack.sim.metrics import METRICS, path_following, reach_bound, summary_dict
+from boundtrack.sim.plants import arc_step, clip_command, euler_step
 from boundtrack.solvers import exact
-from boundtrack.solvers.exact import MODES, PAPER, PREVIOUS, SAME, STATUSES
+from boundtrack.solvers.exact import SETTINGS, STATUSES
 
 #: Plant kinds the engine integrates, by code.
 PLANTS: dict[str, int] = {"euler": 0, "arc": 1}
 #: Disturbance kinds the engine applies, by code (``eq26``: factor; ``slip``: slip_v, slip_w).
 DISTURBANCES: dict[str, int] = {"none": 0, "eq26": 1, "slip": 2}
 
-# Columns of the per-robot float parameters (Fleet.floats) and int parameters (Fleet.ints). A new solver
-# argument is one column here, one in Fleet.build and one in the call of _solve in _robot.
-(_F_T0, _F_VMAX, _F_WMAX, _F_KVMIN, _F_KWMIN, _F_KVMAX, _F_KWMAX, _F_D0, _F_D1, _F_AV, _F_AW, _F_THR,
- _F_STEADY) = range(13)
-_I_MODE, _I_KEEP, _I_PLANT, _I_DIST = range(4)
-# Rows of a robot's log (the float columns of RunResult, in this order) and of the metrics.
+# Columns of the per-robot float parameters of the loop (Fleet.floats) and int parameters (Fleet.ints); the
+# controller's settings are the robot's SETTINGS record (Fleet.settings).
+_F_D0, _F_D1, _F_AV, _F_AW, _F_THR, _F_STEADY, _F_OBS = range(7)
+_I_PLANT, _I_DIST = range(2)
+# Rows of a robot's log (the float columns of RunResult, in this order).
 LOG_COLUMNS: tuple[str, ...] = ("x", "y", "theta", "v_cmd", "w_cmd", "v", "w", "v_applied", "w_applied", "kv",
                                 "kw", "error")
 _L_X, _L_Y, _L_TH, _L_VC, _L_WC, _L_V, _L_W, _L_VA, _L_WA, _L_KV, _L_KW, _L_ERR = range(12)
-#: The metrics the kernel computes (definitions of :func:`boundtrack.sim.metrics.summarize`).
-METRICS: tuple[str, ...] = (
-    "samples", "duration", "cost", "cost_v", "cost_w", "cost_law", "cost_applied", "max_abs_v", "max_abs_w",
-    "max_abs_v_cmd", "max_abs_w_cmd", "max_abs_v_applied", "max_abs_w_applied", "violations", "iae", "max_error",
-    "max_abs_error_x", "max_abs_error_y", "convergence_time", "steady_after", "error_after_convergence_max",
-    "error_after_convergence_mean", *(f"status_{s}" for s in STATUSES),
-)
-_N_METRICS = len(METRICS)
-_PW_BLOCK = 128  # numpy's PW_BLOCKSIZE
+_N_OUT = len(METRICS) + len(STATUSES)  # the metrics, then one count per status code
 
 
 # ---------------------------------------------------------------------------------------------------------
 # The kernel (plain Python on floats and arrays; numba compiles it, see _kernel)
 
 
-def _leaf(a, lo, n):
-    """numpy's pairwise_sum for ``n <= 128`` values ``a[lo:lo+n]``: eight running sums, then a tree."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    while i < n - (n % 8):
-        r0 += a[lo + i]
-        r1 += a[lo + i + 1]
-        r2 += a[lo + i + 2]
-        r3 += a[lo + i + 3]
-        r4 += a[lo + i + 4]
-        r5 += a[lo + i + 5]
-        r6 += a[lo + i + 6]
-        r7 += a[lo + i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-def _pairwise(a, lo, n):
-    """``np.sum(a[lo:lo+n])`` bit for bit: numpy's pairwise summation (halves cut at multiples of 8 down to
-    blocks of 128), as an explicit post-order walk of its tree."""
-    if n <= _PW_BLOCK:
-        return _leaf(a, lo, n)
-    s_lo = np.empty(64, dtype=np.int64)
-    s_n = np.empty(64, dtype=np.int64)
-    s_stage = np.zeros(64, dtype=np.int64)  # 0: new, 1: left child running, 2: right child running
-    s_left = np.empty(64)
-    s_lo[0], s_n[0], s_stage[0] = lo, n, 0
-    sp = 1
-    val = 0.0
-    while sp > 0:
-        t = sp - 1
-        m = s_n[t]
-        if s_stage[t] == 0 and m > _PW_BLOCK:
-            half = m // 2
-            half -= half % 8
-            s_stage[t] = 1
-            s_lo[sp], s_n[sp], s_stage[sp] = s_lo[t], half, 0
-            sp += 1
-            continue
-        if s_stage[t] == 0:
-            val = _leaf(a, s_lo[t], m)
-            sp -= 1
-        # deliver val upwards: a left child's value waits for the right child, a right child's completes
-        while sp > 0:
-            p = sp - 1
-            if s_stage[p] == 1:
-                half = s_n[p] // 2
-                half -= half % 8
-                s_left[p] = val
-                s_stage[p] = 2
-                s_lo[sp], s_n[sp], s_stage[sp] = s_lo[p] + half, s_n[p] - half, 0
-                sp += 1
-                break
-            val = s_left[p] + val
-            sp -= 1
-    return val
-
-
-def _sum_sq(buf, row, n, tmp):
-    """``np.sum(np.square(buf[row, :n]))``."""
-    for k in range(n):
-        tmp[k] = buf[row, k] * buf[row, k]
-    return _pairwise(tmp, 0, n)
-
-
-def _max_abs(buf, row, lo, n):
-    m = abs(buf[row, lo])
-    for k in range(lo + 1, n):
-        v = abs(buf[row, k])
-        if v > m:
-            m = v
-    return m
-
-
-def _robot(pts, ref_v, ref_w, n_steps, t_ref, t_first, x, y, th, f, ip, buf, status, tmp, out):
+def _robot(pts, ctl, ref_v, ref_w, n_steps, t_ref, t_first, x, y, th, cfg, f, ip, buf, status, tt, lim, tmp,
+           out):
     """One robot's run (``simulate``'s loop, sample by sample) into ``buf`` (12 x n_steps) and ``status``, and
-    its metrics (``summarize``'s definitions) into ``out``."""
-    mode0, keep, plant, dist = ip[_I_MODE], ip[_I_KEEP] != 0, ip[_I_PLANT], ip[_I_DIST]
-    t0 = f[_F_T0]  # the controller's and plant's T0; t_ref: the reference's (the log's time axis)
-    th_prev = 0.0
-    last_above = -1
+    its metrics (``summarize``'s, :func:`boundtrack.sim.metrics.jitable`) into ``out``."""
+    plant, dist = ip[_I_PLANT], ip[_I_DIST]
+    t0 = cfg["sample_time"]  # the controller's and plant's T0; t_ref: the reference's (the log's time axis)
+    limited = cfg["a_max"] < _INF or cfg["alpha_max"] < _INF or cfg["wheel_speed_max"] < _INF
+    reverse = cfg["direction"] == exact.REVERSE
+    s_min = 1.0 - cfg["kv_min"]  # the s at which choose_backward looks at Delta (as the controller)
+    gain = f[_F_OBS]  # the drift observer's gain (0: off)
+    th_prev = math.nan  # the first sample
+    v_prev, w_prev = 0.0, 0.0  # the command sent at n-1: at rest before sample 0
+    backward = False
+    bx, by, bth = 0.0, 0.0, 0.0  # the observer's drift estimate
+    lx, ly, lth, lv, lw = 0.0, 0.0, 0.0, 0.0, 0.0  # its record of sample n-1
     for n in range(n_steps):
-        mode = SAME if (n == 0 and mode0 == PREVIOUS) else mode0  # th_ez_prev := th_ez at n = 0 (no earlier th_ez)
         x0, y0 = pts[n, 0], pts[n, 1]
-        kv, kw, v, w, v_cmd, w_cmd, code, tez = _SOLVE(
-            x, y, th, x0, y0, pts[n + 1, 0], pts[n + 1, 1], pts[n + 2, 0], pts[n + 2, 1], t0, f[_F_VMAX],
-            f[_F_WMAX], f[_F_KVMIN], f[_F_KWMIN], f[_F_KVMAX], f[_F_KWMAX], mode, th_prev, keep,
-            PAPER, False, False, 0.0, 0.0, _INF, _INF, _INF, 1.0, 0.0)  # the paper's law, forward, no robot limits
+        x1, y1, x2, y2 = ctl[n + 1, 0], ctl[n + 1, 1], ctl[n + 2, 0], ctl[n + 2, 1]
+        cx0, cy0 = ctl[n, 0], ctl[n, 1]  # the controller's window: the previewed reference, if any
+        drift = 0.0
+        if gain != 0.0:  # ConstrainedController.step: update, shift the window, subtract the heading drift
+            if n > 0:
+                bx, by, bth = _OBSERVE(gain, t0, bx, by, bth, lx, ly, lth, lv, lw, x, y, th)
+            x1, y1, x2, y2 = _SHIFT(bx, by, x1, y1, x2, y2)
+            drift = bth
+        if reverse:
+            if n == 0:
+                backward = _CHOOSE(x, y, th, cx0, cy0, x1, y1, s_min, None)
+            else:
+                backward = _CHOOSE(x, y, th, cx0, cy0, x1, y1, s_min, backward)
+        kv, kw, v, w, v_cmd, w_cmd, code, tez = _SOLVE(x, y, th, cx0, cy0, x1, y1, x2, y2, th_prev, backward, v_prev,
+                                                      w_prev, drift, cfg)
         th_prev = tez
+        if limited:
+            v_prev, w_prev = v, w
+        if gain != 0.0:
+            lx, ly, lth, lv, lw = x, y, th, v, w
         va, wa = v, w
-        if dist == 1:  # ProportionalToReference.apply (Eq. 26)
-            va, wa = va - f[_F_D0] * ref_v[n], wa - f[_F_D0] * ref_w[n]
-        elif dist == 2:  # WheelSlip.apply
-            va, wa = (1.0 - f[_F_D0]) * va, (1.0 - f[_F_D1]) * wa
-        va = min(max(va, -f[_F_AV]), f[_F_AV])  # ActuatorLimits.apply (inf: no clipping)
-        wa = min(max(wa, -f[_F_AW]), f[_F_AW])
+        if dist == 1:
+            va, wa = _EQ26(va, wa, f[_F_D0], ref_v[n], ref_w[n])
+        elif dist == 2:
+            va, wa = _SLIP(va, wa, f[_F_D0], f[_F_D1])
+        va, wa = clip_command(va, wa, f[_F_AV], f[_F_AW])  # inf: no clipping
         err = np.hypot(x0 - x, y0 - y)
         buf[_L_X, n], buf[_L_Y, n], buf[_L_TH, n] = x, y, th
         buf[_L_VC, n], buf[_L_WC, n], buf[_L_V, n], buf[_L_W, n] = v_cmd, w_cmd, v, w
         buf[_L_VA, n], buf[_L_WA, n], buf[_L_KV, n], buf[_L_KW, n], buf[_L_ERR, n] = va, wa, kv, kw, err
         status[n] = code
-        if err >= f[_F_THR]:
-            last_above = n
+        tt[n] = t_first + t_ref * n  # t[n] = reference.t[0] + T0 n (the reference's T0), as simulate logs it
         if plant == 0:
             x, y, th = euler_step(x, y, th, t0, va, wa)
         else:
             x, y, th = arc_step(x, y, th, t0, va, wa)
-    # --- metrics, as summarize() computes them from the log
-    t_0 = t_first + t_ref * 0.0  # t[n] = reference.t[0] + T0 n (the reference's T0)
-    sv, sw = _sum_sq(buf, _L_V, n_steps, tmp), _sum_sq(buf, _L_W, n_steps, tmp)
-    out[0] = n_steps
-    out[1] = (t_first + t_ref * (n_steps - 1)) - t_0
-    out[2] = 0.5 * sv + 0.5 * sw
-    out[3] = 0.5 * sv + 0.5 * 0.0
-    out[4] = 0.5 * 0.0 + 0.5 * sw
-    out[5] = 0.5 * _sum_sq(buf, _L_VC, n_steps, tmp) + 0.5 * _sum_sq(buf, _L_WC, n_steps, tmp)
-    out[6] = 0.5 * _sum_sq(buf, _L_VA, n_steps, tmp) + 0.5 * _sum_sq(buf, _L_WA, n_steps, tmp)
-    for j, row in enumerate((_L_V, _L_W, _L_VC, _L_WC, _L_VA, _L_WA)):
-        out[7 + j] = _max_abs(buf, row, 0, n_steps)
-    tol = 1e-9
-    vb, wb = f[_F_VMAX] * (1 + tol), f[_F_WMAX] * (1 + tol)
-    viol = 0
-    for k in range(n_steps):
-        if abs(buf[_L_V, k]) > vb or abs(buf[_L_W, k]) > wb:
-            viol += 1
-    out[13] = viol
-    out[14] = _pairwise(buf[_L_ERR], 0, n_steps) * t_ref
-    out[15] = _max_abs(buf, _L_ERR, 0, n_steps)
-    mx, my = 0.0, 0.0
-    for k in range(n_steps):
-        mx = max(mx, abs(pts[k, 0] - buf[_L_X, k]))
-        my = max(my, abs(pts[k, 1] - buf[_L_Y, k]))
-    out[16], out[17] = mx, my
-    # convergence_time: from the first sample after the last one at or above the threshold; NaN: never
-    if last_above < 0:
-        tc = 0.0
-    elif last_above + 1 >= n_steps:
-        tc = math.nan
-    else:
-        tc = (t_first + t_ref * (last_above + 1)) - t_0
-    out[18] = tc
-    steady = f[_F_STEADY]
-    if math.isnan(steady):
-        steady = tc if not math.isnan(tc) else 0.5 * out[1]
-    out[19] = steady
-    k0 = n_steps - 1  # the steady window: t - t[0] >= steady_after (a suffix), else the last sample
-    for k in range(n_steps):
-        if (t_first + t_ref * k) - t_0 >= steady:
-            k0 = k
-            break
-    out[20] = _max_abs(buf, _L_ERR, k0, n_steps)
-    out[21] = _pairwise(buf[_L_ERR], k0, n_steps - k0) / (n_steps - k0)
-    for c in range(len(STATUSES)):
-        out[22 + c] = 0.0
-    for k in range(n_steps):
-        out[22 + status[k]] += 1.0
+    lim[0], lim[1], lim[2], lim[3] = cfg["v_max"], cfg["w_max"], cfg["a_max"], cfg["alpha_max"]
+    lim[4], lim[5] = cfg["wheel_speed_max"], cfg["track_width"]
+    _FILL(n_steps, tt, buf[_L_X], buf[_L_Y], pts[:, 0], pts[:, 1], buf[_L_V], buf[_L_W], buf[_L_VC], buf[_L_WC],
+          buf[_L_VA], buf[_L_WA], buf[_L_ERR], status, lim, t_ref, f[_F_THR], f[_F_STEADY], tmp, out)
 
 
-def _batch(pts, ref_v, ref_w, ref_len, ref_time, ref_of, start, floats, ints, blocks, logs, log, log_status,
-           metrics):
+def _batch(pts, ref_v, ref_w, ref_len, ref_time, ref_of, ctl_of, start, settings, floats, ints, blocks, logs, log,
+           log_status, out):
     """Every robot, blocks of robots in parallel (``prange``); returns :data:`_STAMP` (see :func:`_kernel`)."""
     n_robots = ref_of.shape[0]
     n_blocks = blocks.shape[0] - 1
@@ -254,20 +140,23 @@ def _batch(pts, ref_v, ref_w, ref_len, ref_time, ref_of, start, floats, ints, bl
     for b in _prange(n_blocks):
         buf = np.empty((len(LOG_COLUMNS), width))
         status = np.empty(width, dtype=np.int8)
+        tt = np.empty(width)
+        lim = np.empty(6)
         tmp = np.empty(width)
         for i in range(blocks[b], min(blocks[b + 1], n_robots)):
             r = ref_of[i]
             rb = log[i] if logs else buf
             rs = log_status[i] if logs else status
-            _robot(pts[r], ref_v[r], ref_w[r], ref_len[r], ref_time[r, 1], ref_time[r, 0], start[i, 0], start[i, 1],
-                   start[i, 2], floats[i], ints[i], rb, rs, tmp, metrics[i])
+            _robot(pts[r], pts[ctl_of[i]], ref_v[r], ref_w[r], ref_len[r], ref_time[r, 1], ref_time[r, 0], start[i, 0],
+                   start[i, 1], start[i, 2], settings[i], floats[i], ints[i], rb, rs, tt, lim, tmp, out[i])
     return _STAMP
 
 
 def _source_stamp() -> int:
-    """A 60-bit hash of the sources compiled into the kernel (the solver, the plants, this module)."""
+    """A 60-bit hash of the sources compiled into the kernel (the solver, plants, disturbances, metrics, this
+    module)."""
     h = hashlib.sha256()
-    for mod in (exact, plants):
+    for mod in (exact, plants, disturbances, metrics, law, observer):
         h.update(Path(str(mod.__file__)).read_bytes())
     h.update(Path(__file__).read_bytes())
     return int(h.hexdigest()[:15], 16)
@@ -278,6 +167,12 @@ def _source_stamp() -> int:
 _STAMP = _source_stamp()
 _INF = math.inf  # a robot limit that is off
 _SOLVE: Any = None  # exact._solve, set by _kernel() (a global: numba compiles it in as a function)
+_FILL: Any = None  # the metrics (metrics.jitable()), likewise
+_EQ26: Any = None  # disturbance.ProportionalToReference's step, likewise
+_SLIP: Any = None  # disturbance.WheelSlip's step, likewise
+_OBSERVE: Any = None  # the drift observer's update (core.observer.observe), likewise
+_SHIFT: Any = None  # and its window shift (core.observer.shift_window)
+_CHOOSE: Any = None  # the driving direction (core.law.choose_backward)
 _prange: Callable[..., Any] = range  # numba.prange, set by _kernel()
 
 
@@ -285,7 +180,7 @@ _prange: Callable[..., Any] = range  # numba.prange, set by _kernel()
 def _kernel() -> Callable[..., int] | None:
     """The compiled batch kernel (compiled once per machine, then loaded from numba's disk cache), or None
     (with a one-time ``RuntimeWarning``) if numba cannot compile it."""
-    global _SOLVE, _prange
+    global _SOLVE, _FILL, _EQ26, _SLIP, _OBSERVE, _SHIFT, _CHOOSE, _prange
     try:
         with warnings.catch_warnings():  # numba may warn on import, compilation, caching or its thread pool
             warnings.simplefilter("ignore")
@@ -293,14 +188,17 @@ def _kernel() -> Callable[..., int] | None:
             from numba.extending import register_jitable
 
             _SOLVE = exact.jitable()
+            _FILL, _EQ26, _SLIP = metrics.jitable(), disturbances.eq26_step, disturbances.slip_step
+            _OBSERVE, _SHIFT, _CHOOSE = observer.observe, observer.shift_window, law.choose_backward
             _prange = numba.prange
-            for fn in (euler_step, arc_step, _leaf, _pairwise, _sum_sq, _max_abs, _robot):
+            for fn in (euler_step, arc_step, clip_command, _EQ26, _SLIP, _OBSERVE, _SHIFT, _CHOOSE, _robot):
                 register_jitable(fn)
             f8, i8, i1, b1 = numba.types.float64, numba.types.int64, numba.types.int8, numba.types.boolean
             arr = numba.types.Array
             sig = i8(arr(f8, 3, "C"), arr(f8, 2, "C"), arr(f8, 2, "C"), arr(i8, 1, "C"), arr(f8, 2, "C"),
-                     arr(i8, 1, "C"), arr(f8, 2, "C"), arr(f8, 2, "C"), arr(i8, 2, "C"), arr(i8, 1, "C"), b1,
-                     arr(f8, 3, "C"), arr(i1, 2, "C"), arr(f8, 2, "C"))
+                     arr(i8, 1, "C"), arr(i8, 1, "C"), arr(f8, 2, "C"), arr(numba.from_dtype(SETTINGS), 1, "C"),
+                     arr(f8, 2, "C"),
+                     arr(i8, 2, "C"), arr(i8, 1, "C"), b1, arr(f8, 3, "C"), arr(i1, 2, "C"), arr(f8, 2, "C"))
 
             def build() -> Any:
                 try:
@@ -359,26 +257,30 @@ def _codes(name: str, value: Any, table: dict[str, int], n: int) -> np.ndarray:
 class Fleet:
     """N robots for :func:`simulate_batch`: one row per robot (build with :meth:`build`).
 
-    ``reference (N,)``: index of each robot's reference; ``start (N, 3)``: pose (m, m, rad); ``floats (N, 13)``
-    and ``ints (N, 4)``: the per-robot settings in the kernel's layout.
+    ``reference (N,)``: index of each robot's reference; ``control (N,)``: index of the reference its controller
+    tracks (a corner preview of it, or the same); ``start (N, 3)``: pose (m, m, rad); ``settings (N,)``:
+    each robot's controller settings (:data:`boundtrack.solvers.exact.SETTINGS` records; ``sample_time`` NaN:
+    the reference's); ``floats (N, 7)`` and ``ints (N, 2)``: the loop's settings (disturbance, actuator,
+    metrics, observer; plant, disturbance kind) in the kernel's layout.
     """
 
     reference: np.ndarray
     start: np.ndarray
+    settings: np.ndarray
     floats: np.ndarray
     ints: np.ndarray
+    control: np.ndarray
 
     def __len__(self) -> int:
         return int(self.reference.shape[0])
 
     @classmethod
     def build(
-        cls, reference: Sequence[int] | np.ndarray, start: Any, *, limits: Any = (0.5, 0.45),
-        gains: Any = (0.92, 0.94, 1.0, 1.0), heading_lookahead: str | Sequence[str] = "predict",
-        keep_curvature: Any = False, sample_time: Any = math.nan, plant: str | Sequence[str] = "arc",
-        disturbance: str | Sequence[str] = "none",
+        cls, reference: Sequence[int] | np.ndarray, start: Any, *, limits: Any = None, gains: Any = None,
+        sample_time: Any = math.nan, plant: str | Sequence[str] = "arc", disturbance: str | Sequence[str] = "none",
         disturbance_params: Any = (0.0, 0.0), actuator: Any = (math.inf, math.inf), threshold: Any = 0.05,
-        steady_after: Any = math.nan,
+        steady_after: Any = math.nan, observer: Any = 0.0, control_reference: Sequence[int] | np.ndarray | None = None,
+        **settings: Any,
     ) -> Fleet:
         """Validate and pack. Each setting is one value for every robot or one per robot.
 
@@ -386,10 +288,8 @@ class Fleet:
         ----------
         reference : (N,) index of each robot's reference in the list given to :func:`simulate_batch`.
         start : (N, 3) start poses (x m, y m, theta rad).
-        limits : (2,) or (N, 2): ``v_max`` m/s, ``w_max`` rad/s (Eqs. 23-25).
-        gains : (4,) or (N, 4): ``kv_min, kw_min, kv_max, kw_max`` (Eqs. 23-24).
-        heading_lookahead : ``predict``, ``previous`` or ``same`` (docs/design.md), or one per robot.
-        keep_curvature : bool or (N,).
+        limits : (2,) or (N, 2): ``v_max`` m/s, ``w_max`` rad/s (Eqs. 23-25); default (0.5, 0.45).
+        gains : (4,) or (N, 4): ``kv_min, kw_min, kv_max, kw_max`` (Eqs. 23-24); default the paper's.
         sample_time : T0 of the controller and plant, s (NaN: the reference's; ``simulate`` requires them to
             agree to 1e-12).
         plant : ``euler`` or ``arc`` (or one per robot).
@@ -398,44 +298,76 @@ class Fleet:
         actuator : (2,) or (N, 2): clipping of what is applied, m/s and rad/s (inf: none).
         threshold : convergence threshold, m.
         steady_after : start of the steady window, s (NaN: summarize's default).
+        observer : the drift observer's gain in [0, 1) (0: off; :class:`boundtrack.core.observer.DriftObserver`).
+        control_reference : (N,) index of the reference each controller tracks in place of its robot's (the
+            corner preview of :class:`~boundtrack.control.preview.PreviewController`); None: the robot's own.
+        **settings : any other setting of the controller by its name in
+            :data:`boundtrack.solvers.exact.SETTINGS` (``heading_lookahead``, ``keep_curvature``, ``speed_law``,
+            ``direction``, ``a_max``, ``alpha_max``, ``wheel_speed_max``, ``track_width``; None: off), one or one
+            per robot.
         """
         ref = np.asarray(reference, dtype=np.int64).reshape(-1)
         n = ref.shape[0]
         st = _column("start", start, n, float, 3)
-        lim = _column("limits", limits, n, float, 2)
-        gn = _column("gains", gains, n, float, 4)
         dp = _column("disturbance_params", disturbance_params, n, float, 2)
         act = _column("actuator", actuator, n, float, 2)
         thr = _column("threshold", threshold, n, float)
         steady = _column("steady_after", steady_after, n, float)
-        t0 = _column("sample_time", sample_time, n, float)
-        for name, a in (("start", st), ("limits", lim), ("gains", gn), ("disturbance_params", dp),
-                        ("threshold", thr)):
+        values = dict(settings, sample_time=_column("sample_time", sample_time, n, float))
+        for group, names, given in (("limits", ("v_max", "w_max"), limits),
+                                    ("gains", ("kv_min", "kw_min", "kv_max", "kw_max"), gains)):
+            if given is not None:
+                cols = _column(group, given, n, float, len(names))
+                values.update({k: cols[:, j] for j, k in enumerate(names)})
+        values.setdefault("v_max", 0.5)
+        values.setdefault("w_max", 0.45)
+        cfg = exact.settings(n, **values)
+        for name, a in (("start", st), ("limits", np.column_stack((cfg["v_max"], cfg["w_max"]))),
+                        ("gains", np.column_stack([cfg[k] for k in ("kv_min", "kw_min", "kv_max", "kw_max")])),
+                        ("disturbance_params", dp), ("threshold", thr)):
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"{name}: must be finite")
-        if np.any((t0 <= 0) | np.isinf(t0)) or np.any(lim <= 0) or np.any(act <= 0) or np.any(thr <= 0) \
-                or np.any(steady < 0):
+        t0 = cfg["sample_time"]
+        if np.any((t0 <= 0) | np.isinf(t0)) or np.any(cfg["v_max"] <= 0) or np.any(cfg["w_max"] <= 0) \
+                or np.any(act <= 0) or np.any(thr <= 0) or np.any(steady < 0):
             raise ValueError("sample_time, limits, actuator, threshold: must be > 0; steady_after: >= 0")
-        if np.any((gn < 0) | (gn > 1)) or np.any(gn[:, 0] > gn[:, 2]) or np.any(gn[:, 1] > gn[:, 3]):
+        kv0, kw0, kv1, kw1 = (cfg[k] for k in ("kv_min", "kw_min", "kv_max", "kw_max"))
+        if np.any((kv0 < 0) | (kw0 < 0) | (kv1 > 1) | (kw1 > 1) | (kv0 > kv1) | (kw0 > kw1)):
             raise ValueError("gains: expected 0 <= kv_min <= kv_max <= 1 and 0 <= kw_min <= kw_max <= 1")
         if np.any(ref < 0):
             raise ValueError("reference: indices must be >= 0")
-        floats = np.column_stack((t0, lim, gn, dp, act, thr, steady))
-        ints = np.column_stack((
-            _codes("heading_lookahead", heading_lookahead, MODES, n),
-            _column("keep_curvature", keep_curvature, n, bool).astype(np.int64),
-            _codes("plant", plant, PLANTS, n), _codes("disturbance", disturbance, DISTURBANCES, n)))
-        return cls(ref, st, np.ascontiguousarray(floats, dtype=float), np.ascontiguousarray(ints, dtype=np.int64))
+        obs = _column("observer", observer, n, float)
+        if np.any(~((obs >= 0.0) & (obs < 1.0))):
+            raise ValueError("observer: expected a gain in [0, 1)")
+        ctl = ref if control_reference is None else np.asarray(control_reference, dtype=np.int64).reshape(-1)
+        if ctl.shape != ref.shape or np.any(ctl < 0):
+            raise ValueError(f"control_reference: expected {n} indices >= 0, got shape {ctl.shape}")
+        for name in ("a_max", "alpha_max", "wheel_speed_max", "track_width"):
+            if np.any(~(cfg[name] > 0)):
+                raise ValueError(f"{name}: must be > 0 (None: off)")
+        if np.any(~np.isinf(cfg["wheel_speed_max"])) and "track_width" not in settings:
+            raise ValueError("track_width: required with wheel_speed_max (wheel speeds are V +- W track_width/2)")
+        floats = np.column_stack((dp, act, thr, steady, obs))
+        ints = np.column_stack((_codes("plant", plant, PLANTS, n), _codes("disturbance", disturbance, DISTURBANCES, n)))
+        return cls(ref, st, cfg, np.ascontiguousarray(floats, dtype=float), np.ascontiguousarray(ints, dtype=np.int64),
+                   np.ascontiguousarray(ctl))
+
+    def limits(self, i: int) -> PathLimits:
+        """Robot ``i``'s limits (its bounds and robot limits)."""
+        c = self.settings[i]
+        opt = {k: (None if math.isinf(c[k]) else float(c[k])) for k in ("a_max", "alpha_max", "wheel_speed_max")}
+        track = float(c["track_width"]) if opt["wheel_speed_max"] is not None else None
+        return PathLimits(float(c["v_max"]), float(c["w_max"]), track_width=track, **opt)
 
 
 @dataclass(frozen=True, eq=False)
 class BatchResult:
     """What :func:`simulate_batch` returns.
 
-    ``metrics``: :data:`METRICS` by name, arrays of shape (N,) (``convergence_time`` NaN where the run never
-    converges). ``log (N, 12, L)`` and ``status (N, L)`` (status codes of ``exact.STATUSES``): every robot's
-    time series, padded to the longest reference (None in metrics-only mode). ``wall_s``: the kernel's wall
-    time; ``robot_samples``: the samples it simulated.
+    ``metrics``: :data:`boundtrack.sim.metrics.METRICS` and ``status_<name>`` counts by name, arrays of shape
+    (N,) (``convergence_time`` NaN where the run never converges). ``log (N, 12, L)`` and ``status (N, L)``
+    (status codes of ``exact.STATUSES``): every robot's time series, padded to the longest reference (None in
+    metrics-only mode). ``wall_s``: the kernel's wall time; ``robot_samples``: the samples it simulated.
     """
 
     fleet: Fleet
@@ -456,32 +388,26 @@ class BatchResult:
         return 1e6 * self.wall_s / self.robot_samples if self.robot_samples else math.nan
 
     def summary(self, i: int) -> dict[str, Any]:
-        """Robot ``i``'s summary: the keys and values of :func:`boundtrack.sim.metrics.summarize`, except that
-        the ``solve_time_us_*`` entries hold the batch's wall time per robot-sample (:attr:`us_per_sample`)."""
-        m = {k: float(v[i]) for k, v in self.metrics.items()}
+        """Robot ``i``'s summary: :func:`boundtrack.sim.metrics.summarize`'s, from the same metrics, except that
+        the ``solve_time_us_*`` entries hold the batch's wall time per robot-sample (:attr:`us_per_sample`).
+        The path-following figures (:func:`~boundtrack.sim.metrics.path_following`) need the logs
+        (``logs=True``); in metrics-only mode they are left out."""
+        values = np.array([self.metrics[k][i] for k in METRICS] + [self.metrics[f"status_{s}"][i] for s in STATUSES])
         ref = self.references[int(self.fleet.reference[i])]
-        tc = None if math.isnan(m["convergence_time"]) else m["convergence_time"]
         start = (float(self.fleet.start[i, 0]), float(self.fleet.start[i, 1]))
-        v_max = float(self.fleet.floats[i, _F_VMAX])
-        n = int(m["samples"])
+        lim = self.fleet.limits(i)
+        n = int(values[0])
         t = ref.t[0] + ref.sample_time * np.arange(n)
-        bound = reach_bound(t, ref.xy[:n], start, v_max)
+        bound = reach_bound(t, ref.xy[:n], start, lim.v_max)
         us = self.us_per_sample
-        out: dict[str, Any] = {"samples": n, "sample_time": ref.sample_time}
-        for k in ("duration", "cost", "cost_v", "cost_w", "cost_law", "cost_applied", "max_abs_v", "max_abs_w",
-                  "max_abs_v_cmd", "max_abs_w_cmd", "max_abs_v_applied", "max_abs_w_applied"):
-            out[k] = m[k]
-        out.update({
-            "violations": int(m["violations"]), "iae": m["iae"], "max_error": m["max_error"],
-            "max_abs_error_x": m["max_abs_error_x"], "max_abs_error_y": m["max_abs_error_y"],
-            "convergence_threshold": float(self.fleet.floats[i, _F_THR]), "convergence_time": tc,
-            "reach_bound": bound, "convergence_ratio": None if (tc is None or not bound) else tc / bound,
-            "steady_after": m["steady_after"], "error_after_convergence_max": m["error_after_convergence_max"],
-            "error_after_convergence_mean": m["error_after_convergence_mean"],
-            "status_counts": {s: int(m[f"status_{s}"]) for s in Status.ALL if m.get(f"status_{s}", 0.0)},
-            "solve_time_us_median": us, "solve_time_us_p99": us, "solve_time_us_max": us,
-        })
-        return out
+        threshold = float(self.fleet.floats[i, _F_THR])
+        path = None
+        if self.log is not None:
+            log = self.log[i]
+            path = path_following(t, log[_L_X, :n], log[_L_Y, :n], log[_L_V, :n], log[_L_W, :n], ref.xy[:n],
+                                  ref.sample_time, threshold)
+        return summary_dict(values, STATUSES, sample_time=ref.sample_time, limits=lim, reach=bound,
+                            threshold=threshold, solve_us=(us, us, us), path=path)
 
     def run(self, i: int, name: str = "run") -> RunResult:
         """Robot ``i``'s run as the scalar loop's :class:`~boundtrack.sim.loop.RunResult` (needs ``logs=True``)."""
@@ -498,19 +424,22 @@ class BatchResult:
             cols[key] = self.log[i, c, :n].copy()
         cols["status"] = np.array(STATUSES, dtype=str)[self.status[i, :n]]
         cols["solve_time_us"] = np.full(n, self.us_per_sample)
-        f = self.fleet.floats[i]
+        t0 = float(self.fleet.settings[i]["sample_time"])
         plant = next(k for k, v in PLANTS.items() if v == self.fleet.ints[i, _I_PLANT])
         dist = next(k for k, v in DISTURBANCES.items() if v == self.fleet.ints[i, _I_DIST])
         x, y, th = cols["x"][-1], cols["y"][-1], cols["theta"][-1]
         # The state after the last sample: one more plant step from the last pose with the last command.
         step = euler_step if plant == "euler" else arc_step
-        t0 = float(f[_F_T0]) if not math.isnan(f[_F_T0]) else ref.sample_time
+        t0 = t0 if not math.isnan(t0) else ref.sample_time
         final = step(float(x), float(y), float(th), t0, float(cols["v_applied"][-1]),
                      float(cols["w_applied"][-1]))
         meta: dict[str, object] = {"controller": "boundtrack", "plant": plant,
                                    "disturbance": None if dist == "none" else dist, "final_state": list(final)}
+        lim = self.fleet.limits(i)
+        limits = lim if (lim.a_max, lim.alpha_max, lim.wheel_speed_max) != (None, None, None) else \
+            Limits(lim.v_max, lim.w_max)
         return RunResult(name=name, sample_time=ref.sample_time, columns=cols, reference=ref, meta=meta,
-                         limits=Limits(float(f[_F_VMAX]), float(f[_F_WMAX])))
+                         limits=limits)
 
 
 def _pack(references: Sequence[Reference]) -> tuple[np.ndarray, ...]:
@@ -544,13 +473,14 @@ def _run(kernel: Any, fleet: Fleet, references: Sequence[Reference], *, logs: bo
     width = pts.shape[1] - 2
     log = np.empty((n, len(LOG_COLUMNS), width)) if logs else np.empty((0, len(LOG_COLUMNS), 1))
     status = np.zeros((n, width), dtype=np.int8) if logs else np.zeros((0, 1), dtype=np.int8)
-    metrics = np.empty((n, _N_METRICS))
-    floats = fleet.floats.copy()
-    unset = np.isnan(floats[:, _F_T0])
-    floats[unset, _F_T0] = times[fleet.reference[unset], 1]
-    stamp = kernel(pts, rv, rw, lens, times, fleet.reference, fleet.start, floats, fleet.ints,
-                   _blocks(n, threads), logs, log, status, metrics)
-    return int(stamp), {k: metrics[:, j] for j, k in enumerate(METRICS)}, (log if logs else None), \
+    out = np.empty((n, _N_OUT))
+    cfg = fleet.settings.copy()
+    unset = np.isnan(cfg["sample_time"])
+    cfg["sample_time"][unset] = times[fleet.reference[unset], 1]
+    stamp = kernel(pts, rv, rw, lens, times, fleet.reference, fleet.control, fleet.start, cfg, fleet.floats, fleet.ints,
+                   _blocks(n, threads), logs, log, status, out)
+    names = (*METRICS, *(f"status_{s}" for s in STATUSES))
+    return int(stamp), {k: out[:, j] for j, k in enumerate(names)}, (log if logs else None), \
         (status if logs else None)
 
 
@@ -576,8 +506,12 @@ def simulate_batch(fleet: Fleet, references: Sequence[Reference], *, logs: bool 
     refs = list(references)
     if not refs:
         raise ValueError("references: give at least one")
-    if len(fleet) and int(fleet.reference.max()) >= len(refs):
-        raise ValueError(f"reference: index {int(fleet.reference.max())} out of range for {len(refs)} references")
+    for name, idx in (("reference", fleet.reference), ("control_reference", fleet.control)):
+        if len(fleet) and int(idx.max()) >= len(refs):
+            raise ValueError(f"{name}: index {int(idx.max())} out of range for {len(refs)} references")
+    if len(fleet) and np.any(np.array([len(r) for r in refs])[fleet.control]
+                             < np.array([len(r) for r in refs])[fleet.reference]):
+        raise ValueError("control_reference: a robot's controller reference is shorter than its reference")
     kernel = _kernel()
     if kernel is None:
         raise RuntimeError("the batched engine is not available (numba cannot compile it); use the scalar loop")

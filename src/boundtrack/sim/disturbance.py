@@ -24,6 +24,16 @@ class Disturbance(Protocol):
         ...
 
 
+def eq26_step(v: float, w: float, factor: float, vd: float, wd: float) -> tuple[float, float]:
+    """Eq. 26 on one sample: ``(v - factor vd, w - factor wd)`` (m/s, rad/s; ``vd, wd`` the reference's)."""
+    return v - factor * vd, w - factor * wd
+
+
+def slip_step(v: float, w: float, slip_v: float, slip_w: float) -> tuple[float, float]:
+    """Wheel slip on one sample: ``((1 - slip_v) v, (1 - slip_w) w)``."""
+    return (1.0 - slip_v) * v, (1.0 - slip_w) * w
+
+
 @dataclass(frozen=True, slots=True)
 class ProportionalToReference:
     """Eq. 26: the plant applies ``V - k Vd``, ``W - k Wd`` with Vd, Wd of Eqs. 13-14 at that sample (k = 0.1)."""
@@ -37,7 +47,7 @@ class ProportionalToReference:
     def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
         """``v - factor Vd(n)``, ``w - factor Wd(n)`` (Eq. 26; the last sample's Vd, Wd past the end)."""
         k = min(n, len(reference) - 1)
-        return v - self.factor * float(reference.v[k]), w - self.factor * float(reference.w[k])
+        return eq26_step(v, w, self.factor, float(reference.v[k]), float(reference.w[k]))
 
 
 @dataclass(slots=True)
@@ -67,4 +77,4 @@ class WheelSlip:
 
     def apply(self, n: int, v: float, w: float, reference: Reference) -> tuple[float, float]:
         """``(1 - slip_v) v``, ``(1 - slip_w) w``."""
-        return (1.0 - self.slip_v) * v, (1.0 - self.slip_w) * w
+        return slip_step(v, w, self.slip_v, self.slip_w)

@@ -154,6 +154,11 @@ class PioneerPlant:
         return (x, y, th, u, om)
 
 
+def clip_command(v: float, w: float, v_max: float, w_max: float) -> tuple[float, float]:
+    """``(v, w)`` clipped to ``[-v_max, v_max]`` m/s and ``[-w_max, w_max]`` rad/s (``inf``: no clipping)."""
+    return min(max(v, -v_max), v_max), min(max(w, -w_max), w_max)
+
+
 @dataclass(frozen=True, slots=True)
 class ActuatorLimits:
     """Clip what is applied: |V| <= v_max, |W| <= w_max (Pioneer 3-AT hardware: 0.7 m/s, 2.44 rad/s)."""
@@ -167,7 +172,7 @@ class ActuatorLimits:
 
     def apply(self, v: float, w: float) -> tuple[float, float]:
         """``(v, w)`` clipped to ``[-v_max, v_max]`` m/s and ``[-w_max, w_max]`` rad/s."""
-        return min(max(v, -self.v_max), self.v_max), min(max(w, -self.w_max), self.w_max)
+        return clip_command(v, w, self.v_max, self.w_max)
 
 
 class ActuatedPlant(Plant, Protocol):

@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 
 from boundtrack.core.law import GainProblem
+from boundtrack.core.params import FEASIBILITY_RTOL
 from boundtrack.solvers import exact
 from boundtrack.solvers.result import GainSolution
 
@@ -45,14 +46,9 @@ def _scipy(p: GainProblem, method: str) -> GainSolution:
 
     t0 = p.sample_time
     v_lo, v_hi = p.v_range
-    # The robot limits (docs/robot-limits-nlp.md) as smooth constraints: V and W inside their fixed windows
-    # (bounds, accelerations), and the wheel diamond as its four faces V +- W b/2 in [-u, u].
-    vl, vh = v_lo, v_hi
-    wl, wh = -p.w_max, p.w_max
-    if p.a_max is not None:
-        vl, vh = max(vl, p.v_prev - p.a_max * t0), min(vh, p.v_prev + p.a_max * t0)
-    if p.alpha_max is not None:
-        wl, wh = max(wl, p.w_prev - p.alpha_max * t0), min(wh, p.w_prev + p.alpha_max * t0)
+    # The robot limits (docs/robot-limits-nlp.md) as smooth constraints: V and W inside the solver's windows
+    # (bounds, accelerations, |V| <= u), and the wheel diamond as its four faces V +- W b/2 in [-u, u].
+    vl, vh, wl, wh = exact.windows(p)
     u = p.wheel_speed_max
     half = 0.5 * p.track_width if p.track_width is not None else 0.0
     x0 = np.array([p.kv_max, p.kw_max])
@@ -87,10 +83,11 @@ def _scipy(p: GainProblem, method: str) -> GainSolution:
     th_ez = p.heading(kv)
     tol_v, tol_w = p.v_max * _FEAS_TOL, p.w_max * _FEAS_TOL
     v_ok = vl - tol_v <= v_cmd <= vh + tol_v
-    w_lo, w_hi = p.w_window(v_cmd)
-    w_lo, w_hi = max(w_lo, wl), min(w_hi, wh)
+    wb = exact.wheel_w(p, v_cmd)
+    w_lo, w_hi = max(wl, -wb), min(wh, wb)
     w_ok = w_lo - tol_w <= w_cmd <= w_hi + tol_w
-    in_box = p.kv_min - 1e-9 <= kv <= p.kv_max + 1e-9 and p.kw_min - 1e-9 <= kw <= p.kw_max + 1e-9
+    tol = FEASIBILITY_RTOL  # the gains lie in [0, 1]: relative and absolute slack are one
+    in_box = p.kv_min - tol <= kv <= p.kv_max + tol and p.kw_min - tol <= kw <= p.kw_max + tol
     if not v_ok:
         status = exact.STOP if (v_cmd < min(0.0, vl) and p.direction == "forward") else exact.INFEASIBLE_V
     elif not (w_ok and in_box):
@@ -103,13 +100,12 @@ def _scipy(p: GainProblem, method: str) -> GainSolution:
                             if p.a_max is not None else [])
                          + ([(u, exact.WHEEL), (-u, exact.WHEEL)] if u is not None else []))
     else:
-        wb = 2.0 * (u - abs(v_cmd)) / p.track_width if u is not None and p.track_width is not None else None
         status = _active(w_cmd, [(p.w_max, exact.W_BOUND), (-p.w_max, exact.W_BOUND)]
                          + ([(p.w_prev + p.alpha_max * t0, exact.ACCEL_W),
                              (p.w_prev - p.alpha_max * t0, exact.ACCEL_W)] if p.alpha_max is not None else [])
-                         + ([(wb, exact.WHEEL), (-wb, exact.WHEEL)] if wb is not None else []))
+                         + ([(wb, exact.WHEEL), (-wb, exact.WHEEL)] if u is not None else []))
     if p.limited:
-        v, w = exact._project(v_cmd, w_cmd, vl, vh, wl, wh, math.inf if u is None else u, half, p.v_max,
+        v, w = exact.project(v_cmd, w_cmd, vl, vh, wl, wh, math.inf if u is None else u, half, p.v_max,
                               p.w_max, p.v_prev, p.w_prev)
     else:
         v = min(max(v_cmd, v_lo), v_hi)

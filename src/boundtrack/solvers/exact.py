@@ -25,7 +25,7 @@ limits make V's window ``[V_lo, V_hi]``: intervals of s (two for the paper law w
 ``|Delta|`` bounded below), each solved as above, right first. The W-side limits make ``|a + q b| <= c`` the
 window ``lo(s) <= a + q b <= hi(s)`` (:func:`_window`; s-dependent through ``|V(s)|`` with the wheel limit)
 everywhere below. Statuses ``accel_v``, ``accel_w``, ``wheel`` name the active limit; the fallback is projected
-onto the feasible polygon, which holds the previous command (:func:`_project`). All off: the paper's answers.
+onto the feasible polygon, which holds the previous command (:func:`project`). All off: the paper's answers.
 
 The 1-D search (:func:`_search`)
 --------------------------------
@@ -72,26 +72,32 @@ which path runs. See ``docs/solver.md`` for the rationale.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from boundtrack.core import status as status_module
 from boundtrack.core.law import GainProblem
+from boundtrack.core.params import PAPER_KV_MIN, PAPER_KW_MIN
+from boundtrack.core.status import Status
 from boundtrack.solvers.result import GainSolution
 
-INTERIOR, V_BOUND, W_BOUND = "interior", "v_bound", "w_bound"
-INFEASIBLE_W, INFEASIBLE_V, STOP = "infeasible_w", "infeasible_v", "stop"
-ACCEL_V, ACCEL_W, WHEEL = "accel_v", "accel_w", "wheel"
-#: Status names by the kernel's status codes (0..5). ``stop``: forward driving with the projected law and the
-#: reference behind the robot (no gain gives V >= 0): V = 0 is sent and the robot turns.
-#: ``accel_v``, ``accel_w``, ``wheel`` (6..8): the robot limit that is active at the optimum
+INTERIOR, V_BOUND, W_BOUND = Status.INTERIOR, Status.V_BOUND, Status.W_BOUND
+INFEASIBLE_W, INFEASIBLE_V, STOP = Status.INFEASIBLE_W, Status.INFEASIBLE_V, Status.STOP
+ACCEL_V, ACCEL_W, WHEEL = Status.ACCEL_V, Status.ACCEL_W, Status.WHEEL
+#: Status names by the kernel's status codes (:attr:`boundtrack.core.status.Status.SOLVER`). ``stop``: forward
+#: driving with the projected law and the reference behind the robot (no gain gives V >= 0): V = 0 is sent and
+#: the robot turns. ``accel_v``, ``accel_w``, ``wheel``: the robot limit that is active at the optimum
 #: (docs/robot-limits-nlp.md).
-STATUSES: tuple[str, ...] = (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V, STOP, ACCEL_V, ACCEL_W, WHEEL)
-_S_INTERIOR, _S_V_BOUND, _S_W_BOUND, _S_INFEASIBLE_W, _S_INFEASIBLE_V, _S_STOP = 0, 1, 2, 3, 4, 5
-_S_ACCEL_V, _S_ACCEL_W, _S_WHEEL = 6, 7, 8
+STATUSES: tuple[str, ...] = Status.SOLVER
+(_S_INTERIOR, _S_V_BOUND, _S_W_BOUND, _S_INFEASIBLE_W, _S_INFEASIBLE_V, _S_STOP, _S_ACCEL_V, _S_ACCEL_W,
+ _S_WHEEL) = (STATUSES.index(s) for s in (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V, STOP, ACCEL_V,
+                                          ACCEL_W, WHEEL))
 
 #: Heading look-ahead modes (how Eq. 11's th_ez(n+1) is formed) as the kernel's int codes.
 PREDICT, PREVIOUS, SAME = 0, 1, 2
@@ -99,6 +105,30 @@ MODES: dict[str, int] = {"predict": PREDICT, "previous": PREVIOUS, "same": SAME}
 #: Speed laws as the kernel's int codes (core/law.py, docs/speed-laws.md).
 PAPER, PROJECTED = 0, 1
 LAWS: dict[str, int] = {"paper": PAPER, "projected": PROJECTED}
+#: Driving directions as the kernel's int codes.
+FORWARD, REVERSE = 0, 1
+DIRECTION_CODES: dict[str, int] = {"forward": FORWARD, "reverse": REVERSE}
+
+#: The settings record the kernel takes (one value, built once per controller or robot by :func:`settings`):
+#: the settings fields of :class:`~boundtrack.core.law.GainProblem` of the same names, coded for numba, and
+#: ``keep_curvature``. A robot limit that is off is ``inf`` (``track_width``: 1.0).
+SETTINGS = np.dtype([
+    ("sample_time", "f8"), ("v_max", "f8"), ("w_max", "f8"), ("kv_min", "f8"), ("kw_min", "f8"),
+    ("kv_max", "f8"), ("kw_max", "f8"), ("heading_lookahead", "i8"), ("speed_law", "i8"), ("direction", "i8"),
+    ("keep_curvature", "?"), ("a_max", "f8"), ("alpha_max", "f8"), ("wheel_speed_max", "f8"),
+    ("track_width", "f8"),
+])
+#: Each setting's value when not given (the paper's controller; the bounds and T0 have none).
+SETTING_DEFAULTS: dict[str, Any] = {
+    "kv_min": PAPER_KV_MIN, "kw_min": PAPER_KW_MIN, "kv_max": 1.0, "kw_max": 1.0, "heading_lookahead": "predict",
+    "speed_law": "paper", "direction": "forward", "keep_curvature": False, "a_max": None, "alpha_max": None,
+    "wheel_speed_max": None, "track_width": None,
+}
+#: The settings' names, in the record's order.
+SETTING_NAMES: tuple[str, ...] = tuple(SETTINGS.names or ())
+_CODES: dict[str, dict[str, int]] = {"heading_lookahead": MODES, "speed_law": LAWS, "direction": DIRECTION_CODES}
+_OFF: dict[str, float] = {"a_max": math.inf, "alpha_max": math.inf, "wheel_speed_max": math.inf,
+                          "track_width": 1.0}
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -817,7 +847,7 @@ def _w_active(a, b, q, r, P):
     return _S_W_BOUND if src == 0.0 else (_S_ACCEL_W if src == 1.0 else _S_WHEEL)
 
 
-def _project(v, w, vl, vh, wl, wh, u, half, sv, sw, v_prev, w_prev):
+def project(v, w, vl, vh, wl, wh, u, half, sv, sw, v_prev, w_prev):
     """The point of the feasible polygon ``{vl <= V <= vh, wl <= W <= wh, |V| + half |W| <= u}`` nearest to
     ``(v, w)`` in the metric ``(dV / sv)^2 + (dW / sw)^2``; ``u = inf``: no wheel limit (then it is the
     per-axis clip, the paper's saturation). The polygon holds the previous command ``(v_prev, w_prev)``; if
@@ -857,25 +887,13 @@ def _project(v, w, vl, vh, wl, wh, u, half, sv, sw, v_prev, w_prev):
     return bv, bw
 
 
-def _solve(x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, kw_min, kv_max, kw_max,
-           mode, th_prev, keep_curvature, law, reverse, backward, v_prev, w_prev, a_max, alpha_max, wheel_u,
-           track, heading_drift):
-    """The kernel: one sample on plain floats, an int ``mode`` (``SAME`` for ``previous`` at n = 0), a float
-    ``th_prev``, an int ``law`` (``PAPER``, ``PROJECTED``), ``reverse`` (V may be negative) and ``backward``
-    (this sample drives backwards); the robot limits: the previous command ``(v_prev, w_prev)`` (m/s, rad/s,
-    inside the limits), ``a_max`` (m/s^2), ``alpha_max`` (rad/s^2), ``wheel_u`` (m/s) with ``track`` (m), each
-    ``inf`` when off; ``heading_drift`` (rad per sample, 0: the paper's model) is subtracted from ``a``.
-    Returns ``(kv, kw, v, w, v_cmd, w_cmd, status code, th_ez)``. Inputs are trusted."""
-    s_lo, s_hi = 1.0 - kv_max, 1.0 - kv_min
-    q_lo, q_hi = 1.0 - kw_max, 1.0 - kw_min
-    ex, ey = x0 - x, y0 - y
-    dx, dy = x1 - x0, y1 - y0
-    c = sample_time * w_max
-    cth, sth = math.cos(th), math.sin(th)
-    wheel = wheel_u < math.inf
-    limited = wheel or a_max < math.inf or alpha_max < math.inf
-    # The V window [vl, vh] (m/s) and the fixed part of the W window [wl, wh] (rad/s), each end with the code of
-    # the limit that sets it (0 the bound, 1 the acceleration, 2 the wheels; an exact tie keeps the lower code).
+def _limit_windows(sample_time, v_max, w_max, reverse, v_prev, w_prev, a_max, alpha_max, wheel_u):
+    """The V window ``[vl, vh]`` (m/s) and the fixed part of the W window ``[wl, wh]`` (rad/s) that every limit
+    allows: the bounds (V >= 0 unless ``reverse``), the accelerations around the previous command ``(v_prev,
+    w_prev)`` and, for V, the wheel speed ``|V| <= wheel_u`` (W's wheel part moves with |V|: :func:`wheel_w`).
+    Each end comes with the code of the limit that sets it (0 the bound, 1 the acceleration, 2 the wheels; an
+    exact tie keeps the lower code; W's as floats). Off limits are ``inf``.
+    Returns ``(vl, vh, svl, svh, wl, wh, swl, swh)``."""
     vl, vh, svl, svh = (-v_max if reverse else 0.0), v_max, 0, 0
     wl, wh, swl, swh = -w_max, w_max, 0.0, 0.0
     if a_max < math.inf:
@@ -892,12 +910,45 @@ def _solve(x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, 
         t = w_prev + alpha_max * sample_time
         if t < wh:
             wh, swh = t, 1.0
-    half = 0.5 * track
-    if wheel:
+    if wheel_u < math.inf:
         if -wheel_u > vl:
             vl, svl = -wheel_u, 2
         if wheel_u < vh:
             vh, svh = wheel_u, 2
+    return vl, vh, svl, svh, wl, wh, swl, swh
+
+
+def _solve(x, y, th, x0, y0, x1, y1, x2, y2, th_prev, backward, v_prev, w_prev, heading_drift, cfg):
+    """The kernel: one sample of the problem whose settings are the record ``cfg`` (:data:`SETTINGS`).
+
+    The robot's pose and the reference window ``pd(n), pd(n+1), pd(n+2)`` (m, rad) as plain floats;
+    ``th_prev``: th_ez of the previous sample (rad), NaN at the first one (the ``previous`` look-ahead then
+    takes th_ez_prev := th_ez, the pure P law); ``backward``: this sample drives backwards; ``(v_prev,
+    w_prev)``: the command sent at n - 1 (m/s, rad/s, inside the limits); ``heading_drift`` (rad per sample,
+    0: the paper's model) is subtracted from ``a``.
+    Returns ``(kv, kw, v, w, v_cmd, w_cmd, status code, th_ez)``. Inputs are trusted."""
+    sample_time, v_max, w_max = float(cfg["sample_time"]), float(cfg["v_max"]), float(cfg["w_max"])
+    kv_min, kw_min, kv_max, kw_max = (float(cfg["kv_min"]), float(cfg["kw_min"]), float(cfg["kv_max"]),
+                                      float(cfg["kw_max"]))
+    mode, law = int(cfg["heading_lookahead"]), int(cfg["speed_law"])
+    reverse, keep_curvature = int(cfg["direction"]) == REVERSE, bool(cfg["keep_curvature"])
+    a_max, alpha_max = float(cfg["a_max"]), float(cfg["alpha_max"])
+    wheel_u, track = float(cfg["wheel_speed_max"]), float(cfg["track_width"])
+    if th_prev != th_prev:  # the first sample
+        th_prev = 0.0
+        if mode == PREVIOUS:
+            mode = SAME
+    s_lo, s_hi = 1.0 - kv_max, 1.0 - kv_min
+    q_lo, q_hi = 1.0 - kw_max, 1.0 - kw_min
+    ex, ey = x0 - x, y0 - y
+    dx, dy = x1 - x0, y1 - y0
+    c = sample_time * w_max
+    cth, sth = math.cos(th), math.sin(th)
+    wheel = wheel_u < math.inf
+    limited = wheel or a_max < math.inf or alpha_max < math.inf
+    vl, vh, svl, svh, wl, wh, swl, swh = _limit_windows(sample_time, v_max, w_max, reverse, v_prev, w_prev, a_max,
+                                                        alpha_max, wheel_u)
+    half = 0.5 * track
     P = (x, y, th, x0, y0, x1, y1, x2, y2, th_prev, c, q_lo, q_hi, cth, sth, float(law), 1.0 if backward else 0.0,
          sample_time * wl, sample_time * wh, 1.0 if wheel else 0.0, sample_time * wheel_u if wheel else 0.0,
          2.0 / track if wheel else 0.0, swl, swh, heading_drift)
@@ -1009,22 +1060,105 @@ def _solve(x, y, th, x0, y0, x1, y1, x2, y2, sample_time, v_max, w_max, kv_min, 
             if w1 != w_cmd and w_cmd != 0.0:
                 v1 = min(max(v_cmd, vl), vh) * (w1 / w_cmd)
         # Every limit at once: the command nearest to the law's in the feasible polygon (docs/robot-limits-nlp.md).
-        v, w = _project(v1, w1, vl, vh, wl, wh, wheel_u, half, v_max, w_max, v_prev, w_prev)
+        v, w = project(v1, w1, vl, vh, wl, wh, wheel_u, half, v_max, w_max, v_prev, w_prev)
     # float(): the interpreted path would otherwise return numpy scalars taken from the sample arrays.
     return float(1.0 - s), float(1.0 - q), float(v), float(w), float(v_cmd), float(w_cmd), status, float(tez)
 
 
+def _solve_one(x, y, th, x0, y0, x1, y1, x2, y2, th_prev, backward, v_prev, w_prev, heading_drift, cfg):
+    """The compiled entry point: :func:`_solve` with the settings record given as a (1,) array (numba unboxes
+    an array faster than a record scalar)."""
+    return _solve(x, y, th, x0, y0, x1, y1, x2, y2, th_prev, backward, v_prev, w_prev, heading_drift, cfg[0])
+
+
 #: The helpers numba compiles into the entry point (registered with ``register_jitable``).
 _JITABLE = (_ptol, _wrap_pi, _far, _terms, _window, _v_interval, _v_interval_lin, _v_inner, _v_status, _w_active,
-            _project, _best_q, _least_w_q, _margin_ab, _mhi_ab, _cost_ab, _feval, _values_at, _root, _jump, _polish,
-            _end_min, _window_min, _hidden, _samples, _cell_points, _decide, _search)
-#: A w_bound instance solved once when the kernel is built (compiles every branch's callees, checks it runs).
+            project, _best_q, _least_w_q, _margin_ab, _mhi_ab, _cost_ab, _feval, _values_at, _root, _jump, _polish,
+            _end_min, _window_min, _hidden, _samples, _cell_points, _decide, _search, _limit_windows)
+
+
+def _encode(name: str, value: Any) -> Any:
+    """One setting's value (or one per record) as the record stores it."""
+    table = _CODES.get(name)
+    if table is not None:
+        vals = [value] if isinstance(value, str) else list(np.ravel(np.asarray(value, dtype=object)))
+        bad = next((v for v in vals if v not in table), None)
+        if bad is not None:
+            raise ValueError(f"{name}: expected one of {', '.join(table)}, got {bad!r}")
+        return np.array([table[v] for v in vals], dtype=np.int64)
+    if name in _OFF:
+        return np.array([_OFF[name] if v is None else v for v in np.ravel(np.asarray(value, dtype=object))],
+                        dtype=float)
+    return value
+
+
+def settings(n: int = 1, **values: Any) -> np.ndarray:
+    """The settings records of ``n`` problems (:data:`SETTINGS`, shape (n,)), from the settings by name: each
+    one value for all or one per record; a setting not given takes :data:`SETTING_DEFAULTS` (the paper's).
+
+    Names and units are :class:`~boundtrack.core.law.GainProblem`'s (``sample_time`` s, ``v_max`` m/s, ``w_max``
+    rad/s, gains, ``heading_lookahead``, ``speed_law``, ``direction``, the robot limits or None) and
+    ``keep_curvature``. Values are not range-checked here (GainProblem and the batched fleet check them);
+    ValueError names an unknown setting or code.
+    """
+    unknown = sorted(set(values) - set(SETTING_NAMES))
+    if unknown:
+        raise ValueError(f"{unknown[0]}: not a setting of the exact solver (settings: {', '.join(SETTING_NAMES)})")
+    out = np.zeros(n, dtype=SETTINGS)
+    for name in SETTING_NAMES:
+        if name in values:
+            value = values[name]
+        elif name in SETTING_DEFAULTS:
+            value = SETTING_DEFAULTS[name]
+        else:
+            raise ValueError(f"{name}: required")
+        try:
+            out[name] = _encode(name, value)
+        except (ValueError, TypeError) as exc:
+            if str(exc).startswith(f"{name}:"):
+                raise
+            raise ValueError(f"{name}: expected one value or {n}, got {np.shape(value)}") from None
+    return out
+
+
+def settings_of(problem: GainProblem, *, keep_curvature: bool = False) -> np.ndarray:
+    """``problem``'s settings as the kernel's record, shape (1,)."""
+    return settings(1, keep_curvature=keep_curvature,
+                    **{name: getattr(problem, name) for name in SETTING_NAMES if name != "keep_curvature"})
+
+
+def _off(limit: float | None) -> float:
+    return math.inf if limit is None else limit
+
+
+def windows(problem: GainProblem) -> tuple[float, float, float, float]:
+    """``(V_lo, V_hi, W_lo, W_hi)``: the V every limit of ``problem`` allows (m/s; the direction's range,
+    ``v_prev -+ a_max T0``, ``[-u, u]``) and the W its bounds and angular acceleration allow (rad/s; the wheel
+    limit's part moves with V: :func:`wheel_w`). The kernel's own windows."""
+    p = problem
+    vl, vh, _, _, wl, wh, _, _ = _limit_windows(p.sample_time, p.v_max, p.w_max, p.direction == "reverse",
+                                                p.v_prev, p.w_prev, _off(p.a_max), _off(p.alpha_max),
+                                                _off(p.wheel_speed_max))
+    return vl, vh, wl, wh
+
+
+def wheel_w(problem: GainProblem, v: float) -> float:
+    """The largest ``|W|`` (rad/s) the wheel-speed limit allows at speed ``v`` (m/s): ``2 (u - |v|) / b``
+    (negative when ``|v| > u``); ``inf`` without the limit."""
+    u, b = problem.wheel_speed_max, problem.track_width
+    return math.inf if u is None or b is None else 2.0 * (u - abs(v)) / b
+
+
+#: A w_bound instance solved once when the kernel is built (compiles every branch's callees, checks it runs):
+#: the per-sample arguments and the paper's settings.
 _WARM_ARGS = (-2.8765195519860645, -2.9697451936338677, -1.457046829717547, -2.87548435217006,
               -2.9685958236213854, -2.878635856795259, -2.9801146124245523, -2.8817528689466183,
-              -2.991642782797291, 0.1, 0.5, 0.45, 0.92, 0.94, 1.0, 1.0, PREDICT, 0.0, False, PAPER, False,
-              False, 0.0, 0.0, math.inf, math.inf, math.inf, 1.0, 0.0)
+              -2.991642782797291, math.nan, False, 0.0, 0.0, 0.0)
+_WARM_SETTINGS = settings(sample_time=0.1, v_max=0.5, w_max=0.45)
 #: The same instance with every robot limit on (a Pioneer 3-DX's track width), from a previous command.
-_WARM_LIMITED = (*_WARM_ARGS[:22], 0.2, 0.1, 0.5, 1.5, 0.6, 0.381, 0.01)
+_WARM_LIMITED = (*_WARM_ARGS[:11], 0.2, 0.1, 0.01)
+_WARM_LIMITED_SETTINGS = settings(sample_time=0.1, v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5,
+                                  wheel_speed_max=0.6, track_width=0.381)
 
 
 @functools.cache
@@ -1040,16 +1174,35 @@ def jitable() -> Callable[..., tuple[Any, ...]]:
     """:func:`_solve` (the kernel's one source), registered with ``numba.extending.register_jitable``
     together with its helpers, for numba code that calls it per sample (:mod:`boundtrack.sim.batch`).
 
-    Its arguments and results are those of the compiled kernel (see :func:`solve`). ImportError without numba.
+    Its arguments are the per-sample values and one :data:`SETTINGS` record; its results are those of
+    :func:`sampler`'s function. ImportError without numba.
     """
     _register_helpers()
     return _solve
 
 
+def _source_stamp() -> int:
+    """A 60-bit hash of the sources the kernel is compiled from: this module and the status table whose codes
+    it returns (numba's disk cache notices edits to this file only)."""
+    h = hashlib.sha256()
+    for path in (__file__, status_module.__file__):
+        h.update(Path(str(path)).read_bytes())
+    return int(h.hexdigest()[:15], 16)
+
+
+_STAMP = _source_stamp()
+
+
+def _stamp() -> int:
+    """:data:`_STAMP` as compiled: a cached build that returns another one was built from other sources."""
+    return _STAMP
+
+
 @functools.cache
 def _kernel() -> Callable[..., tuple[Any, ...]]:
-    """The compiled kernel (built or loaded from numba's disk cache once per process), or :func:`_solve` itself
-    (numba's ``.py_func``) if numba cannot compile it, with a one-time ``RuntimeWarning``."""
+    """The compiled entry point (built or loaded from numba's disk cache once per process), or
+    :func:`_solve_one` itself (numba's ``.py_func``) if numba cannot compile it, with a one-time
+    ``RuntimeWarning``."""
     try:
         # numba may warn on import, compilation or caching (the test suite turns warnings into errors).
         with warnings.catch_warnings():
@@ -1057,24 +1210,35 @@ def _kernel() -> Callable[..., tuple[Any, ...]]:
             import numba
 
             _register_helpers()
-            f8, i8, b1 = numba.types.float64, numba.types.int64, numba.types.boolean
-            sig = (f8,) * 16 + (i8, f8, b1, i8, b1, b1) + (f8,) * 7
-            try:
-                kernel = numba.njit(sig, cache=True, error_model="numpy")(_solve)
-            except RuntimeError as exc:  # no writable cache location: compile for this process only
-                if "cannot cache" not in str(exc):
-                    raise
-                kernel = numba.njit(sig, error_model="numpy")(_solve)
+            f8, b1 = numba.types.float64, numba.types.boolean
+            sig = (f8,) * 10 + (b1, f8, f8, f8, numba.types.Array(numba.from_dtype(SETTINGS), 1, "C"))
+
+            def build(fn: Any, signature: Any) -> Any:
+                try:
+                    return numba.njit(signature, cache=True, error_model="numpy")(fn)
+                except RuntimeError as exc:  # no writable cache location: compile for this process only
+                    if "cannot cache" not in str(exc):
+                        raise
+                    return numba.njit(signature, error_model="numpy")(fn)
+
+            kernel, stamp = build(_solve_one, sig), build(_stamp, numba.types.int64())
             if not isinstance(kernel, numba.core.dispatcher.Dispatcher):  # NUMBA_DISABLE_JIT=1
                 raise RuntimeError("numba's JIT is disabled (NUMBA_DISABLE_JIT)")
-            kernel(*_WARM_ARGS)
-            kernel(*_WARM_LIMITED)
+            if stamp() != _STAMP:  # stale: cached from another status table
+                for dispatcher in (kernel, stamp):
+                    cache = getattr(dispatcher, "_cache", None)
+                    if cache is not None:
+                        cache.flush()
+                kernel = build(_solve_one, sig)
+                build(_stamp, numba.types.int64())
+            kernel(*_WARM_ARGS, _WARM_SETTINGS)
+            kernel(*_WARM_LIMITED, _WARM_LIMITED_SETTINGS)
     except Exception as exc:  # ImportError, a numba typing or lowering error, no usable compiler
         warnings.warn(
             f"boundtrack: numba could not compile the exact gain solver ({type(exc).__name__}: {exc}); "
             "it runs interpreted (same answers, 20-100x slower). boundtrack.solvers.exact.compiled() is False.",
             RuntimeWarning, stacklevel=3)
-        return _solve
+        return _solve_one
     return kernel
 
 
@@ -1083,7 +1247,7 @@ def compiled() -> bool:
 
     Builds the kernel (compiles it, or loads it from numba's disk cache) if that has not happened yet.
     """
-    return _kernel() is not _solve
+    return _kernel() is not _solve_one
 
 
 def warmup() -> bool:
@@ -1095,8 +1259,8 @@ def warmup() -> bool:
 
 
 def sampler(problem: GainProblem, *, keep_curvature: bool = False) -> Callable[..., tuple[Any, ...]]:
-    """The kernel bound to ``problem``'s settings (T0, bounds, gain box, look-ahead, speed law, direction, robot
-    limits), for a control loop that solves one sample at a time without building a problem per sample.
+    """The kernel bound to ``problem``'s settings (its :data:`SETTINGS` record, built once), for a control loop
+    that solves one sample at a time without building a problem per sample.
 
     Returns ``solve_sample(x, y, th, x0, y0, x1, y1, x2, y2, th_prev, backward, v_prev, w_prev, heading_drift)``
     (pose, the window ``pd(n), pd(n+1), pd(n+2)`` as plain floats, ``th_ez`` of the previous sample or None at
@@ -1104,26 +1268,15 @@ def sampler(problem: GainProblem, *, keep_curvature: bool = False) -> Callable[.
     ``(kv, kw, v, w, v_cmd, w_cmd, status code, th_ez)``; the code indexes :data:`STATUSES`. Inputs are trusted
     (finite floats; the previous command inside the limits). :func:`solve` is this on the problem's own sample.
     """
-    p = problem
     kernel = _kernel()
-    inf = math.inf
-    t0, vm, wm, kv0, kw0, kv1, kw1 = p.sample_time, p.v_max, p.w_max, p.kv_min, p.kw_min, p.kv_max, p.kw_max
-    mode0 = MODES[p.heading_lookahead]
-    first = SAME if mode0 == PREVIOUS else mode0  # no th_ez before n = 0: th_ez_prev := th_ez, the P law
-    keep, law, rev = bool(keep_curvature), LAWS[p.speed_law], p.direction == "reverse"
-    a_max = inf if p.a_max is None else p.a_max
-    alpha_max = inf if p.alpha_max is None else p.alpha_max
-    u = inf if p.wheel_speed_max is None else p.wheel_speed_max
-    b = 1.0 if p.track_width is None else p.track_width
+    cfg = settings_of(problem, keep_curvature=keep_curvature)
+    nan = math.nan
 
     def solve_sample(x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float, x2: float,
                      y2: float, th_prev: float | None, backward: bool, v_prev: float,
                      w_prev: float, heading_drift: float = 0.0) -> tuple[Any, ...]:
-        if th_prev is None:
-            return kernel(x, y, th, x0, y0, x1, y1, x2, y2, t0, vm, wm, kv0, kw0, kv1, kw1, first, 0.0, keep, law,
-                          rev, backward, v_prev, w_prev, a_max, alpha_max, u, b, heading_drift)
-        return kernel(x, y, th, x0, y0, x1, y1, x2, y2, t0, vm, wm, kv0, kw0, kv1, kw1, mode0, th_prev, keep, law,
-                      rev, backward, v_prev, w_prev, a_max, alpha_max, u, b, heading_drift)
+        return kernel(x, y, th, x0, y0, x1, y1, x2, y2, nan if th_prev is None else th_prev, backward, v_prev,
+                      w_prev, heading_drift, cfg)
 
     return solve_sample
 
@@ -1139,8 +1292,8 @@ def solve(problem: GainProblem, *, keep_curvature: bool = False) -> GainSolution
     Returns
     -------
     GainSolution : ``v, w`` always inside ``[v_lo, v_max] x [-w_max, w_max]`` (``problem.v_range``: V >= 0
-    forward); ``v_cmd, w_cmd`` the law's output for the chosen gains before saturation; the status
-    (``interior | v_bound | w_bound | infeasible_w | infeasible_v | stop``); ``th_ez`` (rad) at the chosen kv.
+    forward) and the robot limits; ``v_cmd, w_cmd`` the law's output for the chosen gains before saturation; the
+    status (:data:`STATUSES`); ``th_ez`` (rad) at the chosen kv.
     """
     p = problem
     (x0, y0), (x1, y1), (x2, y2) = p.ref
