@@ -48,8 +48,9 @@ def assert_runs_equal(scalar, batched):
 
 def assert_summaries_equal(scalar, batched):
     """Every key of either summary is in the other, with an equal value of the same type (a scalar summary
-    from ``execute`` adds the run's name, description, version and spec)."""
-    extra = {"name", "description", "boundtrack_version", "spec"}
+    from ``execute`` adds the run's name, description, version and spec, and what the reference itself asks:
+    ``reference_violations``, a path's ``path``; none of them is a metric of the run)."""
+    extra = {"name", "description", "boundtrack_version", "spec", "reference_violations", "path"}
     assert set(batched) == set(scalar) - extra, set(batched) ^ (set(scalar) - extra)
     for k, v in batched.items():
         if not k.startswith("solve_time_us"):
