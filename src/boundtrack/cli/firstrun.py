@@ -45,7 +45,7 @@ def prepare_solver(stream: TextIO | None = None) -> None:
     from boundtrack.solvers import exact
 
     out = sys.stderr if stream is None else stream
-    hit = cached(exact._solve)
+    hit = cached(exact.entry_point())
     if hit is False:
         print(COMPILING, end="", file=out, flush=True)
     start = time.perf_counter()

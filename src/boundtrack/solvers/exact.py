@@ -1071,6 +1071,11 @@ def _solve_one(x, y, th, x0, y0, x1, y1, x2, y2, th_prev, backward, v_prev, w_pr
     return _solve(x, y, th, x0, y0, x1, y1, x2, y2, th_prev, backward, v_prev, w_prev, heading_drift, cfg[0])
 
 
+def entry_point() -> Callable[..., tuple[Any, ...]]:
+    """The Python function numba compiles as the kernel (``_solve_one``; numba's disk cache is keyed by it)."""
+    return _solve_one
+
+
 #: The helpers numba compiles into the entry point (registered with ``register_jitable``).
 _JITABLE = (_ptol, _wrap_pi, _far, _terms, _window, _v_interval, _v_interval_lin, _v_inner, _v_status, _w_active,
             project, _best_q, _least_w_q, _margin_ab, _mhi_ab, _cost_ab, _feval, _values_at, _root, _jump, _polish,
