@@ -40,16 +40,19 @@ def cached(py_func: Callable[..., Any]) -> bool | None:
 
 
 def prepare_solver(stream: TextIO | None = None) -> None:
-    """Build the exact solver's kernel now (compile it, or load it from numba's cache), telling ``stream``
-    (default stderr) once, with the time it took, when it has to be compiled."""
+    """Build the exact solver's kernel and the metrics now (compile them, or load them from numba's cache),
+    telling ``stream`` (default stderr) once, with the time it took, when they have to be compiled."""
+    from boundtrack.sim import metrics
     from boundtrack.solvers import exact
 
     out = sys.stderr if stream is None else stream
-    hit = cached(exact.entry_point())
+    hits = [cached(exact.entry_point()), cached(metrics.entry_point())]  # the solver and the run's metrics
+    hit = False if False in hits else (None if None in hits else True)
     if hit is False:
         print(COMPILING, end="", file=out, flush=True)
     start = time.perf_counter()
     exact.warmup()
+    metrics.warmup()
     took = time.perf_counter() - start
     if hit is False:
         print(f" {took:.0f} s", file=out, flush=True)

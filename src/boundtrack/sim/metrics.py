@@ -354,6 +354,16 @@ def _compiled_fill() -> Any:
         return _fill
 
 
+def entry_point() -> Callable[..., None]:
+    """The Python function numba compiles for :func:`summarize` (``_fill``; numba's disk cache is keyed by it)."""
+    return _fill
+
+
+def warmup() -> None:
+    """Compile the metrics now (or load them from numba's disk cache) rather than at the first summary."""
+    _compiled_fill()
+
+
 def limit_array(limits: Limits | PathLimits) -> np.ndarray:
     """``limits`` as :func:`_fill` takes them: (6,) floats, :data:`LIMITS` then the track width (``inf``: off)."""
     if isinstance(limits, PathLimits):
