@@ -1,6 +1,6 @@
 """The exact solver's one source, compiled by numba and interpreted through ``.py_func``: same answers.
 
-The interpreted path (``exact._solve``, the compiled dispatcher's ``.py_func``) is what runs when numba cannot
+The interpreted path (``exact._solve_one``, the compiled dispatcher's ``.py_func``) is what runs when numba cannot
 compile; here it is compared with the compiled kernel on random instances of every status and heading mode, on
 the extreme instances of test_solvers' strategy, and in closed loop. The fallback itself (a compile failure) is
 provoked by making numba's ``njit`` raise.
