@@ -60,6 +60,7 @@ from boundtrack.experiments.run import execute
 from boundtrack.io.atomic import staged_dir, write_bytes, write_text
 from boundtrack.io.tables import format_value, write_rows
 from boundtrack.sim.batch import available as batch_available
+from boundtrack.sim.metrics import PATH_FOLLOWING
 from boundtrack.spec import AXES, RunSpec, kind_model, load_spec, scenario_names, spec_to_json, with_changes
 
 #: The scalar metrics of a run kept in a sweep's rows (:func:`boundtrack.sim.metrics.summarize`), in order.
@@ -68,7 +69,7 @@ METRICS: tuple[str, ...] = (
     "max_abs_v", "max_abs_w", "max_abs_v_cmd", "max_abs_w_cmd", "max_abs_v_applied", "max_abs_w_applied",
     "max_error", "max_abs_error_x", "max_abs_error_y", "convergence_time", "reach_bound", "convergence_ratio",
     "error_after_convergence_max", "error_after_convergence_mean", "solve_time_us_median", "solve_time_us_p99",
-    "solve_time_us_max",
+    "solve_time_us_max", *PATH_FOLLOWING,
 )
 #: Scalars of the summary that are settings, not results (they are in the run's specification).
 SETTINGS_IN_SUMMARY: frozenset[str] = frozenset({"sample_time", "convergence_threshold", "steady_after"})

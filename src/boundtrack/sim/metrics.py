@@ -109,6 +109,11 @@ def path_following(t: np.ndarray, x: np.ndarray, y: np.ndarray, v: np.ndarray, w
     }
 
 
+#: The keys of :func:`path_following`, in its order (columns of sweeps and comparisons).
+PATH_FOLLOWING: tuple[str, ...] = ("lateral_rmse", "w_sign_changes_per_min", "control_effort", "max_jerk",
+                                   "time_to_end")
+
+
 #: The limits a run is judged against (``LIMIT_UNITS`` order); ``limits`` arrays hold them and the track width.
 LIMITS: tuple[str, ...] = tuple(LIMIT_UNITS)
 #: What :func:`_fill` computes from a run's logged arrays, in its output's order (then one count per status

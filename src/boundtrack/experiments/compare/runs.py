@@ -11,7 +11,7 @@ import numpy as np
 from boundtrack.control.base import Status
 from boundtrack.experiments.compare.catalogue import LINEUP, Scenario
 from boundtrack.sim import simulate
-from boundtrack.sim.metrics import summarize
+from boundtrack.sim.metrics import PATH_FOLLOWING, summarize
 from boundtrack.spec import RunSpec, with_changes
 
 #: Convergence threshold of the error (m) for convergence_time / convergence_ratio.
@@ -24,8 +24,7 @@ SATURATING: frozenset[str] = frozenset({Status.CLIPPED, Status.SCALED, Status.IN
 #: Columns the open-loop optimum of the row's group adds (:mod:`~boundtrack.experiments.compare.optimum`).
 OPTIMAL_COLUMNS: tuple[str, ...] = ("iae_optimal", "iae_ratio_optimal", "optimal_status")
 #: The path-following figures of each row (:func:`boundtrack.sim.metrics.path_following`).
-PATH_COLUMNS: tuple[str, ...] = ("lateral_rmse", "w_sign_changes_per_min", "control_effort", "max_jerk",
-                                 "time_to_end")
+PATH_COLUMNS: tuple[str, ...] = PATH_FOLLOWING
 #: Columns of comparison.csv, in order (:func:`run_one` fills all but :data:`OPTIMAL_COLUMNS`).
 ROW_COLUMNS: tuple[str, ...] = (
     "scenario", "group", "controller", "plant", "disturbance", "samples", "iae", "error_after_convergence_max",
