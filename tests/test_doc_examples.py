@@ -187,12 +187,15 @@ def instrument(source: str) -> str:
             continue
         call = node.value
         is_print = (isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and call.func.id == "print"
-                    and len(call.args) == 1 and not call.keywords)
-        target = call.args[0] if is_print else call
+                    and call.args and not call.keywords and not any(isinstance(a, ast.Starred) for a in call.args))
+        if is_print:  # print(a) checks a; print(a, b, ...) checks the tuple (a, b, ...) and prints it the same
+            target = call.args[0] if len(call.args) == 1 else ast.Tuple(list(call.args), ast.Load())
+        else:
+            target = call
         check = ast.Call(ast.Name("__doc_check", ast.Load()),
                          [ast.Constant(node.lineno), target, ast.Constant(expected)], [])
         if is_print:
-            call.args[0] = check
+            call.args = [check] if len(call.args) == 1 else [ast.Starred(check, ast.Load())]
         else:
             node.value = check
         checked += 1
@@ -277,7 +280,7 @@ def test_the_checks_themselves() -> None:
     assert matches(0.989654630240431, ("truncated", "0.98965")) and not matches(0.98964, ("truncated", "0.98965"))
     assert matches(830, ("rounded", "830")) and not matches(True, ("rounded", "1"))
     # An instrumented block fails on a wrong value and passes on the right one.
-    ok = instrument("x = 0.25\nprint(x)  # 0.25\nx, 'a'  # 0.25, 'a'\n")
+    ok = instrument("x = 0.25\nprint(x)  # 0.25\nx, 'a'  # 0.25, 'a'\nprint('a', x)  # 'a', 0.25\n")
     bad = instrument("x = 0.26\nprint(x)  # 0.25\n")
     env = _env()
     assert subprocess.run([sys.executable, "-c", ok], env=env, capture_output=True).returncode == 0
