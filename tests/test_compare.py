@@ -86,14 +86,23 @@ def test_a_small_run_is_judged_against_the_same_share_of_wins_as_a_full_run():
     def row(sc, c, iae):
         return {"scenario": sc, "plant": "arc", "disturbance": "none", "controller": c, "iae": iae, "violations": 0}
 
-    # boundtrack best in 1 of 4 groups, geometric mean of IAE / best (1 * 1.05^3)^(1/4) ~ 1.04 <= 1.2, below
-    # kanayama-clip's (1.3^(1/4) ~ 1.07): the quick run meets its scaled target.
+    # boundtrack best in 1 of 4 groups, geometric mean of IAE / best (1 * 1.05^3)^(1/4) ~ 1.04 <= 1.3, below
+    # kanayama-clip's (1.3^(1/4) ~ 1.07): the quick run meets its target and its scaled wins aim.
     rows = [r for i in range(4) for r in (row(f"s{i}", "boundtrack", 1.0 if i == 0 else 1.05),
                                           row(f"s{i}", "kanayama-clip", 1.3 if i == 0 else 1.0))]
     v = evaluate_targets(rows, {})["iae"]
-    assert v["groups"] == 4 and v["boundtrack_best"] == 1 and v["wins_target"] == 1 and v["met"]
-    assert "best in >= 1 of 4 groups: a full run's 15 of 68, scaled to this run's 4" in v["target"]
+    assert v["groups"] == 4 and v["boundtrack_best"] == 1 and v["wins_target"] == 1 and v["met"] and v["wins_met"]
+    assert v["wins_aim"] == "best in >= 1 of 4 groups: a full run's 15 of 68, scaled to this run's 4"
     assert "ssue" not in v["target"]
+    # Best in none of the 4: the IAE target can still be met, the wins aim is not, and the verdict says both.
+    rows = [r for i in range(4) for r in (row(f"s{i}", "boundtrack", 1.05), row(f"s{i}", "kanayama-clip",
+                                                                                  1.0 if i else 1.9))]
+    v = evaluate_targets(rows, {})["iae"]
+    assert v["boundtrack_best"] == 1 and v["met"]  # within 1.9: boundtrack is best of s0
+    rows = [r for i in range(4) for r in (row(f"s{i}", "boundtrack", 1.05), row(f"s{i}", "kanayama-clip", 1.0))]
+    v = evaluate_targets(rows, {})["iae"]
+    assert v["boundtrack_best"] == 0 and not v["wins_met"]
+    assert not v["met"]  # kanayama-clip's geometric mean (1.0) is below boundtrack's (1.05)
 
 
 def test_compare_runs_end_to_end_from_the_cli(tmp_path, capsys):
