@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import re
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 
 from boundtrack.cli.main import main
-from boundtrack.experiments.executor import Executor
+from boundtrack.experiments.executor import Executor, task_digest
 from boundtrack.experiments.run import execute
 from boundtrack.experiments.sweep import (
     METRICS,
@@ -242,3 +243,80 @@ def test_parquet_keeps_types_and_writes_mixed_columns_as_text():
     assert table.column("iae").to_pylist() == [1.5, 0.1 + 0.2]  # exact
     assert table.column("convergence_time").to_pylist() == [None, 3.0]
     assert table.column("start").to_pylist() == ["reference", "[0.0, 1.0, 0.5]"]
+
+
+# --- a cache never trusted blindly ------------------------------------------------------------------------
+#: 1 scenario x 2 settings x 2 seeds with the Gaussian disturbance, one run per task: 4 tasks whose results all
+#: differ (each run has its own seed), so a file swapped between two tasks is a wrong value, not the same one.
+TAMPER_ARGS = ["sweep", "--vary", "controller.kv_min=0.6,0.9", "--scenarios", "paper-4.4-nlp", "--set",
+               "disturbance.kind=gaussian", "--seeds", "2", "--chunk", "1", "--workers", "0", "--no-figures"]
+
+
+def _edit_result(change):
+    """Rewrite a task file's result through ``change(result)``, keeping its (now stale) digest."""
+    def edit(path, folder):
+        data = json.loads(path.read_text())
+        change(data["result"])
+        path.write_text(json.dumps(data))
+    return edit
+
+
+def _forged(change):
+    """Change the result and compute a matching digest: only the shape check can catch it."""
+    def edit(path, folder):
+        data = json.loads(path.read_text())
+        change(data["result"])
+        data["digest"] = task_digest(data["definition"], data["key"], data["result"])
+        path.write_text(json.dumps(data))
+    return edit
+
+
+def _swap(path, folder):
+    other = folder / "chunk-00001.json"
+    path.write_text(other.read_text())
+
+
+TAMPERS = {
+    "value-changed": (_edit_result(lambda r: r[0].update(iae=99.5)), "does not match its digest"),
+    "nan": (_edit_result(lambda r: r[0].update(iae=math.nan)), "does not match its digest"),
+    "empty-object": (lambda p, f: p.write_text("{}"), "not a task file"),
+    "key-removed": (_edit_result(lambda r: r[0].pop("iae")), "does not match its digest"),
+    "key-removed-digest-forged": (_forged(lambda r: r[0].pop("iae")), "unexpected result (run 0: no iae)"),
+    "runs-missing-digest-forged": (_forged(lambda r: r.clear()), "expected the metrics of 1 runs, got 0"),
+    "truncated": (lambda p, f: p.write_text(p.read_text()[: len(p.read_text()) // 2]), "not valid JSON"),
+    "swapped": (_swap, "holds the result of task 'chunk-00001', not of 'chunk-00000'"),
+    "bare-result": (lambda p, f: p.write_text(json.dumps(json.loads(p.read_text())["result"])), "not a task file"),
+    "binary": (lambda p, f: p.write_bytes(b"\xff\xfe\x00garbage"), "cannot be read"),
+}
+
+
+@pytest.fixture(scope="module")
+def clean_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("clean") / "sweep"
+    assert main([*TAMPER_ARGS, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("how", sorted(TAMPERS))
+def test_a_damaged_or_tampered_task_file_is_recomputed_never_used(tmp_path, clean_sweep, capsys, how):
+    import shutil
+
+    edit, why = TAMPERS[how]
+    out = tmp_path / "sweep"
+    shutil.copytree(clean_sweep, out)
+    target = out / "tasks" / "chunk-00000.json"
+    edit(target, out / "tasks")
+    (out / "sweep.csv").unlink()
+    capsys.readouterr()
+    assert main([*TAMPER_ARGS, "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    notes = [ln for ln in cap.err.splitlines() if "chunk-" in ln]
+    assert notes == [f"boundtrack: note: {target}: {notes[0].split(': ', 3)[3]}"] if notes else False, cap.err
+    assert why in notes[0] and notes[0].endswith("computing the task again"), notes[0]
+    assert "sweep: 4 tasks (3 resumed, 1 task file(s) discarded, 1 computed" in cap.out, cap.out
+    assert _csv(out / "sweep.csv") == _csv(clean_sweep / "sweep.csv")  # the clean run's values, every one
+    def result(path):
+        data = json.loads(path.read_text())
+        assert data["digest"] == task_digest(data["definition"], data["key"], data["result"])
+        return [{k: v for k, v in m.items() if k not in WALL_CLOCK} for m in data["result"]]
+    assert result(target) == result(clean_sweep / "tasks" / target.name)  # rewritten with a true digest

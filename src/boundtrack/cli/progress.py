@@ -17,18 +17,18 @@ _WIDTH = 28
 class ProgressBar:
     """``label [#####.....] k/N elapsed, eta`` on ``stream`` (default stderr).
 
-    On a terminal the bar is redrawn in place; elsewhere (CI, a pipe) a line is printed at every tenth of the
-    work so logs stay short. ``start``: items already done before this session (e.g. resumed tasks); the ETA
-    is from the rate of the others.
+    On a terminal (``stream.isatty()``) the bar is redrawn in place; elsewhere (CI, a pipe, a log file) nothing
+    is written until :meth:`close`, which writes one summary line (``label: k/N in T s``), so a log holds one
+    line per bar. ``start``: items already done before this session (e.g. resumed tasks); the ETA is from the
+    rate of the others.
     """
 
     def __init__(self, label: str, total: int | None = None, *, start: int = 0, enabled: bool = True,
                  stream: TextIO | None = None) -> None:
         self.label, self.total, self.start, self.enabled = label, total, start, enabled
         self.stream = stream if stream is not None else sys.stderr
-        self.tty = self.stream.isatty()
+        self.tty = _isatty(self.stream)
         self.t0 = time.perf_counter()
-        self.step = max(1, total // 10) if total else 10
         self.k = start
         self._first: tuple[float, int] | None = None  # (elapsed s, k) at the first item done here
         if enabled and self.tty:
@@ -61,17 +61,33 @@ class ProgressBar:
             return
         if self.tty:
             self._write("\r" + self.line(k))
-        elif k == self.total or (k != self.start and k % self.step == 0):
-            self._write(self.line(k) + "\n")
+
+    def summary(self) -> str:
+        """The closing line off a terminal: ``label: k/N in T s`` (``k resumed`` when some were)."""
+        el = time.perf_counter() - self.t0
+        of = f"{self.k}/{self.total}" if self.total else f"{self.k}"
+        return f"{self.label}: {of} done in {el:.1f} s" + (f" ({self.start} resumed)" if self.start else "")
+
+    def note(self, text: str) -> None:
+        """A line of its own (e.g. a warning) while the bar is shown: the bar is redrawn below it."""
+        if self.tty and self.enabled:
+            self._write("\r\x1b[K" + text + "\n" + self.line(self.k))
+        else:
+            self._write(text + "\n")
 
     def close(self) -> None:
-        """End the bar: its last line, then a newline (on a terminal)."""
+        """End the bar: a newline after it on a terminal, its one summary line elsewhere."""
         if not self.enabled:
             return
-        if self.tty:
-            self._write("\n")
-        elif self.total is None or self.k != self.total:
-            self._write(self.line(self.k) + "\n")
+        self._write("\n" if self.tty else self.summary() + "\n")
+        self.enabled = False
+
+
+def _isatty(stream: TextIO) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
 
 
 def progress(items: Iterable[T], label: str, *, total: int | None = None, enabled: bool = True) -> Iterator[T]:
@@ -102,21 +118,37 @@ def progress_callback(label: str, *, min_total: int = 0) -> Callable[[int, int],
     return report
 
 
+#: Discarded task files named one by one, then counted (an old store can hold hundreds).
+MAX_NOTES = 10
+
+
 class TaskBars:
     """The executor's progress callback (:class:`boundtrack.experiments.executor.TaskProgress`): one
-    :class:`ProgressBar` per label, aggregated over all workers; a new label closes the previous bar."""
+    :class:`ProgressBar` per label, aggregated over all workers; a new label closes the previous bar. Each
+    stored task file the executor discarded is one ``boundtrack: note:`` line on the bar's stream (the first
+    :data:`MAX_NOTES`, then how many more)."""
 
-    def __init__(self, *, enabled: bool = True) -> None:
+    def __init__(self, *, enabled: bool = True, stream: TextIO | None = None) -> None:
         self.enabled = enabled
+        self.stream = stream
         self._bar: ProgressBar | None = None
         self._label: str | None = None
+        self._noted: set[str] = set()
 
     def __call__(self, p: Any) -> None:
-        """Draw the progress ``p`` (label, done, total, resumed) of the executor."""
+        """Draw the progress ``p`` (label, done, total, resumed, discarded) of the executor."""
         if p.label != self._label or self._bar is None:
             self.close()
             self._label = p.label
-            self._bar = ProgressBar(p.label, p.total, start=p.resumed, enabled=self.enabled)
+            self._bar = ProgressBar(p.label, p.total, start=p.resumed, enabled=self.enabled, stream=self.stream)
+        new = [d for d in getattr(p, "discarded", ()) if d not in self._noted]
+        if new:
+            self._noted.update(new)
+            for d in new[:MAX_NOTES]:
+                self._bar.note(f"boundtrack: note: {d}")
+            if len(new) > MAX_NOTES:
+                self._bar.note(f"boundtrack: note: and {len(new) - MAX_NOTES} more task files of {p.label} "
+                               "discarded (computed again)")
         self._bar.update(p.done)
         if p.done == p.total:
             self.close()

@@ -19,6 +19,11 @@ What holds whatever runs the tasks:
   the moment it arrives (in this process: the workers need no shared disk); a later run with the same store
   loads the finished ones and computes only what is missing. The store keeps a hash of the campaign's
   definition and refuses to mix results of other settings.
+* **Nothing trusted blindly.** Every task file carries its task's key, the definition's hash and a SHA-256
+  digest of both and of the result (:func:`task_digest`). A file that is damaged, truncated, edited (a value
+  changed, a NaN put in), of the wrong shape, another task's, or of other settings is never used: the task is
+  computed again, and the run's :attr:`Throughput.discarded` (and :attr:`TaskProgress.discarded`) says which
+  file and why, one line each.
 * **Failures.** A killed local worker breaks the pool (``BrokenProcessPool``): the finished results are kept,
   a fresh pool runs the missing tasks, at most ``max_restarts`` times. Dask reschedules the tasks of a lost
   worker by itself (``distributed.scheduler.allowed-failures``). An exception raised by a task is raised
@@ -85,13 +90,15 @@ class Task:
 @dataclass(frozen=True)
 class TaskProgress:
     """Where a run stands: ``done`` of ``total`` tasks finished, ``resumed`` of them loaded from the store,
-    ``elapsed_s`` seconds since the run started."""
+    ``elapsed_s`` seconds since the run started; ``discarded``: one line per stored task file found unusable
+    (named, with the reason; those tasks are computed again)."""
 
     label: str
     done: int
     total: int
     resumed: int
     elapsed_s: float
+    discarded: tuple[str, ...] = ()
 
 
 ProgressCallback = Callable[[TaskProgress], None]
@@ -100,7 +107,9 @@ ProgressCallback = Callable[[TaskProgress], None]
 @dataclass(frozen=True)
 class Throughput:
     """What a run did: tasks computed and resumed, wall time (s), and the runs and samples of the computed
-    tasks (as counted by the caller's ``weigh``); ``restarts``: local pools replaced after a worker died."""
+    tasks (as counted by the caller's ``weigh``); ``restarts``: local pools replaced after a worker died;
+    ``discarded``: one line per stored task file that was not used (damaged, edited, of the wrong shape or of
+    another task), whose task was computed again."""
 
     label: str
     tasks: int
@@ -111,6 +120,7 @@ class Throughput:
     samples: int
     where: str
     restarts: int = 0
+    discarded: tuple[str, ...] = ()
 
     def rate(self, count: int) -> float:
         """``count`` per second of wall time (NaN when no time passed)."""
@@ -133,7 +143,8 @@ class Throughput:
 
     def text(self) -> str:
         """One line: ``label: N tasks (k resumed, m computed: R runs, S samples) in T s on WHERE: ... /s``."""
-        head = (f"{self.label}: {self.tasks} tasks ({self.resumed} resumed, {self.computed} computed: "
+        bad = f", {len(self.discarded)} task file(s) discarded" if self.discarded else ""
+        head = (f"{self.label}: {self.tasks} tasks ({self.resumed} resumed{bad}, {self.computed} computed: "
                 f"{self.runs} runs, {self.samples:,} samples) in {self.wall_s:.1f} s on {self.where}")
         if not self.computed:
             return head
@@ -144,7 +155,7 @@ class Throughput:
         """The throughput as JSON-ready data."""
         return {"label": self.label, "tasks": self.tasks, "resumed": self.resumed, "computed": self.computed,
                 "wall_s": self.wall_s, "runs": self.runs, "samples": self.samples, "where": self.where,
-                "restarts": self.restarts, "tasks_per_s": self.tasks_per_s, "runs_per_s": self.runs_per_s,
+                "restarts": self.restarts, "discarded": list(self.discarded), "tasks_per_s": self.tasks_per_s, "runs_per_s": self.runs_per_s,
                 "samples_per_s": self.samples_per_s}
 
 
@@ -183,13 +194,35 @@ def encode(obj: Any) -> str:
     return json.dumps(obj, default=_default, allow_nan=True, separators=(",", ":"))
 
 
+def canonical(obj: Any) -> str:
+    """Canonical JSON of ``obj`` (sorted keys, no spaces, floats by their shortest exact form, NaN/inf kept):
+    equal values give equal text, whatever the key order or layout they were read from."""
+    return json.dumps(obj, default=_default, allow_nan=True, sort_keys=True, separators=(",", ":"))
+
+
 def definition_hash(definition: Mapping[str, Any]) -> str:
     """SHA-256 of the canonical JSON (sorted keys) of a campaign's definition."""
     try:
-        text = json.dumps(definition, default=_default, allow_nan=True, sort_keys=True, separators=(",", ":"))
+        text = canonical(definition)
     except TypeError as exc:
         raise ValueError(f"definition: not JSON-serialisable ({exc})") from None
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def task_digest(definition: str, key: str, result: Any) -> str:
+    """SHA-256 (hex) of a task file's content: the definition's hash, the task's key and the canonical JSON of
+    its result, so a changed value, a value of another task or of other settings gives another digest."""
+    text = canonical({"definition": definition, "key": key, "result": result})
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def missing_keys(result: Any, keys: Sequence[str], what: str = "result") -> str | None:
+    """For a ``check`` of :meth:`Executor.run`: why ``result`` is not a mapping holding every one of ``keys``
+    (None if it is)."""
+    if not isinstance(result, dict):
+        return f"{what}: expected an object, got {type(result).__name__}"
+    gone = [k for k in keys if k not in result]
+    return f"{what}: no {', '.join(gone[:3])}{' ...' if len(gone) > 3 else ''}" if gone else None
 
 
 def _call(fn: Callable[..., Any], args: tuple[Any, ...]) -> str:
@@ -197,11 +230,24 @@ def _call(fn: Callable[..., Any], args: tuple[Any, ...]) -> str:
     return encode(fn(*args))
 
 
+class Discarded:
+    """A stored task file that is not used, and why (one line naming the file)."""
+
+    def __init__(self, path: Path, why: str) -> None:
+        self.path, self.why = path, why
+
+    def __str__(self) -> str:
+        return f"{self.path}: {self.why}; computing the task again"
+
+
 class TaskStore:
     """``folder`` (e.g. ``DIR/tasks``): one ``<key>.json`` per finished task and ``definition.json``.
 
-    Opening a folder that holds tasks of another definition is a ``ValueError``; ``restart`` deletes the
-    folder's tasks first. Temporary files left by a process killed mid-write are removed.
+    A task file is ``{"key", "definition" (the definition's hash), "digest" (:func:`task_digest`), "result"}``;
+    :meth:`load` returns the result only if all four agree (and the caller's ``check`` accepts its shape),
+    else a :class:`Discarded` saying why. Opening a folder that holds tasks of another definition is a
+    ``ValueError``; ``restart`` deletes the folder's tasks first. Temporary files left by a process killed
+    mid-write are removed.
     """
 
     def __init__(self, folder: str | Path, definition: Mapping[str, Any], *, restart: bool = False) -> None:
@@ -213,7 +259,7 @@ class TaskStore:
         if meta.is_file():
             try:
                 stored = json.loads(meta.read_text(encoding="utf-8")).get("hash")
-            except (ValueError, AttributeError):
+            except (ValueError, AttributeError, OSError):
                 stored = None
             if stored != self.hash:
                 raise ValueError(
@@ -229,20 +275,50 @@ class TaskStore:
             with contextlib.suppress(FileNotFoundError):
                 stale.unlink()
 
+    def path(self, key: str) -> Path:
+        """The file of task ``key``."""
+        return self.folder / f"{key}.json"
+
     def finished(self) -> set[str]:
-        """Keys of the tasks whose results are on disk."""
+        """Keys of the tasks with a file on disk (usable or not: :meth:`load` tells)."""
         return {p.name[:-5] for p in self.folder.glob("*.json") if p.name != _DEFINITION}
 
-    def load(self, key: str) -> Any:
-        """The stored result of ``key``, or the module's missing marker if it is absent or unreadable."""
+    def load(self, key: str, check: Callable[[Any], str | None] | None = None) -> Any:
+        """The stored result of ``key``; the module's missing marker if there is no file; a :class:`Discarded`
+        if the file cannot be read, is not JSON (truncated), is not a task file, is another task's or of other
+        settings, its digest does not match its content, or ``check(result)`` returns a reason."""
+        path = self.path(key)
         try:
-            return json.loads((self.folder / f"{key}.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
             return _MISSING
+        except (OSError, UnicodeDecodeError) as exc:
+            return Discarded(path, f"cannot be read ({getattr(exc, 'strerror', None) or exc})")
+        try:
+            data = json.loads(text)
+        except ValueError:
+            return Discarded(path, "not valid JSON (truncated or damaged)")
+        if not isinstance(data, dict) or set(data) != {"key", "definition", "digest", "result"}:
+            return Discarded(path, "not a task file (expected key, definition, digest and result)")
+        if data["key"] != key:
+            return Discarded(path, f"holds the result of task {str(data['key'])[:40]!r}, not of {key!r}")
+        if data["definition"] != self.hash:
+            return Discarded(path, "holds a result of other settings (its definition hash differs)")
+        if data["digest"] != task_digest(self.hash, key, data["result"]):
+            return Discarded(path, "its content does not match its digest (edited or damaged)")
+        try:
+            why = check(data["result"]) if check is not None else None
+        except (TypeError, KeyError, IndexError, ValueError, AttributeError) as exc:
+            why = f"{type(exc).__name__}: {exc}"
+        if why is not None:
+            return Discarded(path, f"unexpected result ({why})")
+        return data["result"]
 
     def save(self, key: str, text: str) -> None:
-        """Persist the result ``text`` of task ``key`` atomically."""
-        write_text(self.folder / f"{key}.json", text)
+        """Persist the result ``text`` (its JSON, :func:`encode`) of task ``key`` atomically, with its digest."""
+        digest = task_digest(self.hash, key, json.loads(text))
+        write_text(self.path(key), f'{{"key":{json.dumps(key)},"definition":"{self.hash}","digest":"{digest}",'
+                                   f'"result":{text}}}\n')
 
 
 @contextlib.contextmanager
@@ -329,30 +405,40 @@ class Executor:
     # -- running ----------------------------------------------------------------------------------------
     def run(self, tasks: Sequence[Task], *, store: TaskStore | None = None, label: str = "tasks",
             progress: ProgressCallback | None = None,
-            weigh: Callable[[Any], tuple[int, int]] | None = None) -> TaskResults:
+            weigh: Callable[[Any], tuple[int, int]] | None = None,
+            check: Callable[[Task, Any], str | None] | None = None) -> TaskResults:
         """Run ``tasks``; return their results in task order and the :class:`Throughput`.
 
-        ``store``: keep every result on disk as it arrives and skip the tasks already there. ``progress``:
-        called with a :class:`TaskProgress` at the start and after every finished task. ``weigh(result)``:
-        ``(runs, samples)`` of a task, for the throughput (default: one run, no samples).
+        ``store``: keep every result on disk as it arrives and skip the tasks already there (a stored file that
+        is not usable is reported and its task computed again: :meth:`TaskStore.load`). ``progress``: called
+        with a :class:`TaskProgress` at the start and after every finished task. ``weigh(result)``:
+        ``(runs, samples)`` of a task, for the throughput (default: one run, no samples). ``check(task,
+        result)``: why a stored result does not have the shape the task gives (None: it does), so a file that
+        passes the digest but not the shape is not used either.
         """
         keys = [t.key for t in tasks]
         if len(set(keys)) != len(keys):
             dup = next(k for k in keys if keys.count(k) > 1)
             raise ValueError(f"task key: {dup!r} given twice")
         results: list[Any] = [_MISSING] * len(tasks)
+        discarded: list[str] = []
         if store is not None:
             on_disk = store.finished()
-            for i, k in enumerate(keys):
+            for i, (k, task) in enumerate(zip(keys, tasks, strict=True)):
                 if k in on_disk:
-                    results[i] = store.load(k)
+                    value = store.load(k, None if check is None else (lambda r, t=task: check(t, r)))
+                    if isinstance(value, Discarded):
+                        discarded.append(str(value))
+                    else:
+                        results[i] = value
         resumed = sum(r is not _MISSING for r in results)
         start = time.perf_counter()
         counts = {"done": resumed, "computed": 0, "runs": 0, "samples": 0}
 
         def report() -> None:
             if progress is not None:
-                progress(TaskProgress(label, counts["done"], len(tasks), resumed, time.perf_counter() - start))
+                progress(TaskProgress(label, counts["done"], len(tasks), resumed, time.perf_counter() - start,
+                                      tuple(discarded)))
 
         def finished(i: int, text: str) -> None:
             if results[i] is not _MISSING:  # a duplicate delivery (a rescheduled task that had finished)
@@ -388,7 +474,7 @@ class Executor:
                     restarts = self._run_local(tasks, missing, finished)
         wall = time.perf_counter() - start
         tp = Throughput(label, len(tasks), resumed, counts["computed"], wall, counts["runs"], counts["samples"],
-                        self.where(), restarts)
+                        self.where(), restarts, tuple(discarded))
         return TaskResults(results, tp)
 
     def _local_pool(self) -> ProcessPoolExecutor:

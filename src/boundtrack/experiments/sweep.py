@@ -53,6 +53,7 @@ from boundtrack.experiments.executor import (
     Task,
     TaskStore,
     Throughput,
+    missing_keys,
     seed_value,
     spawn_seeds,
 )
@@ -368,6 +369,14 @@ def plan_sweep(settings: SweepSettings) -> SweepPlan:
                      definition)
 
 
+def check_chunk(task: Task, result: Any) -> str | None:
+    """Why a stored result is not that of the chunk ``task`` (one :data:`METRICS` mapping per run), or None."""
+    n = len(task.args[0])
+    if not isinstance(result, list) or len(result) != n:
+        return f"expected the metrics of {n} runs, got {len(result) if isinstance(result, list) else 'no list'}"
+    return next((why for i, m in enumerate(result) if (why := missing_keys(m, METRICS, f"run {i}"))), None)
+
+
 def run_chunk(specs: Sequence[RunSpec], references: Sequence[Reference],
               batched: bool = True) -> list[dict[str, Any]]:
     """The task of a sweep: run each spec on its (pre-built) reference; return each run's :data:`METRICS`.
@@ -557,7 +566,7 @@ def run_sweep(out_dir: str | Path, settings: SweepSettings, *, executor: Executo
     ex = executor if executor is not None else Executor()
     try:
         res = ex.run(plan.tasks(), store=store, label="sweep", progress=progress,
-                     weigh=lambda r: (len(r), sum(int(m["samples"]) for m in r)))
+                     weigh=lambda r: (len(r), sum(int(m["samples"]) for m in r)), check=check_chunk)
     finally:
         if executor is None:
             ex.close()

@@ -45,12 +45,13 @@ from boundtrack.experiments.compare.optimum import (
     NOT_INSTALLED,
     NOT_REQUESTED,
     OPTIMAL_OPTIONS,
+    OPTIMUM_KEYS,
     attach_optimum,
     optimal_missing,
     optimal_task,
 )
 from boundtrack.experiments.compare.report import evaluate_targets, path_summary, render_markdown
-from boundtrack.experiments.compare.runs import DISTURBANCES, ROW_COLUMNS, run_task
+from boundtrack.experiments.compare.runs import DISTURBANCES, OPTIMAL_COLUMNS, ROW_COLUMNS, run_task
 from boundtrack.experiments.compare.tuning import (
     QUICK_TUNING_BUDGET,
     SEARCH_SPACES,
@@ -61,7 +62,7 @@ from boundtrack.experiments.compare.tuning import (
     choose,
     tuning_tasks,
 )
-from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput
+from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput, missing_keys
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
 from boundtrack.report import Section, Table, compare_sections, write_html_report
@@ -219,7 +220,8 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
             flat = [t for ts in searched.values() for t in ts]
             per_candidate = len(tuning_set) * len(TUNING_PLANTS)
             res = ex.run(flat, store=store, label="tuning", progress=progress,
-                         weigh=lambda r: (per_candidate, r["samples"]))
+                         weigh=lambda r: (per_candidate, r["samples"]),
+                         check=lambda _, r: missing_keys(r, ("objective", "samples")))
             throughput.append(res.throughput)
             objectives = iter(r["objective"] for r in res.results)
             chosen = {name: choose([t.args[3] for t in ts], [next(objectives) for _ in ts])
@@ -244,7 +246,7 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                                                  plant == first_plant and dist == first_dist))
                  for i, (sc, plant, dist, ctl) in enumerate(combos)]
         res = ex.run(tasks, store=store, label="compare", progress=progress,
-                     weigh=lambda r: (1, r["row"]["samples"]))
+                     weigh=lambda r: (1, r["row"]["samples"]), check=_check_run)
         throughput.append(res.throughput)
         solved_plants = settings.plants if settings.optimal_plants is None else settings.optimal_plants
         every = [(sc, plant, dist) for sc in scenarios for plant in settings.plants for dist in settings.disturbances]
@@ -258,7 +260,8 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                               (sc, plant, dist, cache, plant == first_plant and dist == first_dist,
                                dict(settings.optimal_options)))
                          for i, (sc, plant, dist) in numbered]
-            opt = ex.run(opt_tasks, store=store, label="optimum", progress=progress, weigh=lambda r: (1, 0))
+            opt = ex.run(opt_tasks, store=store, label="optimum", progress=progress, weigh=lambda r: (1, 0),
+                         check=lambda _, r: missing_keys(r, OPTIMUM_KEYS))
             throughput.append(opt.throughput)
             optima = {(sc.name, plant, dist): one for (sc, plant, dist), one in zip(groups, opt.results, strict=True)}
     finally:
@@ -300,6 +303,12 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                                            tables=[Table(path_summary(rows, settings.controllers))]))
     write_html_report(out / "report.html", "boundtrack compare", sections)
     return CompareOutcome(out, rows, tuning, verdict, throughput, missing)
+
+
+def _check_run(task: Task, result: Any) -> str | None:
+    """Why a stored result is not a comparison run's (:func:`run_task`: its row, compute times and path)."""
+    return missing_keys(result, ("row", "compute_us", "path")) or missing_keys(
+        result["row"], [c for c in ROW_COLUMNS if c not in OPTIMAL_COLUMNS], "row")
 
 
 def _write_figures(folder: Path, rows: list[dict[str, Any]], scenarios: Sequence[Scenario],

@@ -38,6 +38,8 @@ DISABLED = "disabled"
 NOT_REQUESTED = "not-requested"
 INSTALL_HINT = ("the open-loop optimum needs CasADi with IPOPT: pip install 'boundtrack[optimal]'; "
                 "iae_optimal and iae_ratio_optimal are left empty")
+#: Keys of :func:`optimal_task`'s result.
+OPTIMUM_KEYS: tuple[str, ...] = ("iae", "status", "success", "message", "seconds", "cached", "path")
 #: Relative tolerance of the bound check: a zero-violation run below optimum x (1 - BOUND_RTOL) is reported.
 BOUND_RTOL = 1e-6
 
