@@ -369,3 +369,65 @@ def test_tuning_objective_is_the_geometric_mean_of_the_runs_mean_errors():
     both = objective("kanayama-clip", [a, b], ("arc",), {})["objective"]
     assert one[1] > 2 * one[0]  # the corners' error is larger: an arithmetic mean would be dominated by it
     assert both == pytest.approx(math.sqrt(one[0] * one[1]), rel=1e-12)
+
+
+# --- a cache never trusted blindly ------------------------------------------------------------------------
+#: Two controllers x two disturbances on one short reference, 2 tuning candidates each, no optimum: 4 tuning
+#: and 4 run tasks, every run's numbers different from the others'.
+TAMPER_ARGS = ["compare", "--quick", "--scenarios", "random-01", "--controllers", "boundtrack,kanayama-clip",
+               "--plant", "arc", "--tuning-budget", "2", "--no-optimal", "--no-figures", "--workers", "0"]
+#: Wall-clock columns: the only ones that differ between two runs.
+CLOCK = ("compute_median_us", "compute_p99_us")
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return [{k: v for k, v in r.items() if k not in CLOCK} for r in csv.DictReader(fh)]
+
+
+def _edit(change):
+    def edit(path, folder):
+        data = json.loads(path.read_text())
+        change(data["result"])
+        path.write_text(json.dumps(data))
+    return edit
+
+
+COMPARE_TAMPERS = {
+    "value-changed": ("run-00000", _edit(lambda r: r["row"].update(iae=99.5)), "does not match its digest"),
+    "nan": ("run-00000", _edit(lambda r: r["row"].update(iae=math.nan)), "does not match its digest"),
+    "empty-object": ("run-00000", lambda p, f: p.write_text("{}"), "not a task file"),
+    "key-removed": ("run-00000", _edit(lambda r: r["row"].pop("iae")), "does not match its digest"),
+    "truncated": ("run-00000", lambda p, f: p.write_text(p.read_text()[:40]), "not valid JSON"),
+    "swapped": ("run-00000", lambda p, f: p.write_text((f / "run-00003.json").read_text()),
+                "holds the result of task 'run-00003'"),
+    "tuning-objective-changed": ("tune-boundtrack-001", _edit(lambda r: r.update(objective=1e-9)),
+                                 "does not match its digest"),
+}
+
+
+@pytest.fixture(scope="module")
+def clean_compare(tmp_path_factory):
+    out = tmp_path_factory.mktemp("clean") / "compare"
+    assert main([*TAMPER_ARGS, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("how", sorted(COMPARE_TAMPERS))
+def test_a_damaged_or_tampered_compare_task_is_recomputed_never_used(tmp_path, clean_compare, capsys, how):
+    import shutil
+
+    key, edit, why = COMPARE_TAMPERS[how]
+    out = tmp_path / "compare"
+    shutil.copytree(clean_compare, out)
+    target = out / "tasks" / f"{key}.json"
+    edit(target, out / "tasks")
+    capsys.readouterr()
+    assert main([*TAMPER_ARGS, "--out", str(out)]) == 0
+    cap = capsys.readouterr()
+    notes = [ln for ln in cap.err.splitlines() if "tasks/" in ln]
+    assert len(notes) == 1 and notes[0].startswith(f"boundtrack: note: {target}: ") and why in notes[0], cap.err
+    assert "1 task file(s) discarded, 1 computed" in cap.out, cap.out
+    assert _rows(out / "comparison.csv") == _rows(clean_compare / "comparison.csv")
+    tuning = json.loads((out / "tuning.json").read_text())["controllers"]
+    assert tuning == json.loads((clean_compare / "tuning.json").read_text())["controllers"]

@@ -8,6 +8,7 @@ through the real simulator (the bound property). Problems are short (N = 100-200
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -373,3 +374,41 @@ def test_unreadable_cache_entry_is_a_miss(tmp_path):
     assert cache.get(key) is None
     with pytest.raises(ValueError, match="key"):
         cache.get("../escape")
+
+
+def _tamper_json(change):
+    def edit(entry):
+        meta = json.loads((entry / "result.json").read_text())
+        change(meta)
+        (entry / "result.json").write_text(json.dumps(meta))
+    return edit
+
+
+def _tamper_npz(entry):
+    with np.load(entry / "result.npz") as data:
+        arrays = {k: np.array(data[k]) for k in data.files}
+    arrays["v"][3] += 1e-3
+    np.savez(entry / "result.npz", **arrays)
+
+
+@pytest.mark.parametrize("edit, why", [
+    (_tamper_json(lambda m: m.update(iae=m["iae"] * 0.5)), "does not match its digest"),
+    (_tamper_json(lambda m: m.update(iae=None)), "does not match its digest"),  # NaN is stored as null
+    (_tamper_json(lambda m: m.pop("digest")), "does not match its digest"),  # an entry without a digest
+    (_tamper_json(lambda m: m.pop("attempts")), "does not match its digest"),
+    (_tamper_npz, "does not match its digest"),
+    (lambda e: (e / "result.json").write_text((e / "result.json").read_text()[:50]), "cannot be read"),
+    (lambda e: (e / "result.npz").write_bytes((e / "result.npz").read_bytes()[:100]), "cannot be read"),
+], ids=["iae-changed", "iae-nan", "no-digest", "key-removed", "array-changed", "json-truncated", "npz-truncated"])
+def test_a_tampered_cache_entry_is_solved_again_and_named(tmp_path, edit, why):
+    sc = Scn("c", from_segments((0.0, 0.0), [(0.3, 0.1, 3.0)], T0), (0.0, 0.2, 0.0))
+    first = optimal_for_scenario(sc, "arc", cache=OptimalCache(tmp_path), **FEW)
+    (entry,) = list(tmp_path.iterdir())
+    edit(entry)
+    cache = OptimalCache(tmp_path)
+    assert cache.get(entry.name) is None
+    assert len(cache.rejected) == 1 and cache.rejected[0].startswith(f"{entry}: ") and why in cache.rejected[0]
+    again = optimal_for_scenario(sc, "arc", cache=cache, **FEW)  # solved again, and the entry rewritten
+    assert again.iae == first.iae and np.array_equal(again.v, first.v)
+    fresh = OptimalCache(tmp_path)
+    assert np.array_equal(fresh.get(entry.name).v, first.v) and fresh.rejected == []

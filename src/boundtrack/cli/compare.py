@@ -125,6 +125,8 @@ def handle(args: argparse.Namespace) -> int:
           + ("" if args.no_figures else ", figures/"))
     for tp in out.throughput:
         print_throughput(tp)
+    for note in out.notes:
+        print(f"boundtrack: note: {note}", file=sys.stderr)
     if "violations" in v:
         print(f"  boundtrack out-of-bound commands: {v['violations']['boundtrack_total']} "
               f"[{'ok' if v['violations']['met'] else 'NO'}]")

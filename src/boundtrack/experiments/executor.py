@@ -39,6 +39,7 @@ A task's function may run one simulation or a batch of them (the sweep's tasks a
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import multiprocessing
@@ -155,16 +156,19 @@ class Throughput:
         """The throughput as JSON-ready data."""
         return {"label": self.label, "tasks": self.tasks, "resumed": self.resumed, "computed": self.computed,
                 "wall_s": self.wall_s, "runs": self.runs, "samples": self.samples, "where": self.where,
-                "restarts": self.restarts, "discarded": list(self.discarded), "tasks_per_s": self.tasks_per_s, "runs_per_s": self.runs_per_s,
+                "restarts": self.restarts, "discarded": list(self.discarded),
+                "tasks_per_s": self.tasks_per_s, "runs_per_s": self.runs_per_s,
                 "samples_per_s": self.samples_per_s}
 
 
 @dataclass(frozen=True, eq=False)
 class TaskResults:
-    """The results, in task order, and the run's :class:`Throughput`."""
+    """The results, in task order, the run's :class:`Throughput`, and the indices of the tasks computed by this
+    run (the others were loaded from the store)."""
 
     results: list[Any]
     throughput: Throughput
+    computed: frozenset[int] = frozenset()
 
 
 def spawn_seeds(root: int, n: int) -> list[np.random.SeedSequence]:
@@ -426,7 +430,7 @@ class Executor:
             on_disk = store.finished()
             for i, (k, task) in enumerate(zip(keys, tasks, strict=True)):
                 if k in on_disk:
-                    value = store.load(k, None if check is None else (lambda r, t=task: check(t, r)))
+                    value = store.load(k, None if check is None else functools.partial(check, task))
                     if isinstance(value, Discarded):
                         discarded.append(str(value))
                     else:
@@ -434,6 +438,7 @@ class Executor:
         resumed = sum(r is not _MISSING for r in results)
         start = time.perf_counter()
         counts = {"done": resumed, "computed": 0, "runs": 0, "samples": 0}
+        fresh: set[int] = set()
 
         def report() -> None:
             if progress is not None:
@@ -446,6 +451,7 @@ class Executor:
             if store is not None:
                 store.save(keys[i], text)
             results[i] = value = json.loads(text)
+            fresh.add(i)
             runs, samples = weigh(value) if weigh is not None else (1, 0)
             counts["done"] += 1
             counts["computed"] += 1
@@ -475,7 +481,7 @@ class Executor:
         wall = time.perf_counter() - start
         tp = Throughput(label, len(tasks), resumed, counts["computed"], wall, counts["runs"], counts["samples"],
                         self.where(), restarts, tuple(discarded))
-        return TaskResults(results, tp)
+        return TaskResults(results, tp, frozenset(fresh))
 
     def _local_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:

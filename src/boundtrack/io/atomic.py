@@ -56,7 +56,13 @@ def open_atomic(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
 
 def write_json(path: str | Path, data: Any) -> None:
     """Write ``data`` as indented JSON (NaN/inf become null) atomically."""
-    write_text(path, json.dumps(_clean(data), indent=2, allow_nan=False) + "\n")
+    write_text(path, json.dumps(json_ready(data), indent=2, allow_nan=False) + "\n")
+
+
+def json_ready(obj: Any) -> Any:
+    """``obj`` as :func:`write_json` stores it: NaN/inf as None, numpy scalars as Python numbers, tuples as
+    lists, keys as strings (so a digest of it equals the digest of what is read back)."""
+    return _clean(obj)
 
 
 def _clean(obj: Any) -> Any:

@@ -3,15 +3,20 @@
 Layout: ``FOLDER/<key>/result.npz`` (``v, w, error`` (N,), ``states`` (N+1, 3), float64, bit-exact) and
 ``FOLDER/<key>/result.json`` (every scalar, the attempts, the limits, the key itself and the versions that
 produced it). Each entry is written in a staging folder that is renamed into place whole
-(:func:`boundtrack.io.atomic.staged_dir`), so a reader never sees half an entry. An entry that cannot be read
-(or whose stored key differs from its folder name) is a miss, and is overwritten by the next ``put``.
+(:func:`boundtrack.io.atomic.staged_dir`), so a reader never sees half an entry. ``result.json`` carries a
+SHA-256 ``digest`` of its other fields and of every array (dtype, shape and bytes): an entry that cannot be read,
+whose stored key differs from its folder name, or whose digest does not match (a value edited, a file damaged or
+swapped) is never used: it is a miss, recorded in :attr:`OptimalCache.rejected`, and is overwritten by the next
+``put``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import platform
+import zipfile
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -20,7 +25,7 @@ import numpy as np
 
 from boundtrack._version import __version__
 from boundtrack.core.params import Limits, PathLimits
-from boundtrack.io.atomic import staged_dir, write_json
+from boundtrack.io.atomic import json_ready, staged_dir, write_json
 from boundtrack.optimal import Attempt, OptimalResult
 
 _ARRAYS = ("v", "w", "states", "error")
@@ -32,14 +37,28 @@ def _nan(x: Any) -> float:
     return math.nan if x is None else float(x)
 
 
+def digest(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 (hex) of an entry: the canonical JSON of ``meta`` (its ``digest`` field left out) and each of
+    :data:`_ARRAYS`' name, dtype, shape and bytes."""
+    h = hashlib.sha256(json.dumps({k: v for k, v in json_ready(meta).items() if k != "digest"}, sort_keys=True,
+                                  separators=(",", ":"), allow_nan=False).encode("utf-8"))
+    for k in _ARRAYS:
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"\n{k}:{a.dtype.str}:{a.shape}\n".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 class OptimalCache:
     """Results of :func:`boundtrack.optimal.optimal_tracking` by :func:`boundtrack.optimal.cache_key`, in ``folder``.
 
     Implements :class:`boundtrack.optimal.ResultCache`; the folder is created on the first ``put``.
+    ``rejected``: one line per entry found but not used (named, with the reason), in the order found.
     """
 
     def __init__(self, folder: str | Path) -> None:
         self.folder = Path(folder)
+        self.rejected: list[str] = []
 
     def _entry(self, key: str) -> Path:
         if not key or not all(ch in "0123456789abcdef" for ch in key):
@@ -47,14 +66,23 @@ class OptimalCache:
         return self.folder / key
 
     def get(self, key: str) -> OptimalResult | None:
-        """The stored result for ``key``, or None (no entry, or an unreadable one)."""
+        """The stored result for ``key``, or None: no entry, or one that is not used (unreadable, another
+        key's, or its digest does not match its content; then a line in :attr:`rejected`)."""
         entry = self._entry(key)
+        if not entry.exists():
+            return None
         try:
             meta = json.loads((entry / "result.json").read_text(encoding="utf-8"))
-            with np.load(entry / "result.npz", allow_pickle=False) as data:
+            with open(entry / "result.npz", "rb") as fh, np.load(fh, allow_pickle=False) as data:
                 arrays: dict[str, Any] = {k: np.array(data[k]) for k in _ARRAYS}
-            if meta.get("key") != key:
-                return None
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+            return self._reject(entry, f"cannot be read ({type(exc).__name__})")
+        if not isinstance(meta, dict) or meta.get("key") != key:
+            return self._reject(entry, "holds another problem's result")
+        if meta.get("digest") != digest(meta, arrays):
+            return self._reject(entry, "its content does not match its digest (edited, damaged or written by "
+                                       "an older version)")
+        try:
             attempts = tuple(Attempt(**{**a, **{f: _nan(a[f]) for f in ("iae", "iae_nlp", "warm_iae")}})
                              for a in meta["attempts"])
             scal = {k: meta[k] for k in _SCALARS}
@@ -63,8 +91,13 @@ class OptimalCache:
             limits = (Limits(lim["v_max"], lim["w_max"]) if set(lim) == {"v_max", "w_max"}
                       else PathLimits(**lim))
             return OptimalResult(**arrays, **scal, attempts=attempts, limits=limits)
-        except (OSError, ValueError, KeyError, TypeError):
-            return None
+        except (ValueError, KeyError, TypeError) as exc:
+            return self._reject(entry, f"unexpected content ({type(exc).__name__}: {exc})")
+
+    def _reject(self, entry: Path, why: str) -> OptimalResult | None:
+        """Record why ``entry`` is not used; None (a miss)."""
+        self.rejected.append(f"{entry}: {why}; solving the problem again")
+        return None
 
     def put(self, key: str, result: OptimalResult) -> None:
         """Store ``result`` under ``key`` (atomically; replaces an existing entry)."""
@@ -73,8 +106,9 @@ class OptimalCache:
         meta.update(key=key, attempts=[asdict(a) for a in result.attempts],
                     limits=_limits_json(result.limits),
                     samples=int(result.v.size), versions=_versions())
+        arrays: dict[str, Any] = {k: np.asarray(getattr(result, k), dtype=np.float64) for k in _ARRAYS}
+        meta["digest"] = digest(meta, arrays)
         with staged_dir(entry) as tmp:
-            arrays: dict[str, Any] = {k: np.asarray(getattr(result, k), dtype=np.float64) for k in _ARRAYS}
             np.savez(tmp / "result.npz", **arrays)
             write_json(tmp / "result.json", meta)
 

@@ -132,8 +132,8 @@ class CompareSettings:
 @dataclass(frozen=True, eq=False)
 class CompareOutcome:
     """What :func:`run_compare` wrote: the rows of comparison.csv, tuning.json's content, the verdict, and
-    the executor's throughput of each stage (tuning, if any; the comparison; the optimum, if solved), and why
-    the optimum is missing (None when it was solved)."""
+    the executor's throughput of each stage (tuning, if any; the comparison; the optimum, if solved), why
+    the optimum is missing (None when it was solved), and notes (optimal-cache entries found but not used)."""
 
     out_dir: Path
     rows: list[dict[str, Any]]
@@ -141,6 +141,7 @@ class CompareOutcome:
     verdict: dict[str, Any]
     throughput: list[Throughput] = field(default_factory=list)
     optimal_missing: str | None = None
+    notes: list[str] = field(default_factory=list)
 
 
 def _machine() -> dict[str, Any]:
@@ -254,6 +255,7 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
         numbered = [(i, g) for i, g in enumerate(every) if g[1] in solved_plants]
         groups = [g for _, g in numbered]
         optima: dict[tuple[str, str, str], dict[str, Any]] = {}
+        notes: list[str] = []
         if missing is None:
             cache = str(Path(optimal_cache) if optimal_cache is not None else Path(out_dir) / "optimal-cache")
             opt_tasks = [Task(f"optimum-{i:04d}", optimal_task,
@@ -264,6 +266,7 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                          check=lambda _, r: missing_keys(r, OPTIMUM_KEYS))
             throughput.append(opt.throughput)
             optima = {(sc.name, plant, dist): one for (sc, plant, dist), one in zip(groups, opt.results, strict=True)}
+            notes = [line for i in sorted(opt.computed) for line in opt.results[i].get("cache_rejected", ())]
     finally:
         if executor is None:
             ex.close()
@@ -302,7 +305,7 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     sections.insert(after_compute, Section("Path following (medians per controller)",
                                            tables=[Table(path_summary(rows, settings.controllers))]))
     write_html_report(out / "report.html", "boundtrack compare", sections)
-    return CompareOutcome(out, rows, tuning, verdict, throughput, missing)
+    return CompareOutcome(out, rows, tuning, verdict, throughput, missing, notes)
 
 
 def _check_run(task: Task, result: Any) -> str | None:

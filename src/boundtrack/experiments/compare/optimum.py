@@ -75,28 +75,31 @@ def optimal_task(scenario: Scenario, plant: str, disturbance: str, cache_dir: st
 
     Returns ``{"iae" (m s, NaN unless solved), "status", "success", "message", "seconds" (s of solving, 0 on
     a cache hit), "cached", "path" ((N+1, 2) m of the optimal commands replayed, or None unless ``keep_path``
-    and solved)}``. ``cache_dir``: the folder of the :class:`~boundtrack.io.optimal_cache.OptimalCache`
+    and solved), "cache_rejected" (a line per cache entry found but not used: damaged or edited)}``.
+    ``cache_dir``: the folder of the :class:`~boundtrack.io.optimal_cache.OptimalCache`
     (None: no cache); ``options``: the solver settings (default :data:`OPTIMAL_OPTIONS`). Never raises for a
     solver failure; a missing casadi gives :data:`NOT_INSTALLED`.
     """
     spec = run_spec(scenario, "boundtrack-paper", plant, disturbance)
     dist = spec.disturbance.build(spec.rng())
-    cache = _Recording(OptimalCache(cache_dir)) if cache_dir else None
+    store = OptimalCache(cache_dir) if cache_dir else None
+    cache = _Recording(store) if store is not None else None
     try:
         res = optimal_for_scenario(scenario, plant, disturbance=dist, cache=cache,
                                    limits=spec.limits.path_limits() if scenario.robot_limits else None,
                                    **dict(OPTIMAL_OPTIONS if options is None else options))
     except ImportError:
         return {"iae": math.nan, "status": NOT_INSTALLED, "success": False, "message": INSTALL_HINT,
-                "seconds": 0.0, "cached": False, "path": None}
+                "seconds": 0.0, "cached": False, "path": None, "cache_rejected": []}
     except ValueError as exc:  # e.g. a disturbance the open-loop optimum cannot know in advance
         return {"iae": math.nan, "status": "unsupported", "success": False, "message": str(exc),
-                "seconds": 0.0, "cached": False, "path": None}
+                "seconds": 0.0, "cached": False, "path": None, "cache_rejected": []}
     hit = bool(cache is not None and cache.hit)
     return {"iae": res.iae if res.success else math.nan,
             "status": res.status if res.success else f"failed: {res.status}",
             "success": bool(res.success), "message": res.message, "seconds": 0.0 if hit else res.solve_seconds,
-            "cached": hit, "path": res.states[:, :2] if keep_path and res.success else None}
+            "cached": hit, "path": res.states[:, :2] if keep_path and res.success else None,
+            "cache_rejected": list(store.rejected) if store is not None else []}
 
 
 def attach_optimum(rows: Sequence[dict[str, Any]], optima: Mapping[tuple[str, str, str], Mapping[str, Any]],
