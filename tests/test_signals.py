@@ -187,3 +187,89 @@ def test_interrupted_compare_keeps_the_previous_comparison(sig: int, old_compare
     now = snapshot(out)
     assert {k: v for k, v in now.items() if not k.startswith("tasks/")} == results
     assert not [k for k in now if ".partial" in k or k.endswith(".tmp")] and staging(out) == []
+
+
+def _catches_sigterm(pid: int) -> bool:
+    """True once the process has a SIGTERM handler (the ``SigCgt`` mask of /proc/PID/status): the command's own
+    handlers are in, and it is still importing numpy, scipy, numba (they come after)."""
+    try:
+        text = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    caught = int(next(ln.split()[1] for ln in text.splitlines() if ln.startswith("SigCgt:")), 16)
+    return bool(caught & (1 << (signal.SIGTERM - 1)))
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads the signal mask in /proc")
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_in_the_first_instant_is_one_line_and_the_exit_code(sig: int, tmp_path: Path) -> None:
+    # Sent the moment the handlers are in: before the parser, numpy or any scenario is loaded. It used to be a
+    # KeyboardInterrupt traceback (SIGINT) or a silent -15 (SIGTERM).
+    out = tmp_path / "sweep"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, "-m", "boundtrack", "sweep", "--scenarios", "paper-4.4-nlp",
+                             "--workers", "0", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env, preexec_fn=_default_signals, text=True)
+    try:
+        deadline = time.monotonic() + START_WITHIN
+        while not _catches_sigterm(proc.pid):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline
+        proc.send_signal(sig)
+        stdout, err = proc.communicate(timeout=STOP_WITHIN)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == CODES[sig], err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("boundtrack: ") and \
+        ("SIGINT" if sig == signal.SIGINT else "SIGTERM") in lines[0], err
+    assert stdout == "" and not out.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("when", ["pool-starting", "mid-run"])
+def test_ctrl_c_to_the_whole_process_group_during_a_sweep_is_one_line(when: str, tmp_path: Path) -> None:
+    # A terminal's Ctrl-C reaches the parent and its worker processes at once; a worker that is still starting
+    # (importing) used to print a part of its KeyboardInterrupt traceback into the user's terminal.
+    out = tmp_path / "sweep"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    argv = ["sweep", "--vary", "controller.kv_min=0.5:0.95:6", "--scenarios", "paper-4.4-nlp", "paper-4.1-square",
+            "--seeds", "4", "--set", "disturbance.kind=gaussian", "--chunk", "1", "--workers", "2", "--no-figures",
+            "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "boundtrack", *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, env=env, preexec_fn=_default_signals, text=True,
+                            start_new_session=True)
+
+    def ready() -> bool:
+        tasks = out / "tasks"
+        if when == "pool-starting":
+            return (tasks / "definition.json").is_file()
+        return len(list(tasks.glob("chunk-*.json"))) >= 2 if tasks.is_dir() else False
+
+    try:
+        deadline = time.monotonic() + START_WITHIN
+        while not ready():
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline
+            time.sleep(0.005)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=STOP_WITHIN)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["boundtrack: interrupted (SIGINT); previous outputs kept"], err
+    assert not (out / "sweep.csv").exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith((".tmp", ".partial"))]
+
+
+def test_the_command_s_module_loads_no_heavy_library_so_its_handlers_come_first() -> None:
+    # main() installs the handlers on its first line; everything imported before that must be light, or a
+    # signal during those imports is Python's default (a traceback, or a silent -15).
+    code = ("import sys, boundtrack.cli.main; "
+            "print(sorted(m for m in ('numpy', 'scipy', 'numba', 'pydantic', 'matplotlib') if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=START_WITHIN)
+    assert done.returncode == 0 and done.stdout.strip() == "[]", done.stdout + done.stderr

@@ -69,11 +69,12 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
 
     previous: dict[int, object] = {}
     current = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
-    for sig, default in current.items():
-        if signal.getsignal(sig) is default:  # leave alone a signal the caller ignores or handles itself
-            previous[sig] = signal.signal(sig, handler)
-    sys.unraisablehook = quiet
-    try:
+    try:  # installed inside the try: a signal right after the first handler still restores both
+        for sig, default in current.items():
+            if signal.getsignal(sig) is default:  # leave alone a signal the caller ignores or handles itself
+                previous[sig] = default  # first: a signal as soon as the handler is in still finds it here
+                signal.signal(sig, handler)
+        sys.unraisablehook = quiet
         yield done.set
     finally:
         done.set()

@@ -12,7 +12,7 @@ import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from boundtrack._version import __version__
 from boundtrack.cli.interrupt import Terminated, stop_on_signals
@@ -40,6 +40,25 @@ class _Parser(argparse.ArgumentParser):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(r"^-\.?\d")
+
+
+_CHOICE = re.compile(r"^argument (?P<opt>[^:]+): invalid choice: (?P<got>.+?) \(choose from (?P<allowed>.*)\)$")
+
+
+class OneLineParser(_Parser):
+    """An ``ArgumentParser`` whose errors are one line on stderr, naming the option (and, for a choice, every
+    allowed value), exit code 2, instead of the usage block; negative values as :class:`_Parser`. Subcommands'
+    parsers are of this class too (``add_subparsers`` uses the parent's class)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``boundtrack: error: OPTION: problem (see PROG --help)`` and exit 2."""
+        m = _CHOICE.match(message)
+        if m:
+            allowed = ", ".join(a.strip().strip("'") for a in m["allowed"].split(","))
+            message = f"{m['opt']}: invalid choice {m['got']}; expected one of {allowed}"
+        else:
+            message = message.removeprefix("argument ")
+        self.exit(2, f"boundtrack: error: {message} (see {self.prog} --help)\n")
 
 
 def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
@@ -292,7 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     from boundtrack.solvers import METHODS
     from boundtrack.spec import kinds
 
-    ap = _Parser(
+    ap = OneLineParser(
         prog="boundtrack",
         description="Trajectory tracking for unicycle robots with hard velocity limits (Serrano et al., Robotica): "
                     "the linear-algebra controller whose gains are re-chosen at every sample so |V| <= Vmax and "
@@ -429,34 +448,37 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; exit codes: 0 done, 1 claims not reproduced (``reproduce``), 2 bad input, 3 missing
     optional dependency, 130 SIGINT (Ctrl-C), 143 SIGTERM. An interrupted command leaves its previous output
-    intact and no temporary folder (boundtrack.cli.interrupt)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
-    with stop_on_signals() as done:
-        try:
+    intact and no temporary folder (boundtrack.cli.interrupt).
+
+    The signal handlers come first, before the parser imports numpy, scipy and numba: a signal in the first
+    instant is one line and the exit code too, never a traceback or a silent -15."""
+    try:
+        with stop_on_signals() as done:
             try:
+                parser = build_parser()
+                args = parser.parse_args(argv)
+                if not getattr(args, "func", None):
+                    parser.print_help()
+                    return 2
                 return int(args.func(args))
             finally:
                 done()
-        except ValueError as exc:
-            print(f"boundtrack: error: {exc}", file=sys.stderr)
-            return 2
-        except OSError as exc:  # never a raw "[Errno 17] ...": the file and the reason, on one line
-            where = f"{exc.filename}: " if exc.filename else ""
-            print(f"boundtrack: error: {where}{exc.strerror or exc}", file=sys.stderr)
-            return 2
-        except ImportError as exc:
-            print(f"boundtrack: error: {exc}", file=sys.stderr)
-            return 3
-        except KeyboardInterrupt:
-            print("boundtrack: interrupted (SIGINT); previous outputs kept", file=sys.stderr)
-            return 130
-        except Terminated:
-            print("boundtrack: terminated (SIGTERM); previous outputs kept", file=sys.stderr)
-            return 143
+    except ValueError as exc:
+        print(f"boundtrack: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # never a raw "[Errno 17] ...": the file and the reason, on one line
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"boundtrack: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        print(f"boundtrack: error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("boundtrack: interrupted (SIGINT); previous outputs kept", file=sys.stderr)
+        return 130
+    except Terminated:
+        print("boundtrack: terminated (SIGTERM); previous outputs kept", file=sys.stderr)
+        return 143
 
 
 if __name__ == "__main__":

@@ -42,9 +42,12 @@ def run_with_executor(args: argparse.Namespace, job: Callable[..., T]) -> T:
     bars = TaskBars()
     try:
         with executor:
-            return job(executor=executor, progress=bars, restart=args.restart)
-    finally:
-        bars.close()
+            out = job(executor=executor, progress=bars, restart=args.restart)
+    except BaseException:
+        bars.close(summary=False)  # the command's error or interruption is its one line
+        raise
+    bars.close()
+    return out
 
 
 def print_throughput(throughput: Any) -> None:

@@ -75,11 +75,15 @@ class ProgressBar:
         else:
             self._write(text + "\n")
 
-    def close(self) -> None:
-        """End the bar: a newline after it on a terminal, its one summary line elsewhere."""
+    def close(self, *, summary: bool = True) -> None:
+        """End the bar: a newline after it on a terminal, its one summary line elsewhere (none with
+        ``summary=False``: an interrupted command says so in its own line)."""
         if not self.enabled:
             return
-        self._write("\n" if self.tty else self.summary() + "\n")
+        if self.tty:
+            self._write("\n")
+        elif summary:
+            self._write(self.summary() + "\n")
         self.enabled = False
 
 
@@ -153,9 +157,9 @@ class TaskBars:
         if p.done == p.total:
             self.close()
 
-    def close(self) -> None:
-        """End the current bar, if any."""
+    def close(self, *, summary: bool = True) -> None:
+        """End the current bar, if any (see :meth:`ProgressBar.close`)."""
         if self._bar is not None:
-            self._bar.close()
+            self._bar.close(summary=summary)
             self._bar = None
             self._label = None

@@ -344,9 +344,29 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
+@contextlib.contextmanager
+def _signals_blocked() -> Iterator[None]:
+    """Block SIGINT and SIGTERM in this thread while worker processes may be started (``submit`` spawns them).
+    A spawned worker inherits the mask, so a Ctrl-C reaching the whole process group while the worker is still
+    importing (before :func:`_worker_init`) cannot print its traceback, and the parent is never interrupted
+    half-way through starting one (the worker would then fail to read its start-up data, with a traceback); the
+    parent gets the signal as soon as the submissions are done."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _worker_init() -> None:
-    # Ctrl-C in a terminal reaches the whole process group: only the parent handles it.
+    # Ctrl-C in a terminal reaches the whole process group: only the parent handles it. SIGTERM is unblocked
+    # again (the parent blocked both while starting this process: _signals_blocked).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
 
 
 def resolve_workers(workers: int | None) -> int:
@@ -513,8 +533,9 @@ class Executor:
             pool = self._local_pool()
             futures: dict[Future[str], int] = {}
             try:
-                for i in todo:
-                    futures[pool.submit(_call, tasks[i].fn, tasks[i].args)] = i
+                with _signals_blocked():
+                    for i in todo:
+                        futures[pool.submit(_call, tasks[i].fn, tasks[i].args)] = i
                 for fut in as_completed(futures):
                     i = futures[fut]
                     try:

@@ -70,8 +70,9 @@ def describe(exc: ValidationError, *, options: Mapping[Path, str] | None = None)
                     f"(its options: {', '.join(model.options()) or 'none'})")
         known = _known(RunSpec, path[:-1])
         return f"{where}: unknown key" + (f" (known: {', '.join(known)})" if known else "")
-    if kind == "union_tag_invalid":
-        return f"{where}.kind: expected one of {', '.join(kinds(path[0]))}, got {err['ctx']['tag']!r}"
+    if kind == "union_tag_invalid":  # the tag is the section's kind field: name it once (--set plant.kind)
+        where = where if where.endswith("kind") else f"{where}.kind"
+        return f"{where}: expected one of {', '.join(kinds(path[0]))}, got {err['ctx']['tag']!r}"
     if kind == "union_tag_not_found":
         return f"{where}: missing 'kind' (one of {', '.join(kinds(path[0]))})"
     if kind == "missing":
