@@ -18,6 +18,7 @@ import signal
 import sqlite3
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -369,8 +370,10 @@ def test_ctrl_c_leaves_nothing_and_keeps_the_previous_bag(sim, tmp_path, name):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "boundtrack", "export", str(big), "--to", str(target)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    line = proc.stderr.readline()  # the first progress line: the bag is being written
-    assert line.startswith("bag "), line
+    deadline = time.monotonic() + 120
+    while not any(p.name.startswith(".") for p in out.iterdir()):  # its staging sibling: the bag is being written
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.005)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -240,3 +240,107 @@ def test_help_and_no_command(capsys) -> None:
     assert exc.value.code == 0
     assert "reproduce" in capsys.readouterr().out
     assert main([]) == 2
+
+
+# --- every message one line -------------------------------------------------------------------------------
+@pytest.mark.parametrize(("argv", "message"), [
+    (["sweep", "--scenarios", "paper-4.4-nlp", "--metric", "nonsense"],
+     "--metric: invalid choice 'nonsense'; expected one of samples, duration, iae, cost,"),
+    (["export", "RUN", "--to", "x.mcap", "--storage", "bogus"],
+     "--storage: invalid choice 'bogus'; expected one of mcap, sqlite3 (see boundtrack export --help)"),
+    (["frob"], "COMMAND: invalid choice 'frob'; expected one of scenarios, spec, run,"),
+    (["run", "--seed", "x"], "--seed: invalid int value: 'x'"),
+    (["run", "--plant", "tank"], "--plant: invalid choice 'tank'; expected one of euler, arc,"),
+    (["sweep"], "the following arguments are required: --scenarios"),
+    (["run", "--bogus"], "unrecognized arguments: --bogus"),
+])
+def test_argparse_errors_are_one_line_naming_the_option(argv: list[str], message: str, capsys) -> None:
+    # argparse's own errors used to print the whole usage block before the message.
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count("\n") == 1 and "usage:" not in err, err
+    assert err.startswith(f"boundtrack: error: {message}"), err
+
+
+@pytest.mark.parametrize("argv", [["run", "paper-4.4-nlp"], ["sweep", "--scenarios", "paper-4.4-nlp"]])
+def test_a_bad_kind_names_the_kind_field_once(argv: list[str], tmp_path: Path, capsys) -> None:
+    rc, _, err = _run([*argv, "--set", "plant.kind=nonsense", "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and err.startswith("boundtrack: error: --set plant.kind: expected one of euler, arc,"), err
+    assert "kind.kind" not in err and err.count("\n") == 1
+
+
+def test_a_bad_scenario_csv_in_a_sweep_is_the_file_s_fault(tmp_path: Path, capsys) -> None:
+    # It used to be blamed on the first varied value ("--vary controller.kv_min=0.5: ...").
+    bad = _write_csv(tmp_path / "bad.csv", ["t,x,y", "0,0,0", "1,abc,0"])
+    rc, _, err = _run(["sweep", "--scenarios", str(bad), "--vary", "controller.kv_min=0.5,0.9",
+                       "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and err == f"boundtrack: error: --scenarios bad: {bad}: row 3, column x: not a number: 'abc'\n"
+    # A reference that only the varied values make infeasible is still theirs.
+    fast = _write_csv(tmp_path / "fast.csv", ["t,x,y", "0,0,0", "1,0.3,0", "2,0.6,0"])
+    rc, _, err = _run(["sweep", "--scenarios", str(fast), "--vary", "limits.v_max=0.5,0.2",
+                       "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and err.startswith("boundtrack: error: --vary limits.v_max=0.2: reference: needs |V|"), err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_folder_that_is_not_a_bag_is_one_line_naming_it(tmp_path: Path, capsys) -> None:
+    pytest.importorskip("rosbags")
+    folder = tmp_path / "notabag"
+    folder.mkdir()
+    rc, _, err = _run(["run", "--reference-bag", str(folder), "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and err == (f"boundtrack: error: --reference-bag: {folder}: not a ROS 2 bag (a rosbag2 folder "
+                               "holds a metadata.yaml)\n"), err
+    (folder / "metadata.yaml").write_text("hello\n")  # a metadata.yaml that is not rosbag2's: no decoder words
+    rc, _, err = _run(["run", "--reference-bag", str(folder), "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and err == (f"boundtrack: error: --reference-bag: {folder}: not a ROS 2 bag, or a damaged or "
+                               "truncated one (its metadata.yaml is not rosbag2 metadata)\n"), err
+
+
+def test_seeds_on_a_scenario_without_randomness_is_a_warning(tmp_path: Path, capsys) -> None:
+    # Every row would be the same run: said once, before the work, on stderr; the sweep still runs.
+    base = ["sweep", "--scenarios", "paper-4.4-nlp", "--seeds", "2", "--workers", "0", "--no-figures"]
+    rc, out, err = _run([*base, "--out", str(tmp_path / "a")], capsys)
+    warn = [ln for ln in err.splitlines() if "warning" in ln]
+    assert rc == 0 and warn == ["boundtrack: warning: --seeds 2: paper-4.4-nlp draw nothing from the run's seed "
+                                "(no random disturbance, e.g. --set disturbance.kind=gaussian): their 2 seeds give "
+                                "identical rows"], err
+    with open(tmp_path / "a" / "sweep.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows[0]["iae"] == rows[1]["iae"] and rows[0]["seed"] != rows[1]["seed"]  # what the warning says
+    rc, out, err = _run([*base, "--set", "disturbance.kind=gaussian", "--out", str(tmp_path / "b")], capsys)
+    assert rc == 0 and "warning" not in err, err
+
+
+def test_progress_lines_only_on_a_terminal_and_one_summary_elsewhere() -> None:
+    import io
+
+    from boundtrack.cli.progress import ProgressBar, TaskBars
+    from boundtrack.experiments.executor import TaskProgress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    log, tty = io.StringIO(), Terminal()
+    for stream in (log, tty):
+        bar = ProgressBar("work", 50, stream=stream)
+        for k in range(1, 51):
+            bar.update(k)
+        bar.close()
+    assert log.getvalue().count("\n") == 1 and log.getvalue().startswith("work: 50/50 done in ")
+    assert tty.getvalue().count("\r") == 51 and tty.getvalue().endswith("\n")  # redrawn in place
+    # Interrupted: no summary off a terminal (the command's own line says so).
+    log = io.StringIO()
+    bar = ProgressBar("work", 50, stream=log)
+    bar.update(3)
+    bar.close(summary=False)
+    assert log.getvalue() == ""
+    # The executor's bars name each discarded task file in a line of its own.
+    log = io.StringIO()
+    bars = TaskBars(stream=log)
+    bars(TaskProgress("sweep", 1, 2, 1, 0.0, ("DIR/tasks/chunk-00001.json: bad; computing the task again",)))
+    bars(TaskProgress("sweep", 2, 2, 1, 0.1, ("DIR/tasks/chunk-00001.json: bad; computing the task again",)))
+    lines = log.getvalue().splitlines()
+    assert lines[0] == "boundtrack: note: DIR/tasks/chunk-00001.json: bad; computing the task again"
+    assert len(lines) == 2 and lines[1].startswith("sweep: 2/2 done in ") and lines[1].endswith("(1 resumed)")

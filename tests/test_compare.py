@@ -431,3 +431,15 @@ def test_a_damaged_or_tampered_compare_task_is_recomputed_never_used(tmp_path, c
     assert _rows(out / "comparison.csv") == _rows(clean_compare / "comparison.csv")
     tuning = json.loads((out / "tuning.json").read_text())["controllers"]
     assert tuning == json.loads((clean_compare / "tuning.json").read_text())["controllers"]
+
+
+def test_a_missing_optional_dependency_of_the_line_up_is_one_line_before_any_work(tmp_path, capsys, monkeypatch):
+    # The MPC needs osqp (the 'mpc' extra): without it the command stops at once, naming the controller and the
+    # extra, instead of failing after the tuning.
+    monkeypatch.setitem(sys.modules, "osqp", None)  # import osqp -> ImportError, as on the base install
+    out = tmp_path / "compare"
+    assert main(["compare", "--quick", "--out", str(out)]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("boundtrack: error: --controllers mpc: ") and \
+        "pip install 'boundtrack[mpc]'" in err[0] and "--controllers boundtrack-paper," in err[0], err
+    assert not out.exists()

@@ -112,3 +112,44 @@ def test_world_with_the_agent_outside_the_arena_is_refused(tmp_path: Path, capsy
     _fails(["reach", "--world", str(f), "--out", str(tmp_path / "o")], capsys,
            f"--world: {f}: agent_start: [30.0, 2.0] is outside the arena [-12.0, 4.0, -4.0, 8.0]")
     assert not (tmp_path / "o").exists()
+
+
+#: Every output option of every command, with the arguments it needs; ``{gone}`` is a folder that does not exist.
+OUTPUTS = [
+    (["run", "paper-4.4-nlp", "--no-figures", "--out", "{gone}/x"], "--out", None),
+    (["run", "paper-4.4-nlp", "--no-figures", "--out", "{tmp}/o", "--bag", "{gone}/x.mcap"], "--bag", "rosbags"),
+    (["reproduce", "--no-figures", "--out", "{gone}/x"], "--out", None),
+    (["compare", "--quick", "--no-figures", "--out", "{gone}/x"], "--out", None),
+    (["compare", "--quick", "--no-figures", "--out", "{tmp}/o", "--optimal-cache", "{gone}/x"], "--optimal-cache",
+     None),
+    (["sweep", "--scenarios", "paper-4.4-nlp", "--out", "{gone}/x"], "--out", None),
+    (["reach", "--time-limit", "1", "--out", "{gone}/x"], "--out", None),
+    (["reach", "--time-limit", "1", "--out", "{tmp}/o", "--bag", "{gone}/x.mcap"], "--bag", "rosbags"),
+    (["reach-campaign", "--episodes", "1", "--out", "{gone}/x"], "--out", None),
+    (["export", "{tmp}", "--to", "{gone}/x.mcap"], "--to", "rosbags"),
+    (["export", "{tmp}", "--to", "{gone}/x_bag"], "--to", "rosbags"),
+]
+
+
+@pytest.mark.parametrize(("argv", "option", "extra"), OUTPUTS, ids=[" ".join(a[:1] + [o]) + f"-{i}"
+                                                                   for i, (a, o, _) in enumerate(OUTPUTS)])
+def test_a_missing_parent_folder_is_an_error_never_created(argv: list[str], option: str, extra: str | None,
+                                                          tmp_path: Path, capsys) -> None:
+    # `export --to /missing/dir/x.mcap` used to create /missing/dir. An output's folder may be created, its
+    # parent must exist: a typo in a path never makes a tree of folders.
+    if extra is not None:
+        pytest.importorskip(extra)
+    gone = tmp_path / "missing" / "dir"
+    args = [a.replace("{gone}", str(gone)).replace("{tmp}", str(tmp_path)) for a in argv]
+    _fails(args, capsys, f"{option}: cannot create {gone}/x", f"{gone} does not exist")
+    assert not (tmp_path / "missing").exists() and not (tmp_path / "o").exists()
+
+
+def test_the_default_results_folder_is_created(tmp_path: Path, capsys, monkeypatch) -> None:
+    # The one exception: results/ in the current folder, home of every default --out.
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "paper-4.4-nlp", "--no-figures"]) == 0
+    assert (tmp_path / "results" / "paper-4.4-nlp" / "summary.json").is_file()
+    assert main(["sweep", "--scenarios", "paper-4.4-nlp", "--workers", "0", "--no-figures"]) == 0
+    assert (tmp_path / "results" / "sweep" / "sweep.csv").is_file()
+    capsys.readouterr()

@@ -44,6 +44,7 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
         return
     done = threading.Event()
     first: list[int] = []
+    resender: list[threading.Thread] = []
     exceptions: dict[int, type[BaseException]] = {signal.SIGINT: KeyboardInterrupt, signal.SIGTERM: Terminated}
 
     def resend() -> None:
@@ -58,7 +59,8 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
         if not first:
             first.append(signum)
             if hasattr(signal, "pthread_kill"):
-                threading.Thread(target=resend, name="boundtrack-signal-resend", daemon=True).start()
+                resender.append(threading.Thread(target=resend, name="boundtrack-signal-resend", daemon=True))
+                resender[0].start()
         raise exceptions[signum]()
 
     unraisable = sys.unraisablehook
@@ -78,6 +80,8 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
         yield done.set
     finally:
         done.set()
+        if resender:  # a copy it is sending now lands while our handler (which ignores it) is still in
+            resender[0].join()
         sys.unraisablehook = unraisable
         for signum, old in previous.items():
             signal.signal(signum, old)  # type: ignore[arg-type]

@@ -257,7 +257,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             msg = f"{source}: {msg}"
         turns = any(f"above {lim} =" in msg for lim in TURN_LIMITS)
         raise ValueError(msg + (TIMED_CORNERS_HINT if source == "--reference" and turns else "")) from None
-    folder = check_out_dir("--out", Path(args.out) / spec.name, marker="summary.json")
+    folder = check_out_dir("--out", Path(args.out) / spec.name, marker="summary.json", inside=True)
     if not spec.allow_infeasible_reference:
         asked = reference.violations(spec.limits.path_limits())
         bad = reference.first_violation(spec.limits.path_limits())

@@ -11,6 +11,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from boundtrack.io.atomic import check_output_parent
+
 
 def check_input_file(option: str, path: str | Path) -> Path:
     """``path`` as a readable regular file, or ValueError naming ``option``: missing, a folder, unreadable."""
@@ -32,22 +34,26 @@ def _nearest_existing(p: Path) -> Path:
     return p
 
 
-def check_out_dir(option: str, path: str | Path, *, marker: str | None = None) -> Path:
-    """``path`` as an output folder that can be created (or replaced) next to where it is, or ValueError.
+def check_out_dir(option: str, path: str | Path, *, marker: str | None = None, inside: bool = False) -> Path:
+    """``path`` as an output folder that can be created (or replaced) where it is, or ValueError.
 
-    The folder must be a folder or not exist yet, and the nearest existing folder above it must be writable
-    (the command stages its output beside the target). With ``marker`` (a file the command writes, e.g.
-    ``claims.json``) the folder is one the command replaces whole: an existing non-empty folder without the
-    marker is refused, so a typo in ``--out`` never deletes unrelated files.
+    The folder must be a folder or not exist yet, and its parent must exist (a missing parent is an error,
+    never created: :func:`boundtrack.io.atomic.check_output_parent`; the one exception is ``results/``, the
+    home of the defaults) and be writable (the command stages its output beside the target). ``inside``:
+    ``path`` is a folder inside an output folder checked already (``--out DIR`` of ``run``: ``DIR/<name>``),
+    whose parent may still be missing. With ``marker`` (a file the command writes, e.g. ``claims.json``) the
+    folder is one the command replaces whole: an existing non-empty folder without the marker is refused, so
+    a typo in ``--out`` never deletes unrelated files.
     """
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ValueError(f"{option}: {p} is a file, expected a folder")
-    above = _nearest_existing(p.parent)
-    if not above.is_dir():
-        raise ValueError(f"{option}: cannot create {p}: {above} is a file")
-    if not os.access(above, os.W_OK | os.X_OK):
-        raise ValueError(f"{option}: cannot create {p}: permission denied in {above}")
+    if inside and not p.parent.exists():
+        above = _nearest_existing(p.parent)
+        if not above.is_dir():
+            raise ValueError(f"{option}: cannot create {p}: {above} is a file")
+    else:
+        check_output_parent(option, p)
     if marker is not None and p.is_dir() and any(p.iterdir()) and not (p / marker).is_file():
         raise ValueError(f"{option}: {p} is not empty and has no {marker}, so it is not an earlier output of this "
                          "command; it would be replaced whole: give a new or empty folder")

@@ -75,7 +75,8 @@ def cmd_reach(args: argparse.Namespace) -> int:
     world = load_world_option("--world", args.world)
     if args.name is not None and (not args.name or "/" in args.name or args.name in (".", "..")):
         raise ValueError(f"--name: expected a plain folder name, got {args.name!r}")
-    check_out_dir("--out", Path(args.out) / (args.name or default_name(world, args.seed)), marker="summary.json")
+    check_out_dir("--out", Path(args.out) / (args.name or default_name(world, args.seed)), marker="summary.json",
+                  inside=True)
     folder, res = run_reach(world, args.out, seed=args.seed, name=args.name, use_slam=not args.no_slam,
                             animate=args.animate, faults=args.faults, time_limit=time_limit)
     s = res.summary

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from boundtrack.cli.parallel import add_options, print_throughput, run_with_executor
@@ -72,18 +73,25 @@ def settings_from_args(args: argparse.Namespace) -> Any:
                          batched=not args.no_batch)
 
 
+def _warn(text: str) -> None:
+    print(f"boundtrack: warning: {text}", file=sys.stderr)
+
+
 def handle(args: argparse.Namespace) -> int:
     """Run the sweep; print where the outputs are, the throughput and the best settings. Exit code 0."""
+    from boundtrack.cli.paths import check_out_dir
     from boundtrack.experiments.sweep import run_sweep
 
     settings = settings_from_args(args)
-    out = run_with_executor(args, lambda **ex: run_sweep(args.out, settings, **ex))  # validates every run first
+    check_out_dir("--out", args.out)
+    out = run_with_executor(args, lambda **ex: run_sweep(args.out, settings, warn=_warn, **ex))  # validates first
     plan = out.plan
     print(f"{out.out_dir}: {len(out.rows)} runs ({len(plan.scenarios)} scenarios x {plan.points} settings x "
           f"{settings.seeds or 1} seed(s)) -> {', '.join(out.files)}")
     print_throughput(out.throughput)
     for note in out.notes:
-        print(f"  note: {note}")
+        if note not in plan.warnings:  # those were said on stderr before the work
+            print(f"  note: {note}")
     fields = plan.fields
     print(f"  best by median {out.best['metric']} over seeds:")
     for s in out.best["per_scenario"]:

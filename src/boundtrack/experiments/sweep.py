@@ -25,6 +25,7 @@ a rerun resumes).
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import itertools
 import json
@@ -32,7 +33,7 @@ import math
 import re
 import tomllib
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -238,6 +239,7 @@ class SweepPlan:
     chunk: int
     skipped: list[tuple[str, str]]
     definition: dict[str, Any]
+    warnings: list[str] = field(default_factory=list)
 
     def tasks(self) -> list[Task]:
         """Chunks of consecutive runs, one :class:`Task` of :func:`run_chunk` each."""
@@ -337,18 +339,34 @@ def plan_sweep(settings: SweepSettings) -> SweepPlan:
     # (longest paths first: describe() names the first option whose path starts the error's)
     options = {change(v.path, None)[0]: f"--vary {'.'.join(change(v.path, None)[0])}"
                for v in sorted(vary, key=lambda v: -len(change(v.path, None)[0]))}
+    built: dict[str, Reference] = {}
+
+    def reference_of(s: RunSpec) -> str:
+        """The key of ``s``'s reference, built once per distinct reference."""
+        key = json.dumps([s.reference.model_dump(mode="json"), s.sample_time, s.limits.model_dump(),
+                          s.allow_infeasible_reference, s.run.strict_reference, s.context().start_heading])
+        if key not in built:
+            built[key] = s.build_reference()
+        return key
+
     for spec in kept:
+        own: str | None = None  # why the scenario's own reference fails, if it does (a bad CSV, say)
+        try:
+            reference_of(spec)
+        except ValueError as exc:
+            own = str(exc)
         for p, point in enumerate(points):
             changes = dict(change(v.path, x) for v, x in zip(vary, point, strict=True))
             try:
                 s = with_changes(spec, changes, options=options, source=spec.name) if changes else spec
-                key = json.dumps([s.reference.model_dump(mode="json"), s.sample_time, s.limits.model_dump(),
-                                  s.allow_infeasible_reference, s.run.strict_reference, s.context().start_heading])
+                key = reference_of(s)
                 if key not in ref_index:
-                    references.append(s.build_reference())
+                    references.append(built[key])
                     ref_index[key] = len(references) - 1
             except ValueError as exc:
                 msg = str(exc)
+                if msg == own:  # the same problem without the varied values: the scenario's, not theirs
+                    raise ValueError(f"--scenarios {spec.name}: {msg}") from None
                 if not msg.startswith("--"):
                     at = ", ".join(f"{n}={x!r}" for n, x in zip(fields, point, strict=True))
                     msg = f"--vary {at}: {msg}"
@@ -365,8 +383,28 @@ def plan_sweep(settings: SweepSettings) -> SweepPlan:
         "sample": settings.sample, "seed": settings.seed, "seeds": settings.seeds, "run_seeds": seeds,
         "chunk": chunk,
     }
+    warnings = []
+    if settings.seeds is not None and settings.seeds > 1:
+        fixed_runs = [s.name for s in kept if not draws_from_seed(s)]
+        if fixed_runs:
+            warnings.append(f"--seeds {settings.seeds}: {', '.join(fixed_runs[:5])}"
+                            f"{f' and {len(fixed_runs) - 5} more' if len(fixed_runs) > 5 else ''} draw nothing "
+                            "from the run's seed (no random disturbance, e.g. --set disturbance.kind=gaussian): "
+                            f"their {settings.seeds} seeds give identical rows")
     return SweepPlan(settings, [s.name for s in kept], fields, len(points), runs, references, chunk, skipped,
-                     definition)
+                     definition, warnings)
+
+
+def draws_from_seed(spec: RunSpec) -> bool:
+    """True if ``spec``'s runs depend on its ``seed``: the run's generator (``spec.rng()``, whose only user is
+    the disturbance) is held by the disturbance it builds. A disturbance of unknown make counts as random."""
+    rng = spec.rng()
+    dist = spec.disturbance.build(rng)
+    if dist is None:
+        return False
+    if not dataclasses.is_dataclass(dist):
+        return True
+    return any(getattr(dist, f.name) is rng for f in dataclasses.fields(dist))
 
 
 def check_chunk(task: Task, result: Any) -> str | None:
@@ -553,14 +591,21 @@ def _figures(folder: Path, plan: SweepPlan, rows: Sequence[Mapping[str, Any]], m
 
 
 def run_sweep(out_dir: str | Path, settings: SweepSettings, *, executor: Executor | None = None,
-              progress: ProgressCallback | None = None, restart: bool = False) -> SweepOutcome:
+              progress: ProgressCallback | None = None, restart: bool = False,
+              warn: Callable[[str], None] | None = None) -> SweepOutcome:
     """Plan (validate everything), run the missing tasks, write the outputs into ``out_dir``.
+
+    ``warn``: called with each of the plan's warnings (:attr:`SweepPlan.warnings`, e.g. ``--seeds`` on
+    scenarios that draw nothing from the seed) before any task runs; they are also in the outcome's notes.
 
     Finished tasks are kept in ``out_dir/tasks`` as they arrive; a rerun with the same settings computes only
     the missing ones, with other settings it is refused (``restart`` discards them). ``executor``: where the
     tasks run (default: a local pool of ``os.cpu_count()`` workers, closed at the end).
     """
     plan = plan_sweep(settings)
+    if warn is not None:
+        for w in plan.warnings:
+            warn(w)
     out = Path(out_dir)
     store = TaskStore(out / "tasks", plan.definition, restart=restart)
     ex = executor if executor is not None else Executor()
@@ -572,7 +617,7 @@ def run_sweep(out_dir: str | Path, settings: SweepSettings, *, executor: Executo
             ex.close()
     rows = plan.rows(res.results)
     best = best_settings(rows, plan.fields, settings.metric)
-    notes = [f"left out {name}: {why}" for name, why in plan.skipped]
+    notes = [f"left out {name}: {why}" for name, why in plan.skipped] + plan.warnings
     files = ["sweep.csv"]
     write_rows(out / "sweep.csv", rows)
     try:
@@ -595,4 +640,4 @@ def run_sweep(out_dir: str | Path, settings: SweepSettings, *, executor: Executo
 
 __all__ = ["METRICS", "WALL_CLOCK", "FIGURE_METRICS", "GROUPS", "Vary", "SweepSettings", "SweepPlan",
            "PlannedRun", "SweepOutcome", "plan_sweep", "run_chunk", "best_settings", "best_markdown", "run_sweep",
-           "select", "parquet_bytes", "parse_value", "spec_path", "change"]
+           "select", "parquet_bytes", "parse_value", "spec_path", "change", "check_chunk", "draws_from_seed"]

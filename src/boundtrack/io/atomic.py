@@ -20,6 +20,29 @@ def _umask() -> int:
     return old
 
 
+#: The one missing parent an output may have: ``results/`` in the current folder, home of every default output.
+RESULTS = Path("results")
+
+
+def check_output_parent(option: str, path: str | Path) -> Path:
+    """``path``'s parent folder, which must exist (an output is never written into folders made up from a
+    typo), be a folder and be writable; ValueError naming ``option`` otherwise. The one exception is
+    :data:`RESULTS` (``results/``, relative to the current folder), created with the output: the default
+    ``--out`` of every command lies in it."""
+    p = Path(path)
+    parent = p.parent
+    if not parent.exists():
+        if parent == RESULTS:
+            return parent
+        raise ValueError(f"{option}: cannot create {p}: {parent} does not exist (output folders are not made up "
+                         "from a path: create it first)")
+    if not parent.is_dir():
+        raise ValueError(f"{option}: cannot create {p}: {parent} is a file")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"{option}: cannot create {p}: permission denied in {parent}")
+    return parent
+
+
 def write_text(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder and an atomic rename."""
     with open_atomic(path, "w") as fh:

@@ -51,7 +51,7 @@ import numpy as np
 from boundtrack._version import __version__
 from boundtrack.core.params import PathLimits
 from boundtrack.core.reference import Reference, from_samples
-from boundtrack.io.atomic import staged_dir
+from boundtrack.io.atomic import check_output_parent, staged_dir
 from boundtrack.io.tables import read_columns
 from boundtrack.sim.loop import COLUMNS as RUN_COLUMNS
 
@@ -154,13 +154,7 @@ def check_target(to: str | Path, storage: str | None = None, *, option: str = "-
         if single is None and not _is_bag_dir(path):
             raise ValueError(f"{option}: {path} exists and is not a rosbag2 folder (no metadata.yaml); "
                              "refusing to replace it")
-    parent = path.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ValueError(f"{option}: {parent} is not a folder")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"{option}: {parent}: no permission to write there")
+    check_output_parent(option, path)  # a missing parent folder is an error, never created
     return path, storage
 
 
@@ -494,14 +488,19 @@ def _open_bag(path: str | Path, option: str) -> Iterator[Any]:
     p = Path(path)
     if not p.exists():
         raise ValueError(f"{option}: {p}: no such file or folder")
+    if p.is_dir() and not (p / "metadata.yaml").is_file():
+        raise ValueError(f"{option}: {p}: not a ROS 2 bag (a rosbag2 folder holds a metadata.yaml)")
+    if p.is_file() and p.suffix.lower() not in (".mcap", ".db3"):
+        raise ValueError(f"{option}: {p}: not a ROS 2 bag (expected a .mcap or .db3 file, or a rosbag2 folder)")
     rb = _rosbags()
     errors = _read_errors()
     try:
         reader = rb.highlevel.AnyReader([p], default_typestore=_typestore())
         reader.open()
-    except errors as exc:
-        raise ValueError(f"{option}: {p}: not a ROS 2 bag, or a damaged or truncated one ({_first_line(exc)})"
-                         ) from None
+    except errors:  # the decoder's own words name its internals, not the problem: say what the file is not
+        what = "its metadata.yaml is not rosbag2 metadata" if p.is_dir() else \
+            f"not a readable {p.suffix.lower()} storage file"
+        raise ValueError(f"{option}: {p}: not a ROS 2 bag, or a damaged or truncated one ({what})") from None
     try:
         yield reader
     finally:
@@ -616,8 +615,9 @@ def read_reference_bag(path: str | Path, topic: str | None, sample_time: float, 
                 stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
                 logs.append(log_ns)
                 pts.append((pose.position.x, pose.position.y, _yaw(pose.orientation)))
-        except errors as exc:
-            raise ValueError(f"{option}: {p}: damaged or truncated bag ({_first_line(exc)})") from None
+        except errors:  # the decoder's words name its internals: say where it stopped
+            raise ValueError(f"{option}: {p}: damaged or truncated bag (message {len(stamps) + 1} of topic {topic} "
+                             "cannot be read)") from None
     where = f"{option}: {p}: topic {topic}"
     if not stamps:
         raise ValueError(f"{where} has no messages")

@@ -51,7 +51,7 @@ from boundtrack.experiments.compare.optimum import (
     optimal_task,
 )
 from boundtrack.experiments.compare.report import evaluate_targets, path_summary, render_markdown
-from boundtrack.experiments.compare.runs import DISTURBANCES, OPTIMAL_COLUMNS, ROW_COLUMNS, run_task
+from boundtrack.experiments.compare.runs import DISTURBANCES, OPTIMAL_COLUMNS, ROW_COLUMNS, run_spec, run_task
 from boundtrack.experiments.compare.tuning import (
     QUICK_TUNING_BUDGET,
     SEARCH_SPACES,
@@ -161,6 +161,19 @@ def _machine() -> dict[str, Any]:
     return info
 
 
+def check_lineup(settings: CompareSettings, scenario: Scenario) -> None:
+    """Build every controller of the line-up once, before any work: an optional dependency that is missing
+    (the MPC's osqp) is an ImportError naming the controller and the extra to install, not a failure after
+    minutes of tuning."""
+    for name in settings.controllers:
+        try:
+            run_spec(scenario, name, settings.plants[0], settings.disturbances[0]).build_controller(name)
+        except ImportError as exc:
+            others = ",".join(c for c in settings.controllers if c != name)
+            raise ImportError(f"--controllers {name}: {exc}" + (f" (or leave it out: --controllers {others})"
+                                                                if others else "")) from None
+
+
 def definition(settings: CompareSettings, scenarios: Sequence[Scenario], tuning_set: Sequence[Scenario],
                budget: int) -> dict[str, Any]:
     """What the comparison's results depend on (the task store's key): everything but ``figures`` and
@@ -208,6 +221,7 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     fixed = {k: dict(v) for k, v in QUICK_OPTIONS.items() if k in settings.controllers} if settings.quick else {}
     if fixed:
         tuning["quick_options"] = fixed
+    check_lineup(settings, scenarios[0])
     store = TaskStore(Path(out_dir) / "tasks", definition(settings, scenarios, tuning_set, budget), restart=restart)
     ex = executor if executor is not None else Executor()
     throughput: list[Throughput] = []
