@@ -43,7 +43,8 @@ def test_cli_long_run_shows_progress_and_writes_parquet_equal_to_csv(tmp_path: P
     rc = main(["run", "--reference", str(ref), "--out", str(tmp_path / "csv"), "--no-figures"])
     err = capsys.readouterr().err
     assert rc == 0, err
-    assert "run long [" in err and f"{LONG_RUN + 500}/{LONG_RUN + 500}" in err
+    # stderr is not a terminal here: no bar while it runs, one summary line at the end
+    assert err.startswith(f"run long: {LONG_RUN + 500}/{LONG_RUN + 500} done in ") and err.count("\n") == 1, err
     rc = main(["run", "--reference", str(ref), "--out", str(tmp_path / "pq"), "--no-figures", "--format", "parquet"])
     assert rc == 0
     assert sorted(p.name for p in (tmp_path / "pq" / "long").iterdir()) == ["summary.json", "timeseries.parquet"]

@@ -65,15 +65,18 @@ def open_atomic(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
         raise ValueError(f"mode: expected 'w' or 'wb', got {mode!r}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp: str | None = None
     try:
+        with _signals_held():  # a signal right after mkstemp still finds the name to remove
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         with (os.fdopen(fd, "wb") if mode == "wb" else os.fdopen(fd, "w", encoding="utf-8", newline="")) as fh:
             yield fh
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
         raise
 
 
@@ -139,32 +142,42 @@ def staged_dir(final: str | Path) -> Iterator[Path]:
     final = Path(final)
     created = [p for p in (final.parent, *final.parent.parents) if not p.exists()]
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial", dir=final.parent))
-    os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700
+    tmp: Path | None = None
     try:
+        # Every step from the folder's creation to the swap is inside this try, and the steps between two
+        # statements run with the signals held: no instant at which an interruption leaves the folder behind.
+        with _signals_held():
+            tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial", dir=final.parent))
+            os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700
         yield tmp
+        with _signals_held():
+            _swap(tmp, final)
+            tmp = None
     except BaseException:
         with _signals_held():
-            shutil.rmtree(tmp, ignore_errors=True)
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
             for p in created:  # innermost first: the folders made for the output, if still empty
                 try:
                     p.rmdir()
                 except OSError:
                     break
         raise
-    with _signals_held():
-        old = None
-        try:
-            if final.exists():
-                old = final.with_name(f".{final.name}.old-{os.getpid()}")
-                os.replace(final, old)
-            os.replace(tmp, final)
-        except BaseException:
-            if old is not None and not final.exists():
-                os.replace(old, final)  # put the previous folder back
-                old = None
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        finally:
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
+
+
+def _swap(tmp: Path, final: Path) -> None:
+    """Replace ``final`` by ``tmp`` (two renames; the previous folder is put back if the second fails)."""
+    old = None
+    try:
+        if final.exists():
+            old = final.with_name(f".{final.name}.old-{os.getpid()}")
+            os.replace(final, old)
+        os.replace(tmp, final)
+    except BaseException:
+        if old is not None and not final.exists():
+            os.replace(old, final)  # put the previous folder back
+            old = None
+        raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
