@@ -6,6 +6,7 @@ result depends on its seed (a run on the wrong seed would be caught).
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import signal
@@ -20,6 +21,7 @@ from boundtrack.experiments.executor import (
     definition_hash,
     seed_value,
     spawn_seeds,
+    task_digest,
 )
 from boundtrack.experiments.sweep import WALL_CLOCK, SweepSettings, Vary, plan_sweep
 
@@ -222,3 +224,31 @@ def test_sigterm_stops_the_run_keeps_what_finished_and_leaves_no_worker(tmp_path
     assert 2 <= len(store.finished()) < 6
     assert not [p for p in (tmp_path / "tasks").iterdir() if p.name.endswith(".tmp")]
     assert set(multiprocessing.active_children()) - before == set()  # the pool's workers are gone
+
+
+def test_the_store_never_uses_a_file_it_cannot_trust(tmp_path, plan, reference):
+    tasks = plan.tasks()
+    store = TaskStore(tmp_path / "tasks", plan.definition)
+    with Executor(workers=0) as ex:
+        ex.run(tasks, store=store)
+    files = [store.path(t.key) for t in tasks]
+    data = json.loads(files[0].read_text())
+    assert set(data) == {"key", "definition", "digest", "result"}
+    assert data["digest"] == task_digest(store.hash, tasks[0].key, data["result"])
+    data["result"][0]["iae"] = 99.5
+    files[0].write_text(json.dumps(data))  # a value edited
+    files[1].write_text(files[2].read_text())  # another task's file
+    files[3].write_text("{}")  # the wrong shape
+    files[4].write_text(files[4].read_text()[:30])  # cut short
+    seen = []
+    with Executor(workers=0) as ex:
+        again = ex.run(tasks, store=TaskStore(tmp_path / "tasks", plan.definition), progress=seen.append)
+    tp = again.throughput
+    assert (tp.resumed, tp.computed, len(tp.discarded)) == (2, 4, 4)
+    assert again.computed == frozenset({0, 1, 3, 4})
+    assert [d.split(": ", 1)[0] for d in tp.discarded] == [str(files[i]) for i in (0, 1, 3, 4)]
+    assert seen[0].discarded == tp.discarded  # said at the start, before any work
+    assert _values(again.results) == reference
+    with Executor(workers=0) as ex:  # rewritten with true digests: all resumed now
+        third = ex.run(tasks, store=TaskStore(tmp_path / "tasks", plan.definition))
+    assert (third.throughput.resumed, third.throughput.discarded) == (6, ())
