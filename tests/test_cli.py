@@ -278,8 +278,8 @@ def test_a_bad_scenario_csv_in_a_sweep_is_the_file_s_fault(tmp_path: Path, capsy
     assert rc == 2 and err == f"boundtrack: error: --scenarios bad: {bad}: row 3, column x: not a number: 'abc'\n"
     # A reference that only the varied values make infeasible is still theirs.
     fast = _write_csv(tmp_path / "fast.csv", ["t,x,y", "0,0,0", "1,0.3,0", "2,0.6,0"])
-    rc, _, err = _run(["sweep", "--scenarios", str(fast), "--vary", "limits.v_max=0.5,0.2",
-                       "--out", str(tmp_path / "o")], capsys)
+    rc, _, err = _run(["sweep", "--scenarios", str(fast), "--vary", "limits.v_max=0.5,0.2", "--set",
+                       "run.strict_reference=true", "--out", str(tmp_path / "o")], capsys)
     assert rc == 2 and err.startswith("boundtrack: error: --vary limits.v_max=0.2: reference: needs |V|"), err
     assert not (tmp_path / "o").exists()
 
