@@ -44,6 +44,7 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
         return
     done = threading.Event()
     first: list[int] = []
+    resender: list[threading.Thread] = []
     exceptions: dict[int, type[BaseException]] = {signal.SIGINT: KeyboardInterrupt, signal.SIGTERM: Terminated}
 
     def resend() -> None:
@@ -58,7 +59,8 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
         if not first:
             first.append(signum)
             if hasattr(signal, "pthread_kill"):
-                threading.Thread(target=resend, name="boundtrack-signal-resend", daemon=True).start()
+                resender.append(threading.Thread(target=resend, name="boundtrack-signal-resend", daemon=True))
+                resender[0].start()
         raise exceptions[signum]()
 
     unraisable = sys.unraisablehook
@@ -69,14 +71,17 @@ def stop_on_signals() -> Iterator[Callable[[], None]]:
 
     previous: dict[int, object] = {}
     current = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
-    for sig, default in current.items():
-        if signal.getsignal(sig) is default:  # leave alone a signal the caller ignores or handles itself
-            previous[sig] = signal.signal(sig, handler)
-    sys.unraisablehook = quiet
-    try:
+    try:  # installed inside the try: a signal right after the first handler still restores both
+        for sig, default in current.items():
+            if signal.getsignal(sig) is default:  # leave alone a signal the caller ignores or handles itself
+                previous[sig] = default  # first: a signal as soon as the handler is in still finds it here
+                signal.signal(sig, handler)
+        sys.unraisablehook = quiet
         yield done.set
     finally:
         done.set()
+        if resender:  # a copy it is sending now lands while our handler (which ignores it) is still in
+            resender[0].join()
         sys.unraisablehook = unraisable
         for signum, old in previous.items():
             signal.signal(signum, old)  # type: ignore[arg-type]

@@ -45,12 +45,13 @@ from boundtrack.experiments.compare.optimum import (
     NOT_INSTALLED,
     NOT_REQUESTED,
     OPTIMAL_OPTIONS,
+    OPTIMUM_KEYS,
     attach_optimum,
     optimal_missing,
     optimal_task,
 )
 from boundtrack.experiments.compare.report import evaluate_targets, path_summary, render_markdown
-from boundtrack.experiments.compare.runs import DISTURBANCES, ROW_COLUMNS, run_task
+from boundtrack.experiments.compare.runs import DISTURBANCES, OPTIMAL_COLUMNS, ROW_COLUMNS, run_spec, run_task
 from boundtrack.experiments.compare.tuning import (
     QUICK_TUNING_BUDGET,
     SEARCH_SPACES,
@@ -61,7 +62,7 @@ from boundtrack.experiments.compare.tuning import (
     choose,
     tuning_tasks,
 )
-from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput
+from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput, missing_keys
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
 from boundtrack.report import Section, Table, compare_sections, write_html_report
@@ -131,8 +132,8 @@ class CompareSettings:
 @dataclass(frozen=True, eq=False)
 class CompareOutcome:
     """What :func:`run_compare` wrote: the rows of comparison.csv, tuning.json's content, the verdict, and
-    the executor's throughput of each stage (tuning, if any; the comparison; the optimum, if solved), and why
-    the optimum is missing (None when it was solved)."""
+    the executor's throughput of each stage (tuning, if any; the comparison; the optimum, if solved), why
+    the optimum is missing (None when it was solved), and notes (optimal-cache entries found but not used)."""
 
     out_dir: Path
     rows: list[dict[str, Any]]
@@ -140,6 +141,7 @@ class CompareOutcome:
     verdict: dict[str, Any]
     throughput: list[Throughput] = field(default_factory=list)
     optimal_missing: str | None = None
+    notes: list[str] = field(default_factory=list)
 
 
 def _machine() -> dict[str, Any]:
@@ -157,6 +159,19 @@ def _machine() -> dict[str, Any]:
     except ImportError:
         info["osqp"] = None
     return info
+
+
+def check_lineup(settings: CompareSettings, scenario: Scenario) -> None:
+    """Build every controller of the line-up once, before any work: an optional dependency that is missing
+    (the MPC's osqp) is an ImportError naming the controller and the extra to install, not a failure after
+    minutes of tuning."""
+    for name in settings.controllers:
+        try:
+            run_spec(scenario, name, settings.plants[0], settings.disturbances[0]).build_controller(name)
+        except ImportError as exc:
+            others = ",".join(c for c in settings.controllers if c != name)
+            raise ImportError(f"--controllers {name}: {exc}" + (f" (or leave it out: --controllers {others})"
+                                                                if others else "")) from None
 
 
 def definition(settings: CompareSettings, scenarios: Sequence[Scenario], tuning_set: Sequence[Scenario],
@@ -206,6 +221,7 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     fixed = {k: dict(v) for k, v in QUICK_OPTIONS.items() if k in settings.controllers} if settings.quick else {}
     if fixed:
         tuning["quick_options"] = fixed
+    check_lineup(settings, scenarios[0])
     store = TaskStore(Path(out_dir) / "tasks", definition(settings, scenarios, tuning_set, budget), restart=restart)
     ex = executor if executor is not None else Executor()
     throughput: list[Throughput] = []
@@ -219,7 +235,8 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
             flat = [t for ts in searched.values() for t in ts]
             per_candidate = len(tuning_set) * len(TUNING_PLANTS)
             res = ex.run(flat, store=store, label="tuning", progress=progress,
-                         weigh=lambda r: (per_candidate, r["samples"]))
+                         weigh=lambda r: (per_candidate, r["samples"]),
+                         check=lambda _, r: missing_keys(r, ("objective", "samples")))
             throughput.append(res.throughput)
             objectives = iter(r["objective"] for r in res.results)
             chosen = {name: choose([t.args[3] for t in ts], [next(objectives) for _ in ts])
@@ -244,7 +261,7 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                                                  plant == first_plant and dist == first_dist))
                  for i, (sc, plant, dist, ctl) in enumerate(combos)]
         res = ex.run(tasks, store=store, label="compare", progress=progress,
-                     weigh=lambda r: (1, r["row"]["samples"]))
+                     weigh=lambda r: (1, r["row"]["samples"]), check=_check_run)
         throughput.append(res.throughput)
         solved_plants = settings.plants if settings.optimal_plants is None else settings.optimal_plants
         every = [(sc, plant, dist) for sc in scenarios for plant in settings.plants for dist in settings.disturbances]
@@ -252,15 +269,18 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
         numbered = [(i, g) for i, g in enumerate(every) if g[1] in solved_plants]
         groups = [g for _, g in numbered]
         optima: dict[tuple[str, str, str], dict[str, Any]] = {}
+        notes: list[str] = []
         if missing is None:
             cache = str(Path(optimal_cache) if optimal_cache is not None else Path(out_dir) / "optimal-cache")
             opt_tasks = [Task(f"optimum-{i:04d}", optimal_task,
                               (sc, plant, dist, cache, plant == first_plant and dist == first_dist,
                                dict(settings.optimal_options)))
                          for i, (sc, plant, dist) in numbered]
-            opt = ex.run(opt_tasks, store=store, label="optimum", progress=progress, weigh=lambda r: (1, 0))
+            opt = ex.run(opt_tasks, store=store, label="optimum", progress=progress, weigh=lambda r: (1, 0),
+                         check=lambda _, r: missing_keys(r, OPTIMUM_KEYS))
             throughput.append(opt.throughput)
             optima = {(sc.name, plant, dist): one for (sc, plant, dist), one in zip(groups, opt.results, strict=True)}
+            notes = [line for i in sorted(opt.computed) for line in opt.results[i].get("cache_rejected", ())]
     finally:
         if executor is None:
             ex.close()
@@ -299,7 +319,13 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     sections.insert(after_compute, Section("Path following (medians per controller)",
                                            tables=[Table(path_summary(rows, settings.controllers))]))
     write_html_report(out / "report.html", "boundtrack compare", sections)
-    return CompareOutcome(out, rows, tuning, verdict, throughput, missing)
+    return CompareOutcome(out, rows, tuning, verdict, throughput, missing, notes)
+
+
+def _check_run(task: Task, result: Any) -> str | None:
+    """Why a stored result is not a comparison run's (:func:`run_task`: its row, compute times and path)."""
+    return missing_keys(result, ("row", "compute_us", "path")) or missing_keys(
+        result["row"], [c for c in ROW_COLUMNS if c not in OPTIMAL_COLUMNS], "row")
 
 
 def _write_figures(folder: Path, rows: list[dict[str, Any]], scenarios: Sequence[Scenario],
