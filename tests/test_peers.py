@@ -203,6 +203,9 @@ STATE = dict(x=st.floats(-4, 4), y=st.floats(-4, 4), th=st.floats(-7, 7), n=st.i
 @settings(max_examples=examples(40), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(**STATE)
 @example(x=0.0, y=0.0, th=0.0, n=0, v_max=0.05, w_max=0.05)
+# Found by the derandomized run: kappa (w_max / kappa) rounded an ulp past w_max in RPP's window.
+@example(x=0.0, y=0.0, th=1.5625, n=590, v_max=1.0, w_max=0.05078125)
+@example(x=0.0, y=1.0, th=4.0, n=0, v_max=1.0, w_max=0.0546875)
 def test_regulated_and_clipped_peers_never_leave_the_bounds(make, x, y, th, n, v_max, w_max):
     # Whatever the state, two samples in a row: |V| <= v_max, |W| <= w_max exactly (RPP and Graceful by their
     # regulation rule, MPPI by its clip after the optimisation).

@@ -111,7 +111,9 @@ def dynamic_window_command(kappa: float, v_reg: float, prev: tuple[float, float]
     a, b = sorted((w_lo / kappa, w_hi / kappa))
     lo, hi = max(v_lo, a), min(v_hi, b)
     if lo <= hi:
-        return hi, kappa * hi
+        # hi may be w_hi / kappa, whose product with kappa rounds an ulp past w_hi: kept inside the window the
+        # division chose it for (a rounding guard, not a clip: the exact product is inside).
+        return hi, min(max(kappa * hi, w_lo), w_hi)
     corners = [(v, w) for v in (v_lo, v_hi) for w in (w_lo, w_hi)]
     return min(corners, key=lambda c: (abs(c[1] - kappa * c[0]), -c[0]))
 
