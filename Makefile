@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
+# pytest's worker processes (pytest-xdist), one file per worker at a time: the machine's cores.
+JOBS   ?= $(shell nproc 2>/dev/null || echo 2)
 
 .PHONY: reproduce test explore docs docs-check bench bench-batched bench-long exactness clean
 
@@ -26,7 +28,7 @@ test: $(VENV)/.installed-test
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory docs-check
-	MPLBACKEND=Agg $(BIN)/python -m pytest
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n $(JOBS) --dist loadfile
 
 # Property tests from a fresh random seed (CI's are derandomized): keep each failure found as an @example.
 explore: $(VENV)/.installed-test
