@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from boundtrack import PathLimits, from_path, from_samples
@@ -288,6 +288,8 @@ polyline_st = st.lists(st.tuples(st.floats(0.3, 3.0), st.floats(math.radians(30)
                                                PathLimits(1.0, 2.0, a_max=1.0, wheel_speed_max=0.3, track_width=0.5)]),
        t0=st.sampled_from([0.05, 0.1, 0.2]), corners=st.sampled_from(["blend", "stop"]),
        tol=st.sampled_from([0.05, 0.02, 0.1]))
+# Found by exploration: the spline through these 3 points kept within 0.1 m but left at 0.34 rad, not along x.
+@example(legs=[(0.375, 0.5625, False)], lim=PathLimits(0.5, 0.45), t0=0.05, corners="blend", tol=0.1)
 def test_random_polylines_stay_within_the_tolerance(legs, lim, t0, corners, tol):
     # A polyline from (0, 0) along x, then legs of 0.3-3 m each after a turn of 30-150 deg either way.
     heading, pts = 0.0, [np.zeros(2), np.array([1.0, 0.0])]

@@ -78,6 +78,9 @@ _GRID_PER_SAMPLE = 0.25
 _MIN_STEPS = 200
 _MAX_STEPS = 200_000
 _MAX_RETIMES = 20
+#: Under "blend", the spline through the points is tried only when there are sides between two corners and each
+#: is at most this many corner tolerances long (dense points of a smooth curve, not a few waypoints).
+_DENSE_SIDES = 4.0
 #: The smoothing condition uses NOISE_MARGIN times the estimated noise variance. FITPACK makes the residual equal
 #: to s: an s below the points' true noise lets the spline follow the noise (tight curls at the ends of a noisy
 #: path), an s above it pulls the curve off by about sqrt(s / (M sigma^2) - 1) sigma. The estimate spreads by
@@ -717,8 +720,11 @@ def from_path(
                                                                                    strict=True)]
         kind = "blended"
         rxy, theta = timed(list(sections))
-        if corners == "blend" and not stops and np.any(corner):
-            # Dense points of a smooth curve: the spline through them may be within the tolerance, and faster
+        inner = np.hypot(*np.diff(pts[keep], axis=0).T)[1:-1]  # the sides between two corners
+        if (corners == "blend" and not stops and inner.size and float(np.max(inner)) <= _DENSE_SIDES * tol):
+            # Dense points of a smooth curve (sides between corners within a few tolerances: the spline through a
+            # few waypoints may keep within the tolerance yet leave the first point at another heading than the
+            # first side's): the spline through them may be within the tolerance, and faster
             # than a blend at every point (whose curvature rises and falls between the points). The faster wins.
             try:
                 spline = smooth_path(pts, smoothing=0.0)
