@@ -55,7 +55,7 @@ GOAL_TOLERANCE = 0.05
 RESTART_TOLERANCE = 0.15
 HEADING_TOLERANCE = 0.05
 
-APPROACH, ARRIVED = Status.APPROACH, Status.ARRIVED
+APPROACH, ARRIVED, TURN = Status.APPROACH, Status.ARRIVED, Status.TURN
 
 _PI = math.pi
 
@@ -126,6 +126,17 @@ def limit_command(v: float, w: float, v_prev: float, w_prev: float, limits: Limi
         return v, w
     v, w = rate_limit(v_prev, w_prev, v, w, robot.dv, robot.dw)
     return pull_inside_wheels(v_prev, w_prev, v, w, robot.u, robot.half_track)
+
+
+def turn_in_place(heading: float, target: float, v_prev: float, w_prev: float, limits: Limits | PathLimits,
+                  robot: RobotLimits | None, sample_time: float, *, reverse: bool) -> tuple[float, float, float]:
+    """``(v, w, w_want)``: the command that turns a robot at ``heading`` (rad) in place towards ``target``
+    (rad) in one sample, ``V = 0`` and ``W = wrap(target - heading) / T0`` (``w_want``, rad/s), moved into
+    every limit by :func:`limit_command` from the command ``(v_prev, w_prev)`` sent at n-1 (``reverse``: V
+    may be negative while braking). ``v`` is ``0.0`` exactly once the rate box holds it."""
+    w_want = _wrap(target - heading) / sample_time
+    v, w = limit_command(0.0, w_want, v_prev, w_prev, limits, robot, -limits.v_max if reverse else 0.0)
+    return v, w, w_want
 
 
 class Arrival:

@@ -5,11 +5,19 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from boundtrack.control.arrival import GOAL_TOLERANCE, HEADING_TOLERANCE, RESTART_TOLERANCE, Arrival, ArrivalSettings
+from boundtrack.control.arrival import (
+    GOAL_TOLERANCE,
+    HEADING_TOLERANCE,
+    RESTART_TOLERANCE,
+    Arrival,
+    ArrivalSettings,
+    turn_in_place,
+)
 from boundtrack.control.base import Command, Pose, Status, check_pose, check_reference
 from boundtrack.control.presets import preset as preset_options
 from boundtrack.control.preview import PreviewCache
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms, choose_backward
+from boundtrack.core.limits import RobotLimits
 from boundtrack.core.observer import DriftObserver
 from boundtrack.core.params import (
     DEFAULT_GAINS,
@@ -26,6 +34,9 @@ from boundtrack.solvers import METHODS, GainSolution, exact, solve_gains
 from boundtrack.solvers.exact import STATUSES
 
 __all__ = ["PAPER_FIXED_GAIN", "ConstrainedController", "FixedGainController"]
+
+#: A reference step shorter than this (m) does not move: with a heading change, it turns in place.
+STILL_STEP = 1e-9
 
 
 def _check_lookahead(heading_lookahead: str) -> str:
@@ -108,6 +119,7 @@ class ConstrainedController:
         self._arrival = Arrival(self.arrival, limits, self.robot_limits, self.sample_time,
                                 reverse=direction == "reverse")
         self._arrival_ref: Reference | None = None  # the reference the arrival belongs to
+        self._steps = None if self.robot_limits is None else RobotLimits.of(self.robot_limits, self.sample_time)
         self._end = 0  # its last sample, N-1
         self._sent = (0.0, 0.0)  # the command sent at n-1, for the arrival's rate limits
         self.heading_lookahead = _check_lookahead(heading_lookahead)
@@ -204,6 +216,12 @@ class ConstrainedController:
         if self._preview is not None:
             reference = self._preview.previewed(reference)
         window = reference.window(n)
+        if n < self._end:
+            (x0, y0), (x1, y1), _ = window
+            if abs(x1 - x0) <= STILL_STEP and abs(y1 - y0) <= STILL_STEP:
+                turn = self._turn(pose_, reference, n, x0, y0)
+                if turn is not None:
+                    return turn
         obs = self.observer
         drift = 0.0
         if obs.gain:
@@ -231,6 +249,34 @@ class ConstrainedController:
             obs.record(*pose_, v, w)
         self._sent = (v, w)
         return Command(v, w, v_cmd, w_cmd, kv, kw, status)
+
+    def _turn(self, pose: tuple[float, float, float], reference: Reference, n: int, x0: float,
+              y0: float) -> Command | None:
+        """The command while the reference turns in place at ``pd(n) = (x0, y0)`` from sample n to n+1, or
+        None (its heading does not change, or the robot is further than ``goal_tolerance`` from the point:
+        Eq. 11 drives it there first).
+
+        Eq. 11 steers by positions only: with ``pd(n+1) = pd(n)`` and the robot on the point, ``Delta ~ 0`` and
+        its heading target is the robot's own heading, so it would hold still while the reference turns. Here
+        ``V = 0`` and ``W = wrap(theta_d(n+1) - theta) / T0`` inside every limit
+        (:func:`boundtrack.control.arrival.turn_in_place`); ``kv, kw`` NaN, status ``turn``.
+        """
+        x, y, th = pose
+        target = float(reference.theta[n + 1])
+        if target == float(reference.theta[n]) or math.hypot(x0 - x, y0 - y) > self.arrival.goal_tolerance:
+            return None
+        obs = self.observer
+        if obs.gain:
+            obs.update(*pose)
+        v, w, w_want = turn_in_place(th, target, *self._sent, self.limits, self._steps, self.sample_time,
+                                     reverse=self.direction == "reverse")
+        self._th_prev = th + w * self.sample_time  # the heading this command aims at, for 'previous'
+        if self.robot_limits is not None:
+            self._v_prev, self._w_prev = v, w
+        if obs.gain:
+            obs.record(*pose, v, w)
+        self._sent = (v, w)
+        return Command(v, w, 0.0, w_want, math.nan, math.nan, Status.TURN)
 
     def _arrive(self, pose: tuple[float, float, float], reference: Reference, n: int) -> Command:
         """The arrival's command past the last sample (the reference's end policy applies first)."""

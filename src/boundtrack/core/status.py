@@ -18,6 +18,7 @@ class Status:
     ACCEL_V = "accel_v"  # the linear acceleration limit is active (robot limits, docs/robot-limits-nlp.md)
     ACCEL_W = "accel_w"  # the angular acceleration limit is active
     WHEEL = "wheel"  # a wheel-speed limit is active
+    TURN = "turn"  # the reference turns in place at the robot's point: V = 0, W towards its heading, no NLP
     APPROACH = "approach"  # past the reference's end: driving to its last point (control/arrival.py)
     ARRIVED = "arrived"  # past the reference's end, at rest at its last point: V = W = 0 sent
     FIXED = "fixed"  # the original fixed-gain controller
@@ -28,7 +29,7 @@ class Status:
     #: The exact solver's statuses, by its status codes.
     SOLVER = (INTERIOR, V_BOUND, W_BOUND, INFEASIBLE_W, INFEASIBLE_V, STOP, ACCEL_V, ACCEL_W, WHEEL)
     #: Every status, in report order.
-    ALL = (*SOLVER, APPROACH, ARRIVED, FIXED, CLIPPED, SCALED, FREE)
+    ALL = (*SOLVER, TURN, APPROACH, ARRIVED, FIXED, CLIPPED, SCALED, FREE)
 
 
 __all__ = ["Status"]
