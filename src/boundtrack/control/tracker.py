@@ -82,7 +82,10 @@ class ConstrainedController:
         reference (m, m, bool, rad; defaults 0.05, 0.15, False, 0.05): past its last sample the controller
         drives to the last point and sends ``V = W = 0`` exactly once at rest within ``goal_tolerance`` of it
         (status ``arrived``), until pushed further than ``restart_tolerance`` away; with ``goal_heading`` it
-        first turns in place to the last heading. :mod:`boundtrack.control.arrival`.
+        first turns in place to the last heading. :mod:`boundtrack.control.arrival`. Where the reference
+        turns in place (``pd(n+1) = pd(n)``, its heading changing: a ``from_path`` stop) and the robot is within
+        ``restart_tolerance`` of the point, it sends ``V = 0`` and turns to the reference's heading (status
+        ``turn``, no NLP), since Eq. 11 steers by positions only.
     """
 
     def __init__(
@@ -203,8 +206,10 @@ class ConstrainedController:
     def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
         """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad).
 
-        Up to the last sample N-1, Eq. 11 with the gains of the NLP; past it (``n > N-1``, a reference whose
-        ``end`` is ``hold``), the arrival at the last point (:mod:`boundtrack.control.arrival`; ``kv, kw`` NaN).
+        Up to the last sample N-1, Eq. 11 with the gains of the NLP (where the reference turns in place at the
+        robot's point, ``V = 0`` and W towards its heading: status ``turn``, ``kv, kw`` NaN); past it
+        (``n > N-1``, a reference whose ``end`` is ``hold``), the arrival at the last point
+        (:mod:`boundtrack.control.arrival`; ``kv, kw`` NaN).
         """
         check_reference(reference, self.sample_time)
         pose_ = check_pose(pose)
@@ -253,8 +258,9 @@ class ConstrainedController:
     def _turn(self, pose: tuple[float, float, float], reference: Reference, n: int, x0: float,
               y0: float) -> Command | None:
         """The command while the reference turns in place at ``pd(n) = (x0, y0)`` from sample n to n+1, or
-        None (its heading does not change, or the robot is further than ``goal_tolerance`` from the point:
-        Eq. 11 drives it there first).
+        None (its heading does not change, or the robot is further than ``restart_tolerance`` from the point:
+        Eq. 11 drives it there first). Within ``restart_tolerance`` the robot counts as on the point, as at the
+        arrival: it turns where it is and Eq. 11 takes up the offset once the reference drives off.
 
         Eq. 11 steers by positions only: with ``pd(n+1) = pd(n)`` and the robot on the point, ``Delta ~ 0`` and
         its heading target is the robot's own heading, so it would hold still while the reference turns. Here
@@ -263,7 +269,7 @@ class ConstrainedController:
         """
         x, y, th = pose
         target = float(reference.theta[n + 1])
-        if target == float(reference.theta[n]) or math.hypot(x0 - x, y0 - y) > self.arrival.goal_tolerance:
+        if target == float(reference.theta[n]) or math.hypot(x0 - x, y0 - y) > self.arrival.restart_tolerance:
             return None
         obs = self.observer
         if obs.gain:

@@ -18,7 +18,7 @@ class Status:
     ACCEL_V = "accel_v"  # the linear acceleration limit is active (robot limits, docs/robot-limits-nlp.md)
     ACCEL_W = "accel_w"  # the angular acceleration limit is active
     WHEEL = "wheel"  # a wheel-speed limit is active
-    TURN = "turn"  # the reference turns in place at the robot's point: V = 0, W towards its heading, no NLP
+    TURN = "turn"  # the reference turns in place at the robot's point: V = 0, W to its heading, no NLP
     APPROACH = "approach"  # past the reference's end: driving to its last point (control/arrival.py)
     ARRIVED = "arrived"  # past the reference's end, at rest at its last point: V = W = 0 sent
     FIXED = "fixed"  # the original fixed-gain controller
