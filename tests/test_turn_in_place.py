@@ -20,8 +20,11 @@ from hypothesis import strategies as st
 from boundtrack import PathLimits, from_path
 from boundtrack.control import ConstrainedController, Status
 from boundtrack.control.arrival import turn_in_place
+from boundtrack.control.tracker import turns_in_place
+from boundtrack.experiments.batched import fleet
 from boundtrack.core.limits import RobotLimits, violations
 from boundtrack.sim import ArcPlant, EulerPlant, simulate
+from boundtrack.spec import load_spec
 from conftest import examples
 
 T0 = 0.1
@@ -145,3 +148,16 @@ def test_random_polylines_with_stops_are_tracked_inside_every_limit(legs, lim, s
     assert set(np.asarray(run["status"])[turning]) <= {Status.TURN}
     assert float(np.max(run["error"])) <= 1e-6
     _assert_inside(run, lim)
+
+
+@pytest.mark.parametrize("name", ["paper-4.4-nlp", "paper-4.1-square", "figure-eight"])
+def test_the_scenarios_never_turn_in_place_and_stop_corners_stay_off_the_batched_engine(name):
+    # The scenarios' references always move between samples: the turn never acts there (their runs are as
+    # before, bit for bit). A stop-and-turn reference is refused by the batched engine, which has no turn.
+    spec = load_spec(name)
+    assert turns_in_place(spec.build_reference()).size == 0
+    stop = from_path(SQUARE, spec.sample_time, spec.limits.path_limits(), corners="stop")
+    assert turns_in_place(stop).tolist() == _turning(stop).tolist() != []
+    if name == "paper-4.4-nlp":
+        with pytest.raises(ValueError, match="turns in place"):
+            fleet([spec], [stop])

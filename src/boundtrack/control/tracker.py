@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from boundtrack.control.arrival import (
     GOAL_TOLERANCE,
     HEADING_TOLERANCE,
@@ -33,10 +35,19 @@ from boundtrack.core.reference import Reference, from_velocities
 from boundtrack.solvers import METHODS, GainSolution, exact, solve_gains
 from boundtrack.solvers.exact import STATUSES
 
-__all__ = ["PAPER_FIXED_GAIN", "ConstrainedController", "FixedGainController"]
+__all__ = ["PAPER_FIXED_GAIN", "ConstrainedController", "FixedGainController", "turns_in_place"]
 
 #: A reference step shorter than this (m) does not move: with a heading change, it turns in place.
 STILL_STEP = 1e-9
+
+
+def turns_in_place(reference: Reference) -> np.ndarray:
+    """The samples n (< N-1) where ``reference`` turns in place: ``|x(n+1) - x(n)|, |y(n+1) - y(n)| <=``
+    :data:`STILL_STEP` and ``theta_d(n+1) != theta_d(n)``, as :meth:`ConstrainedController.step` tests them
+    (indices, shape (K,)). The batched engine has no such turn: references with any stay on the scalar loop."""
+    step = np.abs(np.diff(reference.xy, axis=0))
+    still = (step[:, 0] <= STILL_STEP) & (step[:, 1] <= STILL_STEP) & (np.diff(reference.theta) != 0.0)
+    return np.flatnonzero(still)
 
 
 def _check_lookahead(heading_lookahead: str) -> str:

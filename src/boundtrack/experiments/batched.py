@@ -15,6 +15,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from boundtrack.control.preview import PreviewCache
+from boundtrack.control.tracker import turns_in_place
 from boundtrack.core.reference import Reference
 from boundtrack.sim import batch
 from boundtrack.solvers.exact import SETTING_NAMES
@@ -85,6 +86,8 @@ def fleet(specs: Sequence[RunSpec], references: Sequence[Reference]) -> tuple[ba
         why = unbatchable(spec)
         if why is not None:
             raise ValueError(f"{spec.name}: not batchable: {why}")
+        if turns_in_place(ref).size:
+            raise ValueError(f"{spec.name}: not batchable: its reference turns in place (the engine has no turn)")
         if id(ref) not in index:
             index[id(ref)] = len(distinct)
             distinct.append(ref)

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from boundtrack.control.tracker import turns_in_place
 from boundtrack.core.reference import Reference
 from boundtrack.experiments.batched import batchable, execute_batch
 from boundtrack.experiments.compare.catalogue import (
@@ -426,7 +427,9 @@ def run_chunk(specs: Sequence[RunSpec], references: Sequence[Reference],
     """
     out: list[dict[str, Any] | None] = [None] * len(specs)
     pairs = list(zip(specs, references, strict=True))
-    together = [i for i, (spec, _) in enumerate(pairs) if batchable(spec)] if batched else []
+    # A reference that turns in place is tracked by the controller's turn, which the engine does not have.
+    together = [i for i, (spec, ref) in enumerate(pairs) if batchable(spec) and not turns_in_place(ref).size
+                ] if batched else []
     if together and batch_available():
         for i, summary in zip(together, execute_batch([specs[i] for i in together],
                                                       [references[i] for i in together], threads=1), strict=True):
