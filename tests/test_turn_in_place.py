@@ -21,8 +21,8 @@ from boundtrack import PathLimits, from_path
 from boundtrack.control import ConstrainedController, Status
 from boundtrack.control.arrival import turn_in_place
 from boundtrack.control.tracker import turns_in_place
-from boundtrack.experiments.batched import fleet
 from boundtrack.core.limits import RobotLimits, violations
+from boundtrack.experiments.batched import fleet
 from boundtrack.sim import ArcPlant, EulerPlant, simulate
 from boundtrack.spec import load_spec
 from conftest import examples
