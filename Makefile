@@ -3,8 +3,6 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
-# pytest's worker processes (pytest-xdist), one file per worker at a time: the machine's cores.
-JOBS   ?= $(shell nproc 2>/dev/null || echo 2)
 
 .PHONY: reproduce test explore docs docs-check bench bench-batched bench-long exactness clean
 
@@ -28,7 +26,7 @@ test: $(VENV)/.installed-test
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory docs-check
-	MPLBACKEND=Agg $(BIN)/python -m pytest -n $(JOBS) --dist loadfile
+	MPLBACKEND=Agg $(BIN)/python -m pytest
 
 # Property tests from a fresh random seed (CI's are derandomized): keep each failure found as an @example.
 explore: $(VENV)/.installed-test
