@@ -39,7 +39,7 @@ nav:
       - Sweeps, campaigns and clusters: sweeps.md
       - Measured results: results.md
   - Ecosystem:
-      - ROS 2 bags: ros2.md
+      - ROS 2 node and bags: ros2.md
       - Browser report and ir-sim: report-and-irsim.md
   - API reference:
       - Public API: api/index.md
