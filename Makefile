@@ -26,11 +26,14 @@ test: $(VENV)/.installed-test
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory docs-check
-	MPLBACKEND=Agg $(BIN)/python -m pytest
+	MPLBACKEND=Agg $(BIN)/python -m pytest --ignore=tests/test_ros2.py
+	@# The DDS tests in a process of their own: Cyclone DDS's library and threads stay in the process after them,
+	@# and the signal tests that followed in the same process crashed it (segmentation fault).
+	MPLBACKEND=Agg $(BIN)/python -m pytest tests/test_ros2.py
 
 # Property tests from a fresh random seed (CI's are derandomized): keep each failure found as an @example.
 explore: $(VENV)/.installed-test
-	MPLBACKEND=Agg HYPOTHESIS_PROFILE=explore $(BIN)/python -m pytest -m "not slow" -q $(ARGS)
+	MPLBACKEND=Agg HYPOTHESIS_PROFILE=explore $(BIN)/python -m pytest -m "not slow" -q --ignore=tests/test_ros2.py $(ARGS)
 
 # The documentation site (mkdocs.yml): strict, so a broken link or anchor, or a docstring griffe cannot parse,
 # fails it. No --quiet: it hides the warnings that strict mode counts.
