@@ -26,10 +26,7 @@ test: $(VENV)/.installed-test
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory docs-check
-	MPLBACKEND=Agg $(BIN)/python -m pytest --ignore=tests/test_ros2.py
-	@# The DDS tests in a process of their own: Cyclone DDS's library and threads stay in the process after them,
-	@# and the signal tests that followed in the same process crashed it (segmentation fault).
-	MPLBACKEND=Agg $(BIN)/python -m pytest tests/test_ros2.py
+	MPLBACKEND=Agg $(BIN)/python -m pytest
 
 # Property tests from a fresh random seed (CI's are derandomized): keep each failure found as an @example.
 explore: $(VENV)/.installed-test

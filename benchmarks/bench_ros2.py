@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from boundtrack.integrations.ros2 import msgs
-from boundtrack.integrations.ros2.dds import Bus, loopback_config
+from boundtrack.integrations.ros2.dds import Bus, loopback_config, take
 from boundtrack.integrations.ros2.sim import plan_message
 from boundtrack.sim.plants import make_plant
 from boundtrack.spec import load_spec
@@ -65,19 +65,23 @@ def measure(seconds: float = SECONDS) -> dict[str, np.ndarray]:
 
 
 def _drive(seconds: float) -> dict[str, np.ndarray]:
-    bus = Bus(DOMAIN)
+    with Bus(DOMAIN) as bus:
+        return _drive_on(bus, seconds)
+
+
+def _drive_on(bus: Bus, seconds: float) -> dict[str, np.ndarray]:
     lock = threading.Lock()
     cmds: list[tuple[float, float, float]] = []  # arrival, v, w
     node_lat: list[float] = []
 
     def on_cmd(reader) -> None:
         now = time.monotonic()
-        for m in reader.take(N=16):
+        for m in take(reader):
             with lock:
                 cmds.append((now, m.linear.x, m.angular.z))
 
     def on_status(reader) -> None:
-        for m in reader.take(N=16):
+        for m in take(reader):
             s = json.loads(m.data)
             if s.get("latency") is not None and s.get("state") == "tracking":
                 with lock:

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -36,7 +37,7 @@ from boundtrack.cli.ros2 import load_params  # noqa: E402
 from boundtrack.core.params import PathLimits  # noqa: E402
 from boundtrack.experiments.run import execute  # noqa: E402
 from boundtrack.integrations.ros2 import msgs  # noqa: E402
-from boundtrack.integrations.ros2.dds import Bus, dds_topic, loopback_config  # noqa: E402
+from boundtrack.integrations.ros2.dds import Bus, dds_topic, loopback_config, take  # noqa: E402
 from boundtrack.integrations.ros2.plan import PlanRefused, reference_from_plan  # noqa: E402
 from boundtrack.integrations.ros2.sim import plan_message  # noqa: E402
 from boundtrack.spec import load_spec  # noqa: E402
@@ -269,6 +270,15 @@ class Recorder:
         for topic, cls in topics.items():
             self.bus.reader(topic, cls, self._on(topic))
 
+    def close(self) -> None:
+        self.bus.close()
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def _on(self, topic: str):
         def cb(reader: Any) -> None:
             now = time.monotonic()
@@ -318,6 +328,60 @@ def loopback(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
     return dict(os.environ)
 
 
+@pytest.fixture
+def recorder() -> Iterator[Callable[[int, dict[str, type]], Recorder]]:
+    """``recorder(domain, topics)``: a :class:`Recorder`, closed after the test (its listeners stop before the
+    interpreter does)."""
+    made: list[Recorder] = []
+
+    def make(domain: int, topics: dict[str, type]) -> Recorder:
+        made.append(Recorder(domain, topics))
+        return made[-1]
+
+    yield make
+    for rec in made:
+        rec.close()
+
+
+def test_take_drops_a_gone_writers_notice_and_close_stops_the_listener(loopback: dict[str, str]) -> None:
+    """A writer that leaves gives its reader a sample without data: :func:`take` drops it. After
+    :meth:`Bus.close` the listener is never called again (Cyclone's thread must not call into an interpreter that
+    is shutting down)."""
+    calls: list[list[Any]] = []
+    got = threading.Event()
+
+    def on_data(reader: Any) -> None:
+        calls.append(take(reader))
+        got.set()
+
+    with Bus(103) as near:
+        near.reader("/chatter", msgs.String, on_data)
+        far = Bus(103)
+        writer = far.writer("/chatter", msgs.String)
+        end = time.monotonic() + 30
+        while not writer.get_matched_subscriptions():
+            assert time.monotonic() < end, "no match on loopback in 30 s"
+            time.sleep(0.02)
+        writer.write(msgs.String("one"))
+        assert got.wait(10)
+        got.clear()
+        far.close()  # the writer goes: the reader is told, without data
+        assert got.wait(10)
+        time.sleep(0.2)
+        assert [m.data for batch in calls for m in batch] == ["one"]
+        n = len(calls)
+        far = Bus(103)
+        writer = far.writer("/chatter", msgs.String)
+        while not writer.get_matched_subscriptions():
+            assert time.monotonic() < end, "no match on loopback in 30 s"
+            time.sleep(0.02)
+    for k in range(5):
+        writer.write(msgs.String(f"after close {k}"))
+    time.sleep(0.3)
+    far.close()
+    assert len(calls) == n
+
+
 def start(args: list[str], env: dict[str, str]) -> subprocess.Popen[str]:
     """``boundtrack ARGS`` as a child process, returned once it says it is ready (on stderr)."""
     proc = subprocess.Popen([sys.executable, "-m", "boundtrack", *args], env=env, stdin=subprocess.DEVNULL,
@@ -352,12 +416,12 @@ LOOP_SAMPLES = 200
 
 
 @pytest.mark.slow
-def test_node_drives_the_simulated_robot_on_paper_44(loopback: dict[str, str]) -> None:
+def test_node_drives_the_simulated_robot_on_paper_44(loopback: dict[str, str], recorder) -> None:
     """``ros2 node`` + ``ros2 sim --scenario paper-4.4-nlp`` in two processes: the loop converges with the IAE
     of the in-process ``boundtrack run`` (within 10 %, over the first 20 s), every command inside the bounds,
     every message rosbags' bytes, and SIGTERM leaves a last zero command and exit 0."""
     domain = 101
-    rec = Recorder(domain, NODE_TOPICS)
+    rec = recorder(domain, NODE_TOPICS)
     node = start(["ros2", "node", "--domain-id", str(domain)], loopback)
     sim = None
     try:
@@ -430,7 +494,7 @@ class FakeRobot:
         return self.last_write
 
 
-def test_node_safety_refusals_timeout_and_sigint(loopback: dict[str, str], tmp_path: Path) -> None:
+def test_node_safety_refusals_timeout_and_sigint(loopback: dict[str, str], tmp_path: Path, recorder) -> None:
     """Refused plans stop the robot with a status; a plan above the limits is tracked with bounded commands and
     said so; odometry that stops gives a zero command within odom_timeout + one period; SIGINT leaves a last
     zero command and exit 0. Commands as TwistStamped (rosbags' bytes too)."""
@@ -439,7 +503,7 @@ def test_node_safety_refusals_timeout_and_sigint(loopback: dict[str, str], tmp_p
     params.write_text("boundtrack:\n  ros__parameters:\n    odom_timeout: 0.3\n    cmd_vel_stamped: true\n")
     topics = {**NODE_TOPICS, "/cmd_vel": msgs.TwistStamped}
     del topics["/odom"], topics["/plan"]
-    rec = Recorder(domain, topics)
+    rec = recorder(domain, topics)
     plans = rec.bus.writer("/plan", msgs.Path)
     node = start(["ros2", "node", "--params", str(params), "--domain-id", str(domain)], loopback)
     try:

@@ -179,7 +179,10 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         print(f"boundtrack ros2 sim: ready on domain {domain}: {plant.name} plant at {start}, "
               f"{options.cmd_vel_topic} -> {options.odom_topic} every {plant.sample_time:g} s",
               file=sys.stderr, flush=True)
-        robot.spin(on_step)
+        try:
+            robot.spin(on_step)
+        finally:
+            robot.close()
     print(f"boundtrack ros2 sim: stopped after {robot.steps} steps", file=sys.stderr)
     return 0
 

@@ -17,8 +17,9 @@ import os
 from collections.abc import Callable
 from typing import Any
 
-from cyclonedds.core import DDSException, Listener, Qos
+from cyclonedds.core import DDSException, Entity, Listener, Qos
 from cyclonedds.domain import DomainParticipant
+from cyclonedds.internal import InvalidSample
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy
 from cyclonedds.sub import DataReader
@@ -74,8 +75,17 @@ def loopback_config(*, peers: int = 0) -> str:
             "<Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>")
 
 
+def take(reader: DataReader[Any], n: int = 16) -> list[Any]:
+    """Up to ``n`` samples of ``reader`` that carry data, oldest first. A writer that goes away leaves an
+    instance-state notice without data (``InvalidSample``); it is taken and dropped."""
+    return [s for s in reader.take(N=n) if not isinstance(s, InvalidSample)]
+
+
 class Bus:
-    """One DDS participant on ``domain_id`` with ROS 2 named, typed, QoS'd writers and readers."""
+    """One DDS participant on ``domain_id`` with ROS 2 named, typed, QoS'd writers and readers.
+
+    :meth:`close` (or leaving a ``with`` block) deletes them while Python still runs: a listener that Cyclone's
+    thread calls during interpreter shutdown crashes or hangs the process."""
 
     def __init__(self, domain_id: int) -> None:
         self.domain_id = int(domain_id)
@@ -115,3 +125,20 @@ class Bus:
         self._keep.append(r)
         self._keep.append(listener)
         return r
+
+    def close(self) -> None:
+        """Delete the readers (so no listener runs after this returns), the writers, the topics and the
+        participant. Idempotent."""
+        # cyclonedds-python has no public delete: an entity's ``__del__`` is the library's own (idempotent)
+        # dds_delete, which waits for a listener call in progress to return.
+        for entity in [*reversed(self._keep), *self._topics.values(), self.participant]:
+            if isinstance(entity, Entity):
+                entity.__del__()
+        self._keep.clear()
+        self._topics.clear()
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -34,7 +34,7 @@ from boundtrack.control.base import Controller
 from boundtrack.core.params import PathLimits, check_positive
 from boundtrack.core.path import CORNER_TOLERANCE
 from boundtrack.integrations.ros2 import msgs
-from boundtrack.integrations.ros2.dds import Bus, dds_topic
+from boundtrack.integrations.ros2.dds import Bus, dds_topic, take
 from boundtrack.integrations.ros2.plan import Plan, PlanRefused, reference_from_plan
 
 #: Relative tolerance on the odometry's period within which the timer locks onto it.
@@ -164,7 +164,7 @@ class TrackingNode:
 
     # -- readers (Cyclone's threads) -------------------------------------------------------------------
     def _on_odom(self, reader: Any) -> None:
-        samples = reader.take(N=16)
+        samples = take(reader)
         if not samples:
             return
         m = samples[-1]
@@ -186,7 +186,7 @@ class TrackingNode:
         self._wake.set()
 
     def _on_plan(self, reader: Any) -> None:
-        samples = reader.take(N=16)
+        samples = take(reader)
         if samples:
             with self._lock:
                 self._raw_plan = samples[-1]
@@ -345,7 +345,7 @@ class TrackingNode:
 
     def close(self) -> None:
         """Send the last zero command and a ``stopped`` status; wait (at most :data:`FINAL_ACK_TIMEOUT` s in all)
-        for the readers to acknowledge them."""
+        for the readers to acknowledge them; then leave the DDS domain (:meth:`Bus.close`)."""
         self._publish_cmd(0.0, 0.0)
         self._publish_status({"state": "stopped", "v": 0.0, "w": 0.0, "plan": self._plan_note})
         from cyclonedds.util import duration
@@ -357,3 +357,4 @@ class TrackingNode:
                 writer.wait_for_acks(duration(seconds=left))
             except Exception:  # noqa: BLE001  (an unacknowledged last message must not hide the exit)
                 pass
+        self.bus.close()

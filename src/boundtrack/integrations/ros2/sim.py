@@ -17,7 +17,7 @@ from typing import Any
 from boundtrack.core.params import check_positive
 from boundtrack.core.reference import Reference
 from boundtrack.integrations.ros2 import msgs
-from boundtrack.integrations.ros2.dds import Bus
+from boundtrack.integrations.ros2.dds import Bus, take
 from boundtrack.integrations.ros2.node import NodeOptions, stamp_now
 from boundtrack.sim.plants import Plant
 
@@ -58,7 +58,7 @@ class SimRobot:
         self._applied = (0.0, 0.0)
 
     def _on_cmd(self, reader: Any) -> None:
-        samples = reader.take(N=16)
+        samples = take(reader)
         if samples:
             m = samples[-1]
             tw = m.twist if self.options.cmd_vel_stamped else m
@@ -102,6 +102,10 @@ class SimRobot:
     def stop(self) -> None:
         """Make :meth:`spin` return."""
         self._stop.set()
+
+    def close(self) -> None:
+        """Leave the DDS domain (:meth:`Bus.close`)."""
+        self.bus.close()
 
     def spin(self, on_step: Callable[[SimRobot], None] | None = None) -> None:
         """Publish the start pose, then step every T0 (on an absolute schedule) until :meth:`stop`."""
