@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 pytest.importorskip("cyclonedds")  # the 'ros2' extra (in the 'test' extra)
 from cyclonedds._clayer import ddspy_take  # the payload as received, before deserialisation  # noqa: E402
 from cyclonedds.core import InstanceState, SampleState, ViewState  # noqa: E402
+from cyclonedds.qos import Policy  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from boundtrack.cli.main import main  # noqa: E402
@@ -128,6 +129,36 @@ def test_the_definitions_are_the_same_on_other_distributions(store: Stores) -> N
         assert other.generate_msgdef(ros) == TYPESTORE.generate_msgdef(ros), ros
 
 
+guids = st.binary(min_size=16, max_size=16)
+node_names = st.from_regex(r"[A-Za-z_][A-Za-z0-9_]{0,20}", fullmatch=True)
+
+
+@pytest.mark.parametrize("distro, store, size", [("humble", Stores.ROS2_HUMBLE, 24), ("jazzy", Stores.ROS2_JAZZY, 16),
+                                                 ("kilted", Stores.ROS2_KILTED, 16)])
+@given(participant=guids, node=node_names, readers=st.lists(guids, max_size=4), writers=st.lists(guids, max_size=4))
+def test_the_node_graph_message_is_rosbags_on_each_distribution(distro: str, store: Stores, size: int,
+                                                                participant: bytes, node: str,
+                                                                readers: list[bytes], writers: list[bytes]) -> None:
+    """``ros_discovery_info``'s ParticipantEntitiesInfo, GUIDs zero-padded to the distribution's Gid (24 bytes on
+    Humble, 16 after): byte for byte rosbags' CDR of that distribution's definition."""
+    gid_t, node_t, info_t = msgs.discovery_types(distro)
+    store_types = get_typestore(store)
+    r_gid, r_node, r_info = (store_types.types[f"rmw_dds_common/msg/{n}"]
+                             for n in ("Gid", "NodeEntitiesInfo", "ParticipantEntitiesInfo"))
+
+    def ours(g: bytes) -> Any:
+        return gid_t(list(g.ljust(size, b"\0")))
+
+    def theirs(g: bytes) -> Any:
+        return r_gid(np.frombuffer(g.ljust(size, b"\0"), dtype=np.uint8))
+
+    message = info_t(ours(participant), [node_t("/", node, [ours(g) for g in readers], [ours(g) for g in writers])])
+    expected = r_info(theirs(participant), [r_node("/", node, [theirs(g) for g in readers],
+                                                   [theirs(g) for g in writers])])
+    typename = "rmw_dds_common/msg/ParticipantEntitiesInfo"
+    assert message.serialize() == bytes(store_types.serialize_cdr(expected, typename))
+
+
 def test_quaternion_yaw_round_trip() -> None:
     for yaw in np.linspace(-math.pi + 1e-9, math.pi, 17):
         assert msgs.Quaternion.from_yaw(float(yaw)).yaw() == pytest.approx(yaw, abs=1e-12)
@@ -216,6 +247,8 @@ def test_the_example_parameter_file_is_every_default(tmp_path: Path, capsys: pyt
     ("boundtrack:\n  ros__parameters:\n    odom_timeout: 0\n", "odom_timeout"),
     ("boundtrack:\n  ros__parameters:\n    cmd_vel_topic: 'a b'\n", "cmd_vel_topic"),
     ("boundtrack:\n  ros__parameters:\n    corners: round\n", "corners: expected blend or stop"),
+    ("boundtrack:\n  ros__parameters:\n    node_name: 2fast\n", "node_name: expected a ROS 2 node name"),
+    ("boundtrack:\n  ros__parameters:\n    ros_distro: Jazzy 24\n", "ros_distro: expected auto or"),
     ("other_node:\n  ros__parameters: {}\n", "expected 'boundtrack:'"),
     ("boundtrack: [\n", "malformed YAML"),
 ])
@@ -563,3 +596,66 @@ def test_node_safety_refusals_timeout_and_sigint(loopback: dict[str, str], tmp_p
     assert (cmds[-1][1].twist.linear.x, cmds[-1][1].twist.angular.z) == (0.0, 0.0)
     assert rec.statuses()[-1]["state"] == "stopped"
     assert rec.check_wire_format() > 20
+
+
+def test_the_node_is_in_the_ros2_node_graph(loopback: dict[str, str], tmp_path: Path) -> None:
+    """As ``rmw_cyclonedds_cpp`` does, the node's participant says it is a ROS 2 context (user data
+    ``enclave=/;``) and publishes on ``ros_discovery_info`` (transient local: a late reader gets it) its node name
+    with the GUIDs of its readers and writers, as DDS discovery sees them, in the layout of the distribution
+    asked for (here Humble: 24-byte Gids). This is what ``ros2 node list`` reads."""
+    from cyclonedds.builtin import (
+        BuiltinDataReader,
+        BuiltinTopicDcpsParticipant,
+        BuiltinTopicDcpsPublication,
+        BuiltinTopicDcpsSubscription,
+    )
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    from boundtrack.integrations.ros2.dds import DISCOVERY_TOPIC, discovery_qos
+
+    domain = 104
+    params = tmp_path / "node.yaml"
+    params.write_text("boundtrack:\n  ros__parameters:\n    node_name: tracker\n    ros_distro: humble\n")
+    node = start(["ros2", "node", "--params", str(params), "--domain-id", str(domain)], loopback)
+    try:
+        with Bus(domain) as bus:
+            _, _, info_t = msgs.discovery_types("humble")
+            graph = DataReader(bus.participant, Topic(bus.participant, DISCOVERY_TOPIC, info_t, qos=discovery_qos()),
+                               qos=discovery_qos())
+            found: list[Any] = []
+            end = time.monotonic() + 30
+            while not found:
+                assert time.monotonic() < end, "no ros_discovery_info from the node in 30 s"
+                found = take(graph)
+                time.sleep(0.05)
+            info = found[-1]
+            assert len(info.gid.data) == 24 and bytes(info.gid.data[16:]) == bytes(8)
+            guid = bytes(info.gid.data[:16])
+            [entry] = info.node_entities_info_seq
+            assert (entry.node_namespace, entry.node_name) == ("/", "tracker")
+
+            def endpoints(topic: Any) -> dict[str, bytes]:
+                got: dict[str, bytes] = {}
+                reader = BuiltinDataReader(bus.participant, topic)
+                while time.monotonic() < end and len(got) < 3:
+                    got.update({s.topic_name: s.key.bytes for s in take(reader, 64)
+                                if s.participant_key.bytes == guid})
+                    time.sleep(0.05)
+                return got
+
+            writers, readers = endpoints(BuiltinTopicDcpsPublication), endpoints(BuiltinTopicDcpsSubscription)
+            assert set(writers) == {"rt/cmd_vel", "rt/boundtrack/reference", "rt/boundtrack/status",
+                                    DISCOVERY_TOPIC}
+            assert set(readers) == {"rt/odom", "rt/plan"}
+            assert sorted(bytes(g.data[:16]) for g in entry.writer_gid_seq) == sorted(
+                v for k, v in writers.items() if k != DISCOVERY_TOPIC)  # the graph's own writer is not listed
+            assert sorted(bytes(g.data[:16]) for g in entry.reader_gid_seq) == sorted(readers.values())
+            participants = [s for s in take(BuiltinDataReader(bus.participant, BuiltinTopicDcpsParticipant), 64)
+                            if s.key.bytes == guid]
+            assert participants and participants[0].qos[Policy.Userdata].data == b"enclave=/;"
+        code, err = stop(node)
+        assert code == 0, err
+    finally:
+        if node.poll() is None:
+            node.kill()

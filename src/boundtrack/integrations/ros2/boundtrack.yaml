@@ -16,6 +16,8 @@ boundtrack:
     cmd_vel_topic: /cmd_vel       # geometry_msgs/msg/Twist (or TwistStamped) out
     reference_topic: /boundtrack/reference  # geometry_msgs/msg/PoseStamped out: the point tracked
     status_topic: /boundtrack/status        # std_msgs/msg/String out: one JSON object per command
+    node_name: boundtrack         # the node's name in the ROS 2 node graph (ros2 node list)
+    ros_distro: auto              # the robot's ROS 2 distribution (humble, jazzy, ...); auto: $ROS_DISTRO, else jazzy
     limits:
       v_max: 0.5                  # |V| bound, m/s (Eqs. 23-25)
       w_max: 0.45                 # |W| bound, rad/s

@@ -30,12 +30,29 @@ from boundtrack.integrations.ros2 import msgs  # noqa: F401  (raises the one-lin
 
 #: ROS 2's default ``max_blocking_time`` of a reliable writer whose history is full, ms (rmw_cyclonedds_cpp).
 MAX_BLOCKING_MS = 100
+#: ROS 2's node-graph topic (``rmw_dds_common``): a DDS name outside ROS's topic names, so no ``rt/`` prefix.
+DISCOVERY_TOPIC = "ros_discovery_info"
+#: The participant's user data that marks it a ROS 2 context (its security enclave, ``/`` without security).
+ENCLAVE_USER_DATA = b"enclave=/;"
 
 
 def ros_qos(depth: int = 10) -> Qos:
     """ROS 2's default QoS profile: reliable, volatile, keep last ``depth``, XCDR1 data representation."""
     return Qos(Policy.Reliability.Reliable(duration(milliseconds=MAX_BLOCKING_MS)), Policy.Durability.Volatile,
                Policy.History.KeepLast(depth), Policy.DataRepresentation(use_cdrv0_representation=True))
+
+
+def discovery_qos() -> Qos:
+    """The QoS of ``ros_discovery_info`` in ``rmw_cyclonedds_cpp``: reliable, transient local, keep last 1 (a
+    reader that joins later gets the latest message)."""
+    return Qos(Policy.Reliability.Reliable(duration(milliseconds=MAX_BLOCKING_MS)), Policy.Durability.TransientLocal,
+               Policy.History.KeepLast(1), Policy.DataRepresentation(use_cdrv0_representation=True))
+
+
+def ros_distro(name: str) -> str:
+    """``name``, or with ``auto`` the ``ROS_DISTRO`` of the environment (set by a ROS 2 set-up script), else
+    ``jazzy``."""
+    return (os.environ.get("ROS_DISTRO") or "jazzy").strip().lower() if name == "auto" else name
 
 
 def dds_topic(ros_topic: str) -> str:
@@ -90,7 +107,7 @@ class Bus:
     def __init__(self, domain_id: int) -> None:
         self.domain_id = int(domain_id)
         try:
-            self.participant = DomainParticipant(self.domain_id)
+            self.participant = DomainParticipant(self.domain_id, qos=Qos(Policy.Userdata(ENCLAVE_USER_DATA)))
         except DDSException as exc:  # a bad CYCLONEDDS_URI, or no usable network interface
             uri = os.environ.get("CYCLONEDDS_URI")
             where = f"CYCLONEDDS_URI ({' '.join(uri.split())[:80]!r})" if uri else "Cyclone DDS's default configuration"
@@ -98,6 +115,7 @@ class Bus:
                              f"{' '.join(str(exc).split())}") from None
         self._topics: dict[str, Topic[Any]] = {}
         self._keep: list[object] = []
+        self._graph: list[Entity] = []  # the node-graph writer and its topic (:meth:`announce`)
 
     def _topic(self, ros_topic: str, msg_type: type) -> Topic[Any]:
         name = dds_topic(ros_topic)
@@ -126,15 +144,38 @@ class Bus:
         self._keep.append(listener)
         return r
 
+    def announce(self, node_name: str, distro: str, namespace: str = "/") -> None:
+        """Say on ``ros_discovery_info``, as ``rmw_cyclonedds_cpp`` does, that this participant holds the ROS 2
+        node ``namespace`` + ``node_name`` with the readers and writers made so far (``ros2 node list``,
+        ``ros2 node info``). ``distro`` picks the message's layout (:func:`msgs.discovery_types`). Call it once
+        every reader and writer exists."""
+        gid_type, node_type, info_type = msgs.discovery_types(distro)
+        size = len(gid_type().data)
+
+        def gid(entity: Entity) -> Any:
+            return gid_type(list(entity.guid.bytes.ljust(size, b"\0")))
+
+        entities = [e for e in self._keep if isinstance(e, (DataReader, DataWriter))]
+        info = info_type(gid(self.participant), [node_type(
+            namespace, node_name, [gid(e) for e in entities if isinstance(e, DataReader)],
+            [gid(e) for e in entities if isinstance(e, DataWriter)])])
+        if not self._graph:
+            topic = Topic(self.participant, DISCOVERY_TOPIC, info_type, qos=discovery_qos())
+            self._graph = [topic, DataWriter(self.participant, topic, qos=discovery_qos())]
+        writer = self._graph[1]
+        assert isinstance(writer, DataWriter)
+        writer.write(info)
+
     def close(self) -> None:
         """Delete the readers (so no listener runs after this returns), the writers, the topics and the
         participant. Idempotent."""
         # cyclonedds-python has no public delete: an entity's ``__del__`` is the library's own (idempotent)
         # dds_delete, which waits for a listener call in progress to return.
-        for entity in [*reversed(self._keep), *self._topics.values(), self.participant]:
+        for entity in [*reversed(self._keep), *reversed(self._graph), *self._topics.values(), self.participant]:
             if isinstance(entity, Entity):
                 entity.__del__()
         self._keep.clear()
+        self._graph.clear()
         self._topics.clear()
 
     def __enter__(self) -> Bus:

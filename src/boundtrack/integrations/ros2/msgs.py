@@ -11,10 +11,12 @@ mypy does not know its ``array``/``sequence`` annotations, hence the ignores.)
 
 import math
 from dataclasses import dataclass, field
+from functools import cache
+from typing import Any
 
 try:
     from cyclonedds.idl import IdlStruct
-    from cyclonedds.idl.types import array, float64, int32, sequence, uint32
+    from cyclonedds.idl.types import array, bounded_str, float64, int32, sequence, uint8, uint32
 except ImportError as exc:  # the optional extra: one line from the CLI, exit 3
     raise ImportError("the ROS 2 node needs the optional dependency cyclonedds: "
                       "pip install 'boundtrack[ros2]'") from exc
@@ -175,6 +177,36 @@ def twist(v: float, w: float) -> Twist:
 def planar_pose(x: float, y: float, yaw: float) -> Pose:
     """The pose ``(x m, y m, z = 0)`` with heading ``yaw`` rad."""
     return Pose(Point(float(x), float(y), 0.0), Quaternion.from_yaw(float(yaw)))
+
+
+#: Distributions whose ``rmw_dds_common/msg/Gid`` is 24 bytes (a DDS GUID and 8 zero bytes); 16 from Iron on.
+GID24_DISTROS = frozenset({"foxy", "galactic", "humble"})
+
+
+@cache
+def discovery_types(distro: str) -> tuple[type[Any], type[Any], type[Any]]:
+    """``(Gid, NodeEntitiesInfo, ParticipantEntitiesInfo)`` of ``rmw_dds_common/msg`` on ROS 2 ``distro``: the
+    node-graph message ROS 2 nodes publish on ``ros_discovery_info`` (``ros2 node list`` reads it).
+    ``Gid.data`` is an entity's DDS GUID (16 bytes), zero-padded to 24 bytes on Humble and before."""
+    size = 24 if distro in GID24_DISTROS else 16
+
+    @dataclass
+    class Gid(IdlStruct, typename=_dds("rmw_dds_common/msg/Gid")):
+        data: array[uint8, size] = field(default_factory=lambda: [0] * size)  # type: ignore[type-arg, valid-type, assignment]
+
+    @dataclass
+    class NodeEntitiesInfo(IdlStruct, typename=_dds("rmw_dds_common/msg/NodeEntitiesInfo")):
+        node_namespace: bounded_str[256] = "/"  # type: ignore[type-arg, valid-type, assignment]
+        node_name: bounded_str[256] = ""  # type: ignore[type-arg, valid-type, assignment]
+        reader_gid_seq: sequence[Gid] = field(default_factory=list)  # type: ignore[type-arg, assignment]
+        writer_gid_seq: sequence[Gid] = field(default_factory=list)  # type: ignore[type-arg, assignment]
+
+    @dataclass
+    class ParticipantEntitiesInfo(IdlStruct, typename=_dds("rmw_dds_common/msg/ParticipantEntitiesInfo")):
+        gid: Gid = field(default_factory=Gid)
+        node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)  # type: ignore[type-arg, assignment]
+
+    return Gid, NodeEntitiesInfo, ParticipantEntitiesInfo
 
 
 #: Every message type a node or the simulated robot publishes or reads.

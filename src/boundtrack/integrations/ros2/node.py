@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -34,7 +35,7 @@ from boundtrack.control.base import Controller
 from boundtrack.core.params import PathLimits, check_positive
 from boundtrack.core.path import CORNER_TOLERANCE
 from boundtrack.integrations.ros2 import msgs
-from boundtrack.integrations.ros2.dds import Bus, dds_topic, take
+from boundtrack.integrations.ros2.dds import Bus, dds_topic, ros_distro, take
 from boundtrack.integrations.ros2.plan import Plan, PlanRefused, reference_from_plan
 
 #: Relative tolerance on the odometry's period within which the timer locks onto it.
@@ -43,6 +44,8 @@ LOCK_TOLERANCE = 0.25
 _PERIOD_WEIGHT = 0.2
 #: Seconds to wait for the readers of the last zero command to acknowledge it.
 FINAL_ACK_TIMEOUT = 1.0
+_NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # rcl's node-name rule
+_DISTRO = re.compile(r"[a-z]+")
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,9 @@ class NodeOptions:
     ``corners``, ``corner_tolerance`` (m): how a plan without stamps is timed, as a ``path`` reference
     (:func:`boundtrack.core.path.from_path`: corners blended within the tolerance, or stop and turn in place).
     ``*_topic``: the ROS 2 topic names.
+    ``node_name``: the ROS 2 node's name in the node graph (``ros2 node list`` shows ``/boundtrack``).
+    ``ros_distro``: the ROS 2 distribution of the robot (``humble``, ``jazzy``, ...), for the node-graph
+    message's layout; ``auto``: ``$ROS_DISTRO``, else ``jazzy``.
     """
 
     odom_timeout: float = 0.5
@@ -69,6 +75,8 @@ class NodeOptions:
     cmd_vel_topic: str = "/cmd_vel"
     reference_topic: str = "/boundtrack/reference"
     status_topic: str = "/boundtrack/status"
+    node_name: str = "boundtrack"
+    ros_distro: str = "auto"
 
     def __post_init__(self) -> None:
         if isinstance(self.odom_timeout, bool) or not isinstance(self.odom_timeout, (int, float)):
@@ -79,6 +87,12 @@ class NodeOptions:
         if isinstance(self.corner_tolerance, bool) or not isinstance(self.corner_tolerance, (int, float)):
             raise ValueError(f"corner_tolerance: expected metres > 0, got {self.corner_tolerance!r}")
         check_positive("corner_tolerance", float(self.corner_tolerance))
+        if not isinstance(self.node_name, str) or not _NODE_NAME.fullmatch(self.node_name):
+            raise ValueError(f"node_name: expected a ROS 2 node name (letters, digits, _; not starting with a "
+                             f"digit), got {self.node_name!r}")
+        if not isinstance(self.ros_distro, str) or not _DISTRO.fullmatch(self.ros_distro):
+            raise ValueError(f"ros_distro: expected auto or a distribution's name (humble, jazzy, ...), "
+                             f"got {self.ros_distro!r}")
         if not isinstance(self.cmd_vel_stamped, bool):
             raise ValueError(f"cmd_vel_stamped: expected true or false, got {self.cmd_vel_stamped!r}")
         for f in fields(self):
@@ -161,6 +175,7 @@ class TrackingNode:
         self.status_writer = self.bus.writer(o.status_topic, msgs.String)
         self.odom_reader = self.bus.reader(o.odom_topic, msgs.Odometry, self._on_odom)
         self.plan_reader = self.bus.reader(o.plan_topic, msgs.Path, self._on_plan)
+        self.bus.announce(o.node_name, ros_distro(o.ros_distro))
 
     # -- readers (Cyclone's threads) -------------------------------------------------------------------
     def _on_odom(self, reader: Any) -> None:
