@@ -57,3 +57,16 @@ def test_the_compile_is_said_once_and_only_on_a_cache_miss(monkeypatch, hit: boo
         assert text == ""
     else:  # one line: what happens, then the seconds it took
         assert text.startswith(said) and text.count("\n") == 1 and text.rstrip().endswith(" s")
+
+
+@pytest.mark.parametrize("batched", [False, True])
+def test_the_batched_engine_is_built_and_said_only_when_the_run_uses_it(monkeypatch, batched: bool) -> None:
+    from boundtrack.sim import batch
+
+    built: list[str] = []
+    monkeypatch.setattr(firstrun, "cached", lambda fn: fn is not batch.entry_point())  # only the engine is new
+    monkeypatch.setattr(batch, "available", lambda: built.append("batch") or True)
+    out = io.StringIO()
+    firstrun.prepare_solver(out, batched=batched)
+    assert built == (["batch"] if batched else [])
+    assert out.getvalue().startswith(firstrun.COMPILING) is batched

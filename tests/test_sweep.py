@@ -228,6 +228,24 @@ def test_run_sweep_from_python_matches_execute(tmp_path):
             {k: s[k] for k in METRICS if k not in WALL_CLOCK}
 
 
+def test_prepare_sees_the_plan_before_any_task_and_knows_if_it_is_batched(tmp_path):
+    """``run_sweep(prepare=...)`` gets the validated plan before the first task runs (the CLI compiles the
+    kernels there, once); ``plan.batched`` is whether a run goes through the batched engine."""
+    seen: list[tuple[bool, list[str]]] = []
+    for batched in (True, False):
+        out = tmp_path / str(batched)
+
+        def prepare(plan, out=out) -> None:
+            seen.append((plan.batched, sorted(p.name for p in out.rglob("*.json"))))
+
+        settings = SweepSettings(scenarios=("paper-4.1-line-circle",), vary=(Vary.parse("controller.kw_min=0.5"),),
+                                 figures=False, batched=batched)
+        with Executor(workers=0) as ex:
+            run_sweep(out, settings, executor=ex, prepare=prepare)
+        assert list((out / "tasks").glob("*.json"))  # the tasks ran after it
+    assert seen == [(True, []), (False, [])]
+
+
 def test_parquet_keeps_types_and_writes_mixed_columns_as_text():
     pa = pytest.importorskip("pyarrow")
     import io

@@ -39,20 +39,25 @@ def cached(py_func: Callable[..., Any]) -> bool | None:
         return None
 
 
-def prepare_solver(stream: TextIO | None = None) -> None:
-    """Build the exact solver's kernel and the metrics now (compile them, or load them from numba's cache),
-    telling ``stream`` (default stderr) once, with the time it took, when they have to be compiled."""
-    from boundtrack.sim import metrics
+def prepare_solver(stream: TextIO | None = None, *, batched: bool = False) -> None:
+    """Build the exact solver's kernel and the metrics now (compile them, or load them from numba's cache), and
+    with ``batched`` the batched engine too, telling ``stream`` (default stderr) once, with the time it took,
+    when they have to be compiled."""
+    from boundtrack.sim import batch, metrics
     from boundtrack.solvers import exact
 
     out = sys.stderr if stream is None else stream
-    hits = [cached(exact.entry_point()), cached(metrics.entry_point())]  # the solver and the run's metrics
+    kernels: list[tuple[Callable[..., Any], Callable[[], Any]]] = [
+        (exact.entry_point(), exact.warmup), (metrics.entry_point(), metrics.warmup)]
+    if batched:  # the batched engine compiles the solver and the metrics into itself
+        kernels.append((batch.entry_point(), batch.available))
+    hits = [cached(fn) for fn, _ in kernels]
     hit = False if False in hits else (None if None in hits else True)
     if hit is False:
         print(COMPILING, end="", file=out, flush=True)
     start = time.perf_counter()
-    exact.warmup()
-    metrics.warmup()
+    for _, build in kernels:
+        build()
     took = time.perf_counter() - start
     if hit is False:
         print(f" {took:.0f} s", file=out, flush=True)

@@ -77,6 +77,13 @@ def _warn(text: str) -> None:
     print(f"boundtrack: warning: {text}", file=sys.stderr)
 
 
+def _prepare(plan: Any) -> None:
+    """Build (or load) the kernels the sweep uses before its workers start; a first run says it compiles."""
+    from boundtrack.cli.firstrun import prepare_solver
+
+    prepare_solver(batched=plan.batched)
+
+
 def handle(args: argparse.Namespace) -> int:
     """Run the sweep; print where the outputs are, the throughput and the best settings. Exit code 0."""
     from boundtrack.cli.paths import check_out_dir
@@ -84,7 +91,8 @@ def handle(args: argparse.Namespace) -> int:
 
     settings = settings_from_args(args)
     check_out_dir("--out", args.out)
-    out = run_with_executor(args, lambda **ex: run_sweep(args.out, settings, warn=_warn, **ex))  # validates first
+    out = run_with_executor(args, lambda **ex: run_sweep(args.out, settings, warn=_warn, prepare=_prepare,
+                                                         **ex))  # validates first
     plan = out.plan
     print(f"{out.out_dir}: {len(out.rows)} runs ({len(plan.scenarios)} scenarios x {plan.points} settings x "
           f"{settings.seeds or 1} seed(s)) -> {', '.join(out.files)}")

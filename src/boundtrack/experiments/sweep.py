@@ -120,6 +120,11 @@ def _get(spec: RunSpec, path: tuple[str, ...]) -> Any:
     return list(node) if isinstance(node, tuple) else node
 
 
+def _batched(spec: RunSpec, reference: Reference) -> bool:
+    """Whether the batched engine can run ``spec`` on ``reference`` (it has no turn in place)."""
+    return batchable(spec) and not turns_in_place(reference).size
+
+
 @dataclass(frozen=True)
 class Vary:
     """One varied field: its dotted ``path`` and its grid ``values``; ``box``: the ``(a, b)`` interval when
@@ -241,6 +246,11 @@ class SweepPlan:
     skipped: list[tuple[str, str]]
     definition: dict[str, Any]
     warnings: list[str] = field(default_factory=list)
+
+    @property
+    def batched(self) -> bool:
+        """True if some run goes through the batched engine (:func:`run_chunk`'s rule)."""
+        return self.settings.batched and any(_batched(r.spec, self.references[r.reference]) for r in self.runs)
 
     def tasks(self) -> list[Task]:
         """Chunks of consecutive runs, one :class:`Task` of :func:`run_chunk` each."""
@@ -428,8 +438,7 @@ def run_chunk(specs: Sequence[RunSpec], references: Sequence[Reference],
     out: list[dict[str, Any] | None] = [None] * len(specs)
     pairs = list(zip(specs, references, strict=True))
     # A reference that turns in place is tracked by the controller's turn, which the engine does not have.
-    together = [i for i, (spec, ref) in enumerate(pairs) if batchable(spec) and not turns_in_place(ref).size
-                ] if batched else []
+    together = [i for i, (spec, ref) in enumerate(pairs) if _batched(spec, ref)] if batched else []
     if together and batch_available():
         for i, summary in zip(together, execute_batch([specs[i] for i in together],
                                                       [references[i] for i in together], threads=1), strict=True):
@@ -595,11 +604,14 @@ def _figures(folder: Path, plan: SweepPlan, rows: Sequence[Mapping[str, Any]], m
 
 def run_sweep(out_dir: str | Path, settings: SweepSettings, *, executor: Executor | None = None,
               progress: ProgressCallback | None = None, restart: bool = False,
-              warn: Callable[[str], None] | None = None) -> SweepOutcome:
+              warn: Callable[[str], None] | None = None,
+              prepare: Callable[[SweepPlan], None] | None = None) -> SweepOutcome:
     """Plan (validate everything), run the missing tasks, write the outputs into ``out_dir``.
 
     ``warn``: called with each of the plan's warnings (:attr:`SweepPlan.warnings`, e.g. ``--seeds`` on
     scenarios that draw nothing from the seed) before any task runs; they are also in the outcome's notes.
+    ``prepare``: called with the plan after that, before any task runs (the CLI builds the kernels the plan
+    uses there, so a first run's compile happens once, is said, and is not repeated in every worker).
 
     Finished tasks are kept in ``out_dir/tasks`` as they arrive; a rerun with the same settings computes only
     the missing ones, with other settings it is refused (``restart`` discards them). ``executor``: where the
@@ -609,6 +621,8 @@ def run_sweep(out_dir: str | Path, settings: SweepSettings, *, executor: Executo
     if warn is not None:
         for w in plan.warnings:
             warn(w)
+    if prepare is not None:
+        prepare(plan)
     out = Path(out_dir)
     store = TaskStore(out / "tasks", plan.definition, restart=restart)
     ex = executor if executor is not None else Executor()

@@ -224,6 +224,11 @@ def _kernel() -> Callable[..., int] | None:
     return kernel
 
 
+def entry_point() -> Callable[..., int]:
+    """The Python function the batched engine compiles (its numba cache is keyed by it)."""
+    return _batch
+
+
 def available() -> bool:
     """True if the batched engine is compiled (numba works here); builds or loads it on the first call."""
     return _kernel() is not None
