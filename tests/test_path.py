@@ -290,6 +290,9 @@ polyline_st = st.lists(st.tuples(st.floats(0.3, 3.0), st.floats(math.radians(30)
        tol=st.sampled_from([0.05, 0.02, 0.1]))
 # Found by exploration: the spline through these 3 points kept within 0.1 m but left at 0.34 rad, not along x.
 @example(legs=[(0.375, 0.5625, False)], lim=PathLimits(0.5, 0.45), t0=0.05, corners="blend", tol=0.1)
+# ... and these 4 (two 32-43 degree turns 0.375 m apart): the spline left at 0.42 rad.
+@example(legs=[(0.375, 0.5625, False), (0.5, 0.75, False)], lim=PathLimits(0.5, 0.45), t0=0.05, corners="blend",
+         tol=0.1)
 def test_random_polylines_stay_within_the_tolerance(legs, lim, t0, corners, tol):
     # A polyline from (0, 0) along x, then legs of 0.3-3 m each after a turn of 30-150 deg either way.
     heading, pts = 0.0, [np.zeros(2), np.array([1.0, 0.0])]

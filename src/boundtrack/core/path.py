@@ -67,7 +67,7 @@ import numpy as np
 from scipy.interpolate import BSpline, CubicHermiteSpline, make_splprep
 
 from boundtrack.core.params import PathLimits, check_finite, check_positive
-from boundtrack.core.reference import Reference, _make
+from boundtrack.core.reference import Reference, from_poses
 
 #: Points closer than this (m) to the previous one are dropped as duplicates.
 DUPLICATE_EPS = 1e-9
@@ -81,6 +81,9 @@ _MAX_RETIMES = 20
 #: Under "blend", the spline through the points is tried only when there are sides between two corners and each
 #: is at most this many corner tolerances long (dense points of a smooth curve, not a few waypoints).
 _DENSE_SIDES = 4.0
+#: ... and every turn between sides is at most this (rad): a smooth curve, not waypoints with corners (a spline
+#: through 30-degree corners 0.375 m apart left the first point 0.42 rad off the first side, within 0.1 m).
+_DENSE_TURN = math.radians(20.0)
 #: The smoothing condition uses NOISE_MARGIN times the estimated noise variance. FITPACK makes the residual equal
 #: to s: an s below the points' true noise lets the spline follow the noise (tight curls at the ends of a noisy
 #: path), an s above it pulls the curve off by about sqrt(s / (M sigma^2) - 1) sigma. The estimate spreads by
@@ -595,7 +598,7 @@ def _sample(path: SmoothPath | BlendedPolyline, t0: float, limits: PathLimits, *
         sk = profile.arc_length_at(np.arange(k + 1) * t0 / lam)
         sk[-1] = path.length
         rxy, theta, _, _ = path.geometry(sk)
-        ref = _make(rxy, theta, t0)
+        ref = from_poses(rxy, theta, t0)
         bad = ref.first_violation(limits)
         if bad is None:
             return rxy, theta
@@ -721,7 +724,8 @@ def from_path(
         kind = "blended"
         rxy, theta = timed(list(sections))
         inner = np.hypot(*np.diff(pts[keep], axis=0).T)[1:-1]  # the sides between two corners
-        if (corners == "blend" and not stops and inner.size and float(np.max(inner)) <= _DENSE_SIDES * tol):
+        if (corners == "blend" and not stops and inner.size and float(np.max(inner)) <= _DENSE_SIDES * tol
+                and float(np.max(np.abs(turn))) <= _DENSE_TURN):
             # Dense points of a smooth curve (sides between corners within a few tolerances: the spline through a
             # few waypoints may keep within the tolerance yet leave the first point at another heading than the
             # first side's): the spline through them may be within the tolerance, and faster
@@ -735,7 +739,7 @@ def from_path(
                         rxy, theta, kind = sxy, sth, "interpolated"
             except ValueError:  # the spline has a cusp: keep the blends
                 pass
-    base = _make(rxy, theta, t0, tstart, end=end)
+    base = from_poses(rxy, theta, t0, tstart, end=end)
     dev = float(np.max(distance_to_polyline(rxy, pts)))
     out = TimedPath(sample_time=base.sample_time, t=base.t, xy=base.xy, theta=base.theta, v=base.v, w=base.w,
                     end=end, deviation=dev, corner_tolerance=tol, corners=corners, stops=stops, geometry=kind)
