@@ -39,7 +39,7 @@ from scipy.spatial import cKDTree
 
 from boundtrack.core.angles import wrap
 from boundtrack.core.params import Limits, check_positive
-from boundtrack.core.reference import Reference, _make
+from boundtrack.core.reference import Reference, from_poses
 
 #: Below this |kappa| (1/m) an arc is a straight line.
 KAPPA_EPS = 1e-9
@@ -102,7 +102,7 @@ class Plan:
 
     def reference(self, sample_time: float) -> Reference:
         """The plan as a :class:`~boundtrack.core.reference.Reference` (Eqs. 13-14 computed from it)."""
-        return _make(self.xy, self.theta, sample_time)
+        return from_poses(self.xy, self.theta, sample_time)
 
 
 def arc_geometry(gx: np.ndarray, gy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

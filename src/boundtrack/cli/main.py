@@ -61,7 +61,7 @@ class OneLineParser(_Parser):
         self.exit(2, f"boundtrack: error: {message} (see {self.prog} --help)\n")
 
 
-def _floats(text: str, n: int, name: str) -> tuple[float, ...]:
+def parse_floats(text: str, n: int, name: str) -> tuple[float, ...]:
     parts = text.split(",")
     if len(parts) != n:
         raise ValueError(f"{name}: expected {n} comma-separated numbers, got {text!r}")
@@ -181,7 +181,7 @@ def _spec_from_args(args: argparse.Namespace):
         if value is None or value is False:
             continue
         if conv == "pose":
-            value = list(_floats(value, 3, opt))
+            value = list(parse_floats(value, 3, opt))
         elif conv == "kind":
             value = {"kind": value}
         elif conv == "flag":
@@ -196,11 +196,11 @@ def _spec_from_args(args: argparse.Namespace):
         changes[path_] = value
         options[path_] = opt
     if args.accel_max is not None:
-        am, alm = _floats(args.accel_max, 2, "--accel-max")
+        am, alm = parse_floats(args.accel_max, 2, "--accel-max")
         changes[("limits", "a_max")], changes[("limits", "alpha_max")] = am, alm
         options[("limits", "a_max")] = options[("limits", "alpha_max")] = "--accel-max"
     if args.actuator_limits is not None:
-        av, aw = _floats(args.actuator_limits, 2, "--actuator-limits")
+        av, aw = parse_floats(args.actuator_limits, 2, "--actuator-limits")
         changes[("plant", "actuator_v_max")], changes[("plant", "actuator_w_max")] = av, aw
         options[("plant", "actuator_v_max")] = options[("plant", "actuator_w_max")] = "--actuator-limits"
     for item in args.set or ():

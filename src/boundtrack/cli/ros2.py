@@ -134,7 +134,7 @@ def _cmd_node(args: argparse.Namespace) -> int:
 def _cmd_sim(args: argparse.Namespace) -> int:
     import math
 
-    from boundtrack.cli.main import _floats
+    from boundtrack.cli.main import parse_floats
     from boundtrack.sim.plants import make_plant
 
     for opt, value, low in (("--cmd-timeout", args.cmd_timeout, 0.0), ("--plan-delay", args.plan_delay, None)):
@@ -153,7 +153,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     else:
         plant = make_plant(args.plant or "arc", spec.sample_time)
     if args.start is not None:
-        start = _floats(args.start, 3, "--start")
+        start = parse_floats(args.start, 3, "--start")
     domain = _domain(args)
     from boundtrack.integrations.ros2.sim import SimRobot
 

@@ -209,7 +209,7 @@ class ConstrainedController:
     def _solve(self, pose: tuple[float, float, float],
                window: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
                th_prev: float | None, backward: bool = False, heading_drift: float = 0.0) -> GainSolution:
-        problem = self._problem._at(pose, window, th_prev, backward, self._v_prev, self._w_prev, heading_drift)
+        problem = self._problem.at_sample(pose, window, th_prev, backward, self._v_prev, self._w_prev, heading_drift)
         if self.method == "exact":
             return exact.solve(problem, keep_curvature=self.keep_curvature)
         return solve_gains(problem, self.method, keep_curvature=self.keep_curvature)

@@ -264,7 +264,7 @@ class GainProblem:
         """True if any robot limit (acceleration, wheel speed) is on."""
         return self.a_max is not None or self.alpha_max is not None or self.wheel_speed_max is not None
 
-    def _at(self, pose: tuple[float, float, float],
+    def at_sample(self, pose: tuple[float, float, float],
             ref: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
             th_ez_prev: float | None, backward: bool = False, v_prev: float = 0.0,
             w_prev: float = 0.0, heading_drift: float = 0.0) -> GainProblem:

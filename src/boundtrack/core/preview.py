@@ -25,7 +25,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from boundtrack.core.params import FEASIBILITY_RTOL, check_positive
-from boundtrack.core.reference import Reference, _heading_of_motion, _make
+from boundtrack.core.reference import Reference, from_poses, heading_of_motion
 
 #: The largest ``margin``: beyond about 2 the previewed corner is barely wider than the reference's.
 MARGIN_MAX = 2.0
@@ -97,7 +97,7 @@ def corner_preview(reference: Reference, w_max: float, *, margin: float = 0.9, t
             continue
         sel = sigma == s
         xy[sel] = gaussian_filter1d(reference.xy, s, axis=0, mode="nearest")[sel]
-    th = _heading_of_motion(xy)
+    th = heading_of_motion(xy)
     # Keep the original heading where the path did not move (a stop), and its winding.
     th = th + 2 * np.pi * np.round((np.unwrap(reference.theta) - th) / (2 * np.pi))
-    return _make(xy, th, t0, t0=float(reference.t[0]))
+    return from_poses(xy, th, t0, t0=float(reference.t[0]))

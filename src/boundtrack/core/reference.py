@@ -279,7 +279,7 @@ class Reference:
 
     def shifted(self, n: int) -> Reference:
         """The reference from sample n on, keeping its absolute time (used when a plan is replanned)."""
-        return _make(self.xy[n:], self.theta[n:], self.sample_time, float(self.t[n]), end=self.end)
+        return from_poses(self.xy[n:], self.theta[n:], self.sample_time, float(self.t[n]), end=self.end)
 
 
 def _first_over(values: np.ndarray, bound: float) -> int | None:
@@ -288,8 +288,11 @@ def _first_over(values: np.ndarray, bound: float) -> int | None:
     return None if bad.size == 0 else int(bad[0])
 
 
-def _make(xy: np.ndarray, theta: np.ndarray, sample_time: float, t0: float = 0.0, *, end: str = "hold") -> Reference:
-    """Assemble a Reference starting at absolute time ``t0`` (s), computing Eqs. 13-14 from positions and headings."""
+def from_poses(xy: np.ndarray, theta: np.ndarray, sample_time: float, t0: float = 0.0, *,
+               end: str = "hold") -> Reference:
+    """The reference through the sampled poses ``xy`` (m, shape (N, 2)) and ``theta`` (rad, shape (N,)), one
+    every ``sample_time`` s from the absolute time ``t0`` (s); its V and W from Eqs. 13-14 (the step projected
+    on the heading, the wrapped heading change, over T0). No resampling and no check of the limits."""
     xy = np.ascontiguousarray(xy, dtype=float)
     theta = np.ascontiguousarray(theta, dtype=float)
     n = xy.shape[0]
@@ -322,7 +325,7 @@ def from_velocities(
     xy[0] = start
     xy[1:, 0] = start[0] + t0 * np.cumsum(v * np.cos(theta[:-1]))
     xy[1:, 1] = start[1] + t0 * np.cumsum(v * np.sin(theta[:-1]))
-    return _make(xy, theta, t0)
+    return from_poses(xy, theta, t0)
 
 
 def from_segments(
@@ -367,7 +370,7 @@ def square(
     base = corners[k % 4]
     xy = np.column_stack((start[0] + base[:, 0] + frac * np.cos(heading),
                           start[1] + base[:, 1] + frac * np.sin(heading)))
-    return _make(xy, heading, t0)
+    return from_poses(xy, heading, t0)
 
 
 def figure_eight(
@@ -382,7 +385,7 @@ def figure_eight(
     u = omega * t0 * np.arange(n)
     xy = np.column_stack((center[0] + a * np.sin(u), center[1] + 0.5 * a * np.sin(2 * u)))
     theta = np.arctan2(a * np.cos(2 * u), a * np.cos(u))
-    return _make(xy, theta, t0)
+    return from_poses(xy, theta, t0)
 
 
 def random_smooth(
@@ -450,11 +453,11 @@ def from_samples(
             raise ValueError("theta: must be finite, one value per row")
         th = np.interp(tq, t, np.unwrap(theta))
     else:
-        th = _heading_of_motion(rxy)
-    return _make(rxy, th, t0, float(t[0]))
+        th = heading_of_motion(rxy)
+    return from_poses(rxy, th, t0, float(t[0]))
 
 
-def _heading_of_motion(xy: np.ndarray) -> np.ndarray:
+def heading_of_motion(xy: np.ndarray) -> np.ndarray:
     """Direction of the step from each point to the next (rad), held where the path stops (< 1e-12 m)."""
     step = np.diff(xy, axis=0)
     moving = np.hypot(step[:, 0], step[:, 1]) > 1e-12
