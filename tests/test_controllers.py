@@ -13,6 +13,7 @@ from boundtrack.control import Command, ConstrainedController, Controller, Fixed
 from boundtrack.core.law import GainProblem
 from boundtrack.core.params import GainBounds, Limits
 from boundtrack.core.reference import from_segments, square
+from boundtrack.experiments.compare import LINEUP, make_controller
 from boundtrack.sim import ArcPlant, EulerPlant, simulate
 from boundtrack.solvers import solve_gains
 from conftest import examples
@@ -166,7 +167,7 @@ def test_simulate_calls_only_the_protocol_and_logs_the_references_own_points():
     Reference.point's (today: the last step extrapolated), not a copy of that policy in the loop."""
 
     class ProtocolOnly:
-        name, sample_time = "protocol-only", 0.1
+        name, sample_time, limits = "protocol-only", 0.1, Limits(0.5, 0.45)
 
         def __init__(self) -> None:
             self.inner = ConstrainedController(Limits(0.5, 0.45), 0.1)
@@ -175,7 +176,10 @@ def test_simulate_calls_only_the_protocol_and_logs_the_references_own_points():
         def reset(self) -> None:
             self.inner.reset()
 
-        def step(self, pose, reference, n=0):
+        def warmup(self) -> None:
+            pass
+
+        def step(self, pose, reference, n):
             self.calls += 1
             return self.inner.step(pose, reference, n)
 
@@ -213,3 +217,47 @@ def test_constrained_controller_takes_every_option_of_the_constrained_kind_by_it
             ctl.observer.gain) == ("previous", True, 0.6, "projected", "reverse", 0.2)
     a = ctl.arrival
     assert (a.goal_tolerance, a.restart_tolerance, a.goal_heading, a.heading_tolerance) == (0.03, 0.2, True, 0.1)
+
+
+def test_simulate_names_what_a_controller_lacks_of_the_protocol():
+    class Partial:
+        name, sample_time = "partial", 0.1
+
+        def reset(self) -> None:
+            pass
+
+        def step(self, pose, reference, n):
+            raise AssertionError("never called")
+
+    with pytest.raises(TypeError, match=r"^controller: Partial is not a boundtrack Controller \(it has no limits, "
+                                        r"warmup; see boundtrack.Controller\)$"):
+        simulate(Partial(), ArcPlant(0.1), REFS["square"], (0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("name", sorted(LINEUP))
+def test_every_controller_requires_n_and_refuses_a_new_run_without_reset(name):
+    """``step`` has no default sample index; a sample before the previous one on the same reference (a second
+    run without ``reset()``) is refused in one line; repeats and skips (a real-time loop's) are accepted, and
+    after ``reset()`` or on another reference any sample may come."""
+    if name in ("nmpc",):
+        pytest.importorskip("casadi")
+    ref = REFS["line-circle"]
+    ctl = make_controller(name, Limits(0.5, 0.45), 0.1)
+    assert isinstance(ctl, Controller)
+    ctl.warmup()
+    with pytest.raises(TypeError, match="missing 1 required positional argument: 'n'"):
+        ctl.step((0.0, 0.0, 0.0), ref)  # type: ignore[call-arg]
+    pose = (0.0, 0.0, 0.0)
+    for n in (0, 1, 1, 5, 6):  # a repeat and a skip
+        ctl.step(pose, ref, n)
+    stateless = name.startswith(("kanayama", "pure-pursuit"))
+    if stateless:
+        ctl.step(pose, ref, 2)  # nothing carried from sample to sample: any order
+    else:
+        with pytest.raises(ValueError, match=r"^n: sample 2 after sample 6 of the same reference: call reset\(\) "
+                                             r"before a new run$"):
+            ctl.step(pose, ref, 2)
+    ctl.step(pose, REFS["square"], 0)  # another reference
+    ctl.reset()
+    ctl.step(pose, REFS["square"], 0)
+    ctl.step(pose, ref, 0)

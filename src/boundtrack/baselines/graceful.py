@@ -14,7 +14,7 @@ from boundtrack.baselines._common import (
     robot_frame_error,
     timed_speed,
 )
-from boundtrack.control.base import Command, Pose, Status
+from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.params import Limits, check_finite, check_positive
 from boundtrack.core.reference import Reference
 
@@ -134,16 +134,22 @@ class GracefulController:
                  name: str = "graceful") -> None:
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
+        self._order = SampleOrder()
         self.params = params
         self.name = name
         self._rotating = params.initial_rotation
 
     def reset(self) -> None:
         """A new run starts with the initial rotation again."""
+        self._order.reset()
         self._rotating = self.params.initial_rotation
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        self._order.check(reference, n)
         check_reference(reference, self.sample_time)
         x, y, th = check_pose(pose)
         n = int(n)

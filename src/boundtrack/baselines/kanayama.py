@@ -80,7 +80,10 @@ class KanayamaController:
         g = self.gains
         return vr * math.cos(eth) + g.kx * ex, wr + vr * (g.ky * ey + g.kth * math.sin(eth))
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` with the robot at ``pose`` (x m, y m, theta rad)."""
         check_reference(reference, self.sample_time)
         v, w = self.law(pose, reference, int(n))

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack.baselines._common import NAN, check_pose, check_reference, robot_frame_error
-from boundtrack.control.base import Command, Pose, Status
+from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels
 from boundtrack.core.params import Limits, PathLimits, check_positive
 from boundtrack.core.reference import Reference
@@ -119,6 +119,7 @@ class MPCController:
         self._osqp = _import_osqp()
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
+        self._order = SampleOrder()
         self.params = params
         self.name = name
         self.failures = 0
@@ -230,14 +231,19 @@ class MPCController:
 
     def reset(self) -> None:
         """Forget the warm start, the failure count and the previous command (back at rest) before a new run."""
+        self._order.reset()
         self._solver = None
         self._z_prev = None
         self.failures = 0
         self._prev = AT_REST
 
     # --- one sample ---------------------------------------------------------------------------------------
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        self._order.check(reference, n)
         check_reference(reference, self.sample_time)
         x, y, th = check_pose(pose)
         n = int(n)

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack.baselines._common import NAN, PathLength, check_pose, check_reference
-from boundtrack.control.base import Command, Pose, Status
+from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST
 from boundtrack.core.params import Limits, PathLimits, check_positive
 from boundtrack.core.reference import Reference
@@ -223,6 +223,7 @@ class MPPIController:
                  name: str = "mppi", robot: PathLimits | None = None) -> None:
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
+        self._order = SampleOrder()
         self.params = params
         self.name = name
         p = params
@@ -237,6 +238,7 @@ class MPPIController:
 
     def reset(self) -> None:
         """Back at rest, zero sequence, the noise generator reseeded (and the noises redrawn)."""
+        self._order.reset()
         p = self.params
         self._rng = np.random.default_rng(p.seed)
         self._u = np.zeros((p.time_steps, 2))
@@ -320,8 +322,12 @@ class MPPIController:
         for a in range(2):
             self._u[:, a] = np.interp(t + self.sample_time, t, self._u[:, a])
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        self._order.check(reference, n)
         check_reference(reference, self.sample_time)
         x0, y0, th0 = check_pose(pose)
         n = int(n)

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack.baselines._common import check_pose, check_reference
-from boundtrack.control.base import Command, Pose, Status
+from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels
 from boundtrack.core.params import Limits, PathLimits, check_positive
 from boundtrack.core.reference import Reference
@@ -151,6 +151,7 @@ class NMPCController:
                  name: str = "nmpc", robot: PathLimits | None = None) -> None:
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
+        self._order = SampleOrder()
         self.params = params
         self.name = name
         self._steps = RobotLimits.of(robot if robot is not None else PathLimits(limits.v_max, limits.w_max),
@@ -183,6 +184,7 @@ class NMPCController:
 
     def reset(self) -> None:
         """Forget the warm start and the failure count; back at rest."""
+        self._order.reset()
         self._prev = AT_REST
         self._z: np.ndarray | None = None
         self._lam_x: np.ndarray | None = None
@@ -227,8 +229,12 @@ class NMPCController:
         out[:-per] = z[per:]
         return out
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        self._order.check(reference, n)
         check_reference(reference, self.sample_time)
         x, y, th = check_pose(pose)
         n = int(n)

@@ -103,7 +103,10 @@ class PurePursuitController:
         v = max(0.0, (s_ref + self.params.speed_gain * (s_arc - s_ref)) / t_l)
         return v, kappa * v
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` with the robot at ``pose`` (x m, y m, theta rad)."""
         check_reference(reference, self.sample_time)
         v, w = self.law(pose, reference, int(n))

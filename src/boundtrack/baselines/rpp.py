@@ -16,7 +16,7 @@ from boundtrack.baselines._common import (
     robot_frame_error,
     timed_speed,
 )
-from boundtrack.control.base import Command, Pose, Status
+from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST
 from boundtrack.core.params import Limits, PathLimits, check_finite, check_positive
 from boundtrack.core.reference import Reference
@@ -156,6 +156,7 @@ class RPPController:
                  robot: PathLimits | None = None) -> None:
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
+        self._order = SampleOrder()
         self.params = params
         self.name = name
         a = params.max_linear_accel if robot is None or robot.a_max is None else robot.a_max
@@ -168,11 +169,16 @@ class RPPController:
 
     def reset(self) -> None:
         """Back at rest; forget the cached path length."""
+        self._order.reset()
         self._prev = AT_REST
         self._length = PathLength()
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        self._order.check(reference, n)
         check_reference(reference, self.sample_time)
         x, y, th = check_pose(pose)
         n = int(n)

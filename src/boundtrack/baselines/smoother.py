@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from boundtrack.control.base import Command, Controller, Pose, Status
+from boundtrack.control.base import Command, Controller, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels, rate_limit, wheel_scale
 from boundtrack.core.params import PathLimits
 from boundtrack.core.reference import Reference
@@ -63,18 +63,24 @@ class VelocitySmoother:
     def __init__(self, inner: Controller, limits: PathLimits) -> None:
         self.inner = inner
         self.robot_limits = limits
-        self.limits = getattr(inner, "limits", None)
+        self.limits = inner.limits
         self.name = inner.name
         self.sample_time = inner.sample_time
+        self._order = SampleOrder()
         self._prev = AT_REST
 
     def reset(self) -> None:
         """Forget the previous output (back at rest) and reset ``inner``."""
+        self._order.reset()
         self.inner.reset()
         self._prev = AT_REST
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """``inner``'s command for sample ``n``, smoothed."""
+        self._order.check(reference, n)
         cmd = self.inner.step(pose, reference, n)
         v, w, stage = smooth(self._prev, cmd.v, cmd.w, self.robot_limits, self.sample_time)
         self._prev = (v, w)

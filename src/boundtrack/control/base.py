@@ -41,20 +41,63 @@ class Controller(Protocol):
 
     ``step(pose, reference, n)`` gets the robot pose ``(x m, y m, theta rad)`` at sample n (see :data:`Pose`)
     and the reference (whose sample time must equal the controller's); it returns the :class:`Command` for that
-    sample. It is the only call a simulator or a robot's loop makes: there is no private fast path.
-    ``reset()`` forgets internal state (previous heading, warm starts) before a new run.
+    sample. It is the only call a simulator or a robot's loop makes: there is no private fast path. ``n`` is
+    required: a loop that forgot it would track sample 0 for ever. A controller with state (a previous
+    heading or command, a warm start) refuses a sample before the previous call's on the same reference,
+    which is a new run started without ``reset()`` (:class:`SampleOrder`); a repeated or a skipped sample is a
+    real-time loop's (a late odometry, a reference clock that ran ahead) and is accepted.
+
+    ``reset()`` forgets internal state (previous heading, warm starts) before a new run; ``warmup()`` builds
+    what the first ``step`` would (a compiled kernel, a solver), so that the first sample is not slow;
+    ``limits`` are the bounds of the commands it holds (:class:`~boundtrack.core.params.Limits`, or None if
+    it holds none); ``name`` is its label in logs and tables.
     """
 
     name: str
     sample_time: float
+    limits: Any
 
     def reset(self) -> None:
         """Forget the internal state (previous heading, warm starts) before a new run."""
         ...
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Build now what the first :meth:`step` would build (nothing, for most controllers)."""
+        ...
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """The command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
         ...
+
+
+class SampleOrder:
+    """The sample order of one controller's calls: :meth:`check` refuses a sample index before the previous
+    call's on the same reference (a new run without ``reset()``, whose state would leak into it)."""
+
+    __slots__ = ("_reference", "_n")
+
+    def __init__(self) -> None:
+        self._reference: object = None
+        self._n = 0
+
+    def reset(self) -> None:
+        """A new run: any sample may come next."""
+        self._reference = None
+
+    def check(self, reference: object, n: int) -> None:
+        """Record sample ``n`` of ``reference``; a one-line ``ValueError`` if it comes before the previous."""
+        if reference is self._reference and n < self._n:
+            raise ValueError(f"n: sample {n} after sample {self._n} of the same reference: call reset() before a "
+                             "new run")
+        self._reference, self._n = reference, n
+
+    def state(self) -> tuple[object, int]:
+        """What :meth:`restore` puts back (a warm-up's calls leave no trace)."""
+        return self._reference, self._n
+
+    def restore(self, state: tuple[object, int]) -> None:
+        """Put back a :meth:`state`."""
+        self._reference, self._n = state
 
 
 def check_pose(pose: Pose) -> tuple[float, float, float]:

@@ -40,22 +40,20 @@ class PreviewController:
         self.w_max, self.margin, self.trigger = self._cache.w_max, self._cache.margin, self._cache.trigger
         self.name = inner.name
         self.sample_time = inner.sample_time
-        self.limits = getattr(inner, "limits", None)
+        self.limits = inner.limits
 
     def reset(self) -> None:
         """Forget the inner controller's state (the previewed reference is kept: it depends only on it)."""
         self.inner.reset()
 
     def warmup(self) -> None:
-        """Warm the inner controller up, if it can be."""
-        warm = getattr(self.inner, "warmup", None)
-        if warm is not None:
-            warm()
+        """Warm the inner controller up."""
+        self.inner.warmup()
 
     def previewed(self, reference: Reference) -> Reference:
         """The reference this controller tracks in place of ``reference``."""
         return self._cache.previewed(reference)
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """The inner controller's command at sample ``n`` of the previewed reference."""
         return self.inner.step(pose, self._cache.previewed(reference), n)

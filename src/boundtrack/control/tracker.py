@@ -15,7 +15,7 @@ from boundtrack.control.arrival import (
     ArrivalSettings,
     turn_in_place,
 )
-from boundtrack.control.base import Command, Pose, Status, check_pose, check_reference
+from boundtrack.control.base import Command, Pose, SampleOrder, Status, check_pose, check_reference
 from boundtrack.control.presets import preset as preset_options
 from boundtrack.control.preview import PreviewCache
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms, choose_backward
@@ -120,6 +120,7 @@ class ConstrainedController:
         self.robot_limits = robot if robot is not None and (
             robot.a_max is not None or robot.alpha_max is not None or robot.wheel_speed_max is not None) else None
         self.sample_time = check_positive("sample_time", sample_time)
+        self._order = SampleOrder()
         g = DEFAULT_GAINS if gains is None else gains
         gains = GainBounds(*(g_ if k is None else k for k, g_ in zip(
             (kv_min, kw_min, kv_max, kw_max), (g.kv_min, g.kw_min, g.kv_max, g.kw_max), strict=True)))
@@ -161,6 +162,7 @@ class ConstrainedController:
 
     def reset(self) -> None:
         """Forget the previous sample's heading, driving direction and command (the robot is at rest again)."""
+        self._order.reset()
         self._th_prev = None
         self._backward_prev = None
         self.observer.reset()
@@ -195,16 +197,18 @@ class ConstrainedController:
         t0, lim = self.sample_time, self.limits
         ref = from_velocities((0.0, 0.0), [0.5 * lim.v_max] * 4, [0.5 * lim.w_max] * 4, t0)
         saved = (self._th_prev, self._backward_prev, self._v_prev, self._w_prev, self.observer, self._preview,
-                 self._arrival, self._arrival_ref, self._end, self._sent)
+                 self._arrival, self._arrival_ref, self._end, self._sent, self._order.state())
         self.observer = DriftObserver(self.observer.gain, t0)
         self._preview = None  # the warm-up's reference is not previewed (and not kept)
         self._arrival = Arrival(self.arrival, self.limits, self.robot_limits, t0, reverse=self.direction == "reverse")
         poses = ((0.0, 0.0, 0.0), (-0.1, 0.05, 0.3), (0.02, -0.02, -1.0), (0.0, 0.0, 3.0), (0.3, 0.1, 2.0))
         for _ in range(1 if self.method != "exact" else 4):  # the interpreter specialises hot code after ~8 calls
+            self._order.reset()
             for n, pose in enumerate(poses):  # the last one past the end: the arrival
                 self.step(pose, ref, n)
         (self._th_prev, self._backward_prev, self._v_prev, self._w_prev, self.observer, self._preview,
-         self._arrival, self._arrival_ref, self._end, self._sent) = saved
+         self._arrival, self._arrival_ref, self._end, self._sent, order) = saved
+        self._order.restore(order)
 
     def _solve(self, pose: tuple[float, float, float],
                window: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
@@ -214,7 +218,7 @@ class ConstrainedController:
             return exact.solve(problem, keep_curvature=self.keep_curvature)
         return solve_gains(problem, self.method, keep_curvature=self.keep_curvature)
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad).
 
         Up to the last sample N-1, Eq. 11 with the gains of the NLP (where the reference turns in place at the
@@ -222,6 +226,7 @@ class ConstrainedController:
         (``n > N-1``, a reference whose ``end`` is ``hold``), the arrival at the last point
         (:mod:`boundtrack.control.arrival`; ``kv, kw`` NaN).
         """
+        self._order.check(reference, n)
         check_reference(reference, self.sample_time)
         pose_ = check_pose(pose)
         if reference is not self._arrival_ref:  # a new reference: a new arrival
@@ -321,6 +326,7 @@ class FixedGainController:
     ) -> None:
         GainBounds(kv_min=kv, kw_min=kw)  # validates 0 <= k <= 1
         self.sample_time = check_positive("sample_time", sample_time)
+        self._order = SampleOrder()
         self.kv, self.kw = float(kv), float(kw)
         self.limits = limits
         self.heading_lookahead = _check_lookahead(heading_lookahead)
@@ -329,10 +335,15 @@ class FixedGainController:
 
     def reset(self) -> None:
         """Forget the previous sample's heading (before a new run)."""
+        self._order.reset()
         self._th_prev = None
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad)."""
+        self._order.check(reference, n)
         check_reference(reference, self.sample_time)
         x, y, th = check_pose(pose)
         (x0, y0), (x1, y1), (x2, y2) = reference.window(n)

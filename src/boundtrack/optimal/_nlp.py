@@ -152,6 +152,7 @@ class _Replay:
     """An open-loop 'controller' that sends given commands: so the simulator itself replays a solution."""
 
     name = "optimal"
+    limits = None  # the solution is inside them already; the run is judged against the scenario's
 
     def __init__(self, v: np.ndarray, w: np.ndarray, sample_time: float) -> None:
         self._v, self._w = v.tolist(), w.tolist()
@@ -160,7 +161,10 @@ class _Replay:
     def reset(self) -> None:
         pass
 
-    def step(self, pose: Pose, reference: Reference, n: int = 0) -> Command:
+    def warmup(self) -> None:
+        """Nothing to build ahead of the first sample."""
+
+    def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         v, w = self._v[n], self._w[n]
         return Command(v, w, v, w, math.nan, math.nan, Status.FREE)
 

@@ -14,7 +14,7 @@ from boundtrack.control.base import Controller
 from boundtrack.core.params import Limits, PathLimits
 from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance
-from boundtrack.sim.plants import ActuatorLimits, Plant
+from boundtrack.sim.plants import ActuatedPlant, ActuatorLimits, Plant
 
 #: Columns of a run's time series, in order (documented in docs/guide.md, "Output files").
 COLUMNS: tuple[str, ...] = (
@@ -120,6 +120,11 @@ def simulate(
     ``steps`` <= its length): about 100 bytes per sample, nothing per sample on the Python heap.
     """
     t0 = reference.sample_time
+    if not isinstance(controller, Controller):  # a user's own: name what the protocol misses
+        missing = [m for m in ("name", "sample_time", "limits", "reset", "warmup", "step")
+                   if not hasattr(controller, m)]
+        raise TypeError(f"controller: {type(controller).__name__} is not a boundtrack Controller (it has no "
+                        f"{', '.join(missing)}; see boundtrack.Controller)")
     for who, obj in (("controller", controller), ("plant", plant)):
         if abs(obj.sample_time - t0) > 1e-12 * t0:
             raise ValueError(f"{who}.sample_time: {obj.sample_time} s differs from the reference's {t0} s")
@@ -137,7 +142,7 @@ def simulate(
     clock = time.perf_counter
     step = plant.step
     every = max(1, n_steps // 100)
-    applied = getattr(plant, "applied", None)  # an ActuatedPlant reports what it applied
+    applied = plant.applied if isinstance(plant, ActuatedPlant) else None  # it reports what it applied
     for n in range(n_steps):
         pose = (state[0], state[1], state[2])
         tic = clock()
@@ -169,9 +174,10 @@ def simulate(
     arrays = {c: log[:, j] for j, c in enumerate(_LOGGED)}
     arrays.update(t=reference.t[0] + t0 * np.arange(n_steps), x_ref=x_ref, y_ref=y_ref,
                   theta_ref=reference.theta[k_ref], error=np.hypot(x_ref - arrays["x"], y_ref - arrays["y"]))
-    meta = {"controller": getattr(controller, "name", type(controller).__name__), "plant": plant.name,
-            "disturbance": None if disturbance is None else disturbance.name, "final_state": list(state)}
+    meta: dict[str, object] = {
+        "controller": controller.name, "plant": plant.name,
+        "disturbance": None if disturbance is None else disturbance.name, "final_state": list(state)}
     if limits is None:
-        limits = getattr(controller, "limits", None)
+        limits = controller.limits
     return RunResult(name=name, sample_time=t0, columns=RunColumns(arrays, status, names), reference=reference,
                      meta=meta, limits=limits, spec=spec)

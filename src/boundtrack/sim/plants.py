@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels, rate_limit, wheel_scale
 from boundtrack.core.params import PathLimits, check_positive
@@ -175,6 +175,7 @@ class ActuatorLimits:
         return clip_command(v, w, self.v_max, self.w_max)
 
 
+@runtime_checkable
 class ActuatedPlant(Plant, Protocol):
     """A plant that may apply another command than the one sent; ``applied(state)`` is the command it applied
     over the sample that led to ``state`` (the loop logs it as ``v_applied, w_applied``)."""
