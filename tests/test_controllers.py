@@ -100,13 +100,13 @@ def test_controller_rejects_bad_input():
 
 def test_fixed_gain_controller_is_the_law_with_fixed_gains():
     ref = REFS["line-circle"]
-    f = FixedGainController(0.1)
+    f = FixedGainController(None, 0.1)
     assert isinstance(f, Controller)
     pose = (0.0, 0.0, 0.2)
     cmd = f.step(pose, ref, 3)
     v, w = GainProblem(pose=pose, ref=ref.window(3), sample_time=0.1, v_max=1, w_max=1).commands(0.94, 0.94)
     assert (cmd.v, cmd.w, cmd.status) == (pytest.approx(v, rel=1e-15), pytest.approx(w, rel=1e-12), "fixed")
-    clipped = FixedGainController(0.1, limits=Limits(0.1, 0.05)).step((-3.0, 0.0, 1.0), ref, 0)
+    clipped = FixedGainController(Limits(0.1, 0.05), 0.1).step((-3.0, 0.0, 1.0), ref, 0)
     assert clipped.status == "clipped" and clipped.v == 0.1 and abs(clipped.w) == 0.05
     assert clipped.v_cmd > 0.1
 
@@ -116,11 +116,11 @@ def test_same_mode_leaves_large_error_on_the_circle():
 
     Source: an independent prototype's measurement (docs/design.md)."""
     ref = from_segments((0.2, 0.2), [(0.3, 0.25, 60.0)], 0.1)
-    run = simulate(FixedGainController(0.1, heading_lookahead="same", kv=0.92, kw=0.94), EulerPlant(0.1), ref,
+    run = simulate(FixedGainController(None, 0.1, heading_lookahead="same", kv=0.92, kw=0.94), EulerPlant(0.1), ref,
                    (0.2, 0.2, 0.0))
     steady = run["error"][run["t"] > 30]
     assert 0.16 <= steady.mean() <= 0.20, steady.mean()
-    run_p = simulate(FixedGainController(0.1, kv=0.92, kw=0.94), EulerPlant(0.1), ref, (0.2, 0.2, 0.0))
+    run_p = simulate(FixedGainController(None, 0.1, kv=0.92, kw=0.94), EulerPlant(0.1), ref, (0.2, 0.2, 0.0))
     assert run_p["error"][run_p["t"] > 30].max() < 1e-6  # predict: exact on its own model
 
 
@@ -132,7 +132,7 @@ def test_step_accepts_a_pose_as_a_sequence_or_an_array_of_shape_3_or_3x1(make):
     pose = (0.25, 0.125, 0.5)  # exact in float32 too
     want = ConstrainedController(Limits(0.5, 0.45), 0.1).step(pose, ref, 4)
     assert ConstrainedController(Limits(0.5, 0.45), 0.1).step(make(pose), ref, 4) == want
-    assert FixedGainController(0.1).step(make(pose), ref, 4) == FixedGainController(0.1).step(pose, ref, 4)
+    assert FixedGainController(None, 0.1).step(make(pose), ref, 4) == FixedGainController(None, 0.1).step(pose, ref, 4)
 
 
 @pytest.mark.parametrize("bad", [np.zeros((1, 3)), np.zeros(4), np.zeros((3, 2)), np.zeros((3, 1, 1)), np.zeros(()),
@@ -261,3 +261,34 @@ def test_every_controller_requires_n_and_refuses_a_new_run_without_reset(name):
     ctl.reset()
     ctl.step(pose, REFS["square"], 0)
     ctl.step(pose, ref, 0)
+
+
+def test_every_controller_is_built_from_limits_then_sample_time():
+    import inspect
+
+    from boundtrack.baselines import (
+        GracefulController,
+        KanayamaController,
+        MPCController,
+        MPPIController,
+        NMPCController,
+        PurePursuitController,
+        RPPController,
+    )
+
+    for cls in (ConstrainedController, FixedGainController, KanayamaController, MPCController, NMPCController,
+                MPPIController, PurePursuitController, RPPController, GracefulController):
+        assert list(inspect.signature(cls.__init__).parameters)[1:3] == ["limits", "sample_time"], cls
+        rest = [p for p in inspect.signature(cls.__init__).parameters.values()][3:]
+        assert all(p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD) for p in rest), cls  # the options by name only
+    assert FixedGainController(limits=Limits(0.5, 0.45), sample_time=0.1).limits == Limits(0.5, 0.45)
+
+
+def test_the_former_fixed_gain_signature_still_works_with_a_warning():
+    ref = REFS["line-circle"]
+    with pytest.warns(DeprecationWarning, match=r"pass \(limits, sample_time\)"):
+        old = FixedGainController(0.1, limits=Limits(0.1, 0.05), kv=0.9)
+    new = FixedGainController(Limits(0.1, 0.05), 0.1, kv=0.9)
+    assert old.step((-3.0, 0.0, 1.0), ref, 0) == new.step((-3.0, 0.0, 1.0), ref, 0)
+    with pytest.raises(TypeError, match="missing sample_time"):
+        FixedGainController(Limits(0.5, 0.45))

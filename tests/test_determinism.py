@@ -27,9 +27,9 @@ def test_same_inputs_bit_identical_columns():
             a, b = _run(c, plant), _run(c, plant)  # same controller object: reset() must clear its state
             for col in DETERMINISTIC:
                 assert np.array_equal(a[col], b[col]), (plant, mode, col)
-    a = _run(FixedGainController(0.1), "euler", seed=4)
-    b = _run(FixedGainController(0.1), "euler", seed=4)
-    c = _run(FixedGainController(0.1), "euler", seed=5)
+    a = _run(FixedGainController(None, 0.1), "euler", seed=4)
+    b = _run(FixedGainController(None, 0.1), "euler", seed=4)
+    c = _run(FixedGainController(None, 0.1), "euler", seed=5)
     for col in DETERMINISTIC:
         assert np.array_equal(a[col], b[col]), col
     assert not np.array_equal(a["x"], c["x"])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -320,10 +321,24 @@ class FixedGainController:
     """
 
     def __init__(
-        self, sample_time: float, *, kv: float = PAPER_FIXED_GAIN, kw: float = PAPER_FIXED_GAIN,
-        limits: Limits | None = None,
-        heading_lookahead: str = "predict", name: str = "fixed-gain",
+        self, limits: Limits | None | float = None, sample_time: float | None = None, /, *,
+        kv: float = PAPER_FIXED_GAIN, kw: float = PAPER_FIXED_GAIN, heading_lookahead: str = "predict",
+        name: str = "fixed-gain", **old: Any,
     ) -> None:
+        """``(limits, sample_time)`` as every controller (``limits`` None: the law's output is sent as it is).
+        The former ``FixedGainController(sample_time, limits=...)`` still works, with a ``DeprecationWarning``."""
+        if sample_time is None and isinstance(limits, (int, float)) and not isinstance(limits, bool):
+            warnings.warn("FixedGainController(sample_time, limits=...) is deprecated: pass (limits, sample_time) "
+                          "as to every controller", DeprecationWarning, stacklevel=2)
+            limits, sample_time = old.pop("limits", None), float(limits)
+        else:  # by name
+            limits, sample_time = old.pop("limits", limits), old.pop("sample_time", sample_time)
+        if old:
+            raise TypeError(f"FixedGainController: unexpected keyword {sorted(old)[0]!r}")
+        if sample_time is None:
+            raise TypeError("FixedGainController: missing sample_time (s)")
+        if isinstance(limits, (int, float)):
+            raise TypeError(f"limits: expected Limits(v_max, w_max) or None, got {limits!r}")
         GainBounds(kv_min=kv, kw_min=kw)  # validates 0 <= k <= 1
         self.sample_time = check_positive("sample_time", sample_time)
         self._order = SampleOrder()

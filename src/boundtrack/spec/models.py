@@ -386,9 +386,8 @@ class FixedSpec(Kind):
     def build(self, limits: Limits, sample_time: float, name: str = "fixed-gain", *,
               robot: PathLimits | None = None) -> Controller:
         """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the limits of its smoother."""
-        ctl = FixedGainController(sample_time, kv=self.kv, kw=self.kw,
-                                  limits=limits if self.limit_mode == "clip" else None,
-                                  heading_lookahead=self.heading_lookahead, name=name)
+        ctl = FixedGainController(limits if self.limit_mode == "clip" else None, sample_time, kv=self.kv,
+                                  kw=self.kw, heading_lookahead=self.heading_lookahead, name=name)
         return _smoothed(ctl, self.smoother, limits, robot)
 
 
