@@ -257,6 +257,30 @@ def test_path_following_figures_by_hand():
     assert f["time_to_end"] == pytest.approx(3 * T0)  # within 0.15 m of (2, 0) at the last sample only
 
 
+coords = st.floats(-20.0, 20.0, allow_nan=False)
+
+
+@settings(max_examples=examples(200))
+@given(path=st.lists(st.tuples(coords, coords), min_size=1, max_size=60),
+       points=st.lists(st.tuples(coords, coords), min_size=1, max_size=40))
+def test_cross_track_is_the_distance_to_the_nearest_segment(path, points):
+    """The k-d tree search of :func:`cross_track` returns, for every point, the minimum over *all* segments of
+    the distance to the segment (projection clipped to it), bit for bit: checked against every segment here
+    (repeated vertices and a single-point path included)."""
+    poly = np.array(path, dtype=float)
+    pts = np.array(points, dtype=float)
+    if poly.shape[0] == 1:
+        want = np.hypot(pts[:, 0] - poly[0, 0], pts[:, 1] - poly[0, 1])
+    else:
+        a, d = poly[:-1], np.diff(poly, axis=0)
+        dd = np.einsum("ij,ij->i", d, d)
+        dd = np.where(dd > 0.0, dd, 1.0)
+        px, py = pts[:, :1], pts[:, 1:]
+        t = np.clip(((px - a[:, 0]) * d[:, 0] + (py - a[:, 1]) * d[:, 1]) / dd, 0.0, 1.0)
+        want = np.hypot(px - a[:, 0] - t * d[:, 0], py - a[:, 1] - t * d[:, 1]).min(axis=1)
+    np.testing.assert_array_equal(cross_track(pts[:, 0], pts[:, 1], poly), want)
+
+
 def test_tuning_searches_integer_horizons_of_both_mpcs():
     for name in ("mpc", "nmpc"):
         cands = candidates(name, 12)

@@ -52,20 +52,42 @@ def reach_bound(t: np.ndarray, ref_xy: np.ndarray, start_xy: tuple[float, float]
 W_SIGN_DEADBAND = 1e-3
 
 
-def cross_track(x: np.ndarray, y: np.ndarray, path_xy: np.ndarray, chunk: int = 256) -> np.ndarray:
+def cross_track(x: np.ndarray, y: np.ndarray, path_xy: np.ndarray) -> np.ndarray:
     """Distance (m) of each point ``(x[i], y[i])`` (shape (N,)) to the polyline ``path_xy`` (M, 2): the lateral
-    (cross-track) error, whatever the timing. Computed in chunks of ``chunk`` points (N x M segments)."""
-    a = path_xy[:-1]
+    (cross-track) error, whatever the timing.
+
+    Exact, without the N x M distances: a segment of half-length h whose midpoint is r from the point is at least
+    r - h from it, so only the segments whose midpoint lies within (distance to the segment of the nearest
+    midpoint) + (largest h) can be nearer; a k-d tree of the midpoints finds them. Each candidate's distance is
+    the projection clipped to the segment, the minimum over candidates the result.
+    """
+    from scipy.spatial import cKDTree
+
+    a = np.ascontiguousarray(path_xy[:-1], dtype=np.float64)
     d = np.diff(path_xy, axis=0)
     if d.shape[0] == 0:
         return np.hypot(x - path_xy[0, 0], y - path_xy[0, 1])
     dd = np.einsum("ij,ij->i", d, d)
     dd = np.where(dd > 0.0, dd, 1.0)
-    out = np.empty(x.shape[0])
-    for i in range(0, x.shape[0], chunk):
-        px, py = x[i:i + chunk, None], y[i:i + chunk, None]
-        t = np.clip(((px - a[:, 0]) * d[:, 0] + (py - a[:, 1]) * d[:, 1]) / dd, 0.0, 1.0)
-        out[i:i + chunk] = np.hypot(px - a[:, 0] - t * d[:, 0], py - a[:, 1] - t * d[:, 1]).min(axis=1)
+    half = 0.5 * np.hypot(d[:, 0], d[:, 1])
+    pts = np.column_stack((x, y))
+
+    def dist(i: np.ndarray, j: np.ndarray) -> np.ndarray:  # point i to segment j
+        px, py, ax, ay, dx, dy = pts[i, 0], pts[i, 1], a[j, 0], a[j, 1], d[j, 0], d[j, 1]
+        t = np.clip(((px - ax) * dx + (py - ay) * dy) / dd[j], 0.0, 1.0)
+        return np.hypot(px - ax - t * dx, py - ay - t * dy)
+
+    tree = cKDTree(a + 0.5 * d)
+    n = pts.shape[0]
+    _, nearest = tree.query(pts)
+    bound = dist(np.arange(n), nearest)
+    radius = (bound + float(half.max())) * (1.0 + 1e-12) + 1e-12  # round-off: never miss a candidate
+    found = tree.query_ball_point(pts, radius, return_sorted=False)
+    counts = np.fromiter((len(c) for c in found), dtype=np.intp, count=n)
+    owner = np.repeat(np.arange(n), counts)
+    seg = np.fromiter((j for c in found for j in c), dtype=np.intp, count=int(counts.sum()))
+    out = np.full(n, np.inf)
+    np.minimum.at(out, owner, dist(owner, seg))
     return out
 
 
