@@ -10,8 +10,8 @@ import numpy as np
 
 from boundtrack.control.base import Status
 from boundtrack.experiments.compare.catalogue import LINEUP, Scenario
-from boundtrack.sim import simulate
-from boundtrack.sim.metrics import PATH_FOLLOWING, summarize
+from boundtrack.experiments.run import execute
+from boundtrack.sim.metrics import PATH_FOLLOWING
 from boundtrack.spec import RunSpec, with_changes
 
 #: Convergence threshold of the error (m) for convergence_time / convergence_ratio.
@@ -64,8 +64,10 @@ def run_spec(scenario: Scenario, controller: str, plant: str, disturbance: str,
     plant_spec: dict[str, Any] = {"kind": plant}
     if scenario.spec.plant.kind == "actuator":
         plant_spec = {"kind": "actuator", "base": plant}
+    # One convergence threshold for every row (a scenario's own metrics settings are for its own runs).
     return with_changes(scenario.spec, {("controller",): ctl, ("plant",): plant_spec,
-                                        ("disturbance",): {"kind": disturbance}},
+                                        ("disturbance",): {"kind": disturbance},
+                                        ("metrics",): {"convergence_threshold": THRESHOLD, "steady_after": None}},
                         source=f"{scenario.name}/{controller}")
 
 
@@ -76,15 +78,11 @@ def run_one(scenario: Scenario, controller: str, plant: str, disturbance: str,
     ``violations`` counts samples whose *sent* command is outside the bounds, or breaks a robot limit of the
     scenario (relative tolerance 1e-9; :func:`boundtrack.core.limits.violations`);
     ``saturated`` the samples whose status is in :data:`SATURATING`. Every controller is timed through the
-    same :meth:`Controller.step` call.
+    same :meth:`Controller.step` call. The run is :func:`boundtrack.experiments.run.execute` of :func:`run_spec`
+    on the scenario's reference, built once.
     """
     spec = run_spec(scenario, controller, plant, disturbance, params)
-    ref = scenario.reference
-    run = simulate(spec.build_controller(controller), spec.build_plant(), ref, scenario.start,
-                   disturbance=spec.disturbance.build(spec.rng()), actuator=spec.plant.actuator(),
-                   name=f"{scenario.name}/{controller}/{plant}/{disturbance}", limits=spec.limits.path_limits(),
-                   spec=spec)
-    s = summarize(run, threshold=THRESHOLD)
+    run, s = execute(spec, reference=scenario.reference)  # the one way a specification is run
     row = {
         "scenario": scenario.name, "group": scenario.group, "controller": controller, "plant": plant,
         "disturbance": disturbance, "samples": s["samples"], "iae": s["iae"],
