@@ -62,6 +62,8 @@ class OneLineParser(_Parser):
 
 
 def parse_floats(text: str, n: int, name: str) -> tuple[float, ...]:
+    """``text`` as ``n`` comma-separated numbers (``-1,0,0.5``), or a one-line ``ValueError`` naming the option
+    ``name``."""
     parts = text.split(",")
     if len(parts) != n:
         raise ValueError(f"{name}: expected {n} comma-separated numbers, got {text!r}")
