@@ -187,29 +187,25 @@ def definition(settings: CompareSettings, scenarios: Sequence[Scenario], tuning_
     }
 
 
-def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings(), *,
-                executor: Executor | None = None, progress: ProgressCallback | None = None,
-                restart: bool = False, optimal_cache: str | Path | None = None) -> CompareOutcome:
-    """Tune, run every combination, solve every group's optimum, write the outputs into ``out_dir``. See the
-    module doc.
+@dataclass
+class _Stage:
+    """What the stages of :func:`run_compare` share: the executor, the task store, the progress callback, and
+    the throughput of each executor run, in order."""
 
-    ``executor``: where the tasks run (default: a local pool of ``os.cpu_count()`` workers, closed at the
-    end); ``progress``: the executor's progress callback; ``restart``: discard the tasks kept in
-    ``out_dir/tasks`` first; ``optimal_cache``: folder of the optima's cache (default ``out_dir/optimal-cache``;
-    on a Dask cluster, a folder every worker can reach, or each worker keeps its own).
-    """
-    catalogue = scenario_catalogue(quick=settings.quick, seed=settings.seed)
-    names = settings.scenarios or (QUICK_SCENARIOS if settings.quick else None)
-    scenarios, skipped = select_scenarios(names, catalogue)
-    missing = optimal_missing() if settings.optimal else "the optimum was switched off (--no-optimal)"
-    budget = settings.tuning_budget
-    if budget is None:
-        budget = QUICK_TUNING_BUDGET if settings.quick else TUNING_BUDGET
-    tuning_set = tuning_scenarios(quick=settings.quick, seed=settings.tuning_seed)
-    for sc in (*scenarios, *tuning_set):
-        _ = sc.reference  # built here and shipped with the tasks: a cluster's workers need no reference file
+    ex: Executor
+    store: TaskStore
+    progress: ProgressCallback | None
+    throughput: list[Throughput] = field(default_factory=list)
 
-    tuning: dict[str, Any] = {
+    def run(self, tasks: list[Task], label: str, **kw: Any) -> Any:
+        res = self.ex.run(tasks, store=self.store, label=label, progress=self.progress, **kw)
+        self.throughput.append(res.throughput)
+        return res
+
+
+def _tuning_record(settings: CompareSettings, tuning_set: Sequence[Scenario], budget: int) -> dict[str, Any]:
+    """tuning.json's procedure, search spaces and tuning set (each controller's choice is added by :func:`_tune`)."""
+    return {
         "procedure": TUNING_PROCEDURE, "tuning_seed": settings.tuning_seed, "evaluation_seed": settings.seed,
         "budget": budget, "plants": list(TUNING_PLANTS), "violation_penalty": VIOLATION_PENALTY,
         "tuning_scenarios": [{"name": s.name, "description": s.description} for s in tuning_set],
@@ -218,77 +214,88 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
                           for k, v in SEARCH_SPACES.items()},
         "controllers": {},
     }
-    fixed = {k: dict(v) for k, v in QUICK_OPTIONS.items() if k in settings.controllers} if settings.quick else {}
-    if fixed:
-        tuning["quick_options"] = fixed
-    check_lineup(settings, scenarios[0])
-    store = TaskStore(Path(out_dir) / "tasks", definition(settings, scenarios, tuning_set, budget), restart=restart)
-    ex = executor if executor is not None else Executor()
-    throughput: list[Throughput] = []
-    try:
-        searched = {name: tuning_tasks(name, tuning_set, budget=budget, seed=settings.tuning_seed,
-                                       fixed=fixed.get(name))
-                    for name in settings.controllers
-                    if name not in settings.tuned and name in SEARCH_SPACES and budget > 1}
-        chosen: dict[str, dict[str, Any]] = {}
-        if searched:
-            flat = [t for ts in searched.values() for t in ts]
-            per_candidate = len(tuning_set) * len(TUNING_PLANTS)
-            res = ex.run(flat, store=store, label="tuning", progress=progress,
-                         weigh=lambda r: (per_candidate, r["samples"]),
-                         check=lambda _, r: missing_keys(r, ("objective", "samples")))
-            throughput.append(res.throughput)
-            objectives = iter(r["objective"] for r in res.results)
-            chosen = {name: choose([t.args[3] for t in ts], [next(objectives) for _ in ts])
-                      for name, ts in searched.items()}
-        params: dict[str, dict[str, Any]] = {}
-        for name in settings.controllers:
-            if name in settings.tuned:
-                params[name] = {**fixed.get(name, {}), **dict(settings.tuned[name])}
-                tuning["controllers"][name] = {"tuned": False, "source": "given", "params": params[name]}
-            elif name in chosen:
-                params[name] = dict(chosen[name]["params"])
-                tuning["controllers"][name] = {"tuned": True, "source": "random search", **chosen[name]}
-            else:
-                params[name] = dict(fixed.get(name, {}))
-                why = "paper's values (not tuned)" if name not in SEARCH_SPACES else "defaults (search disabled)"
-                tuning["controllers"][name] = {"tuned": False, "source": why, "params": params[name]}
 
-        first_plant, first_dist = settings.plants[0], settings.disturbances[0]
-        combos = [(sc, plant, dist, ctl) for sc in scenarios for plant in settings.plants
-                  for dist in settings.disturbances for ctl in settings.controllers]
-        tasks = [Task(f"run-{i:05d}", run_task, (sc, ctl, plant, dist, params[ctl],
-                                                 plant == first_plant and dist == first_dist))
-                 for i, (sc, plant, dist, ctl) in enumerate(combos)]
-        res = ex.run(tasks, store=store, label="compare", progress=progress,
-                     weigh=lambda r: (1, r["row"]["samples"]), check=_check_run)
-        throughput.append(res.throughput)
-        solved_plants = settings.plants if settings.optimal_plants is None else settings.optimal_plants
-        every = [(sc, plant, dist) for sc in scenarios for plant in settings.plants for dist in settings.disturbances]
-        # Task names index every group, so a resume with other optimal_plants finds the same tasks.
-        numbered = [(i, g) for i, g in enumerate(every) if g[1] in solved_plants]
-        groups = [g for _, g in numbered]
-        optima: dict[tuple[str, str, str], dict[str, Any]] = {}
-        notes: list[str] = []
-        if missing is None:
-            cache = str(Path(optimal_cache) if optimal_cache is not None else Path(out_dir) / "optimal-cache")
-            opt_tasks = [Task(f"optimum-{i:04d}", optimal_task,
-                              (sc, plant, dist, cache, plant == first_plant and dist == first_dist,
-                               dict(settings.optimal_options)))
-                         for i, (sc, plant, dist) in numbered]
-            opt = ex.run(opt_tasks, store=store, label="optimum", progress=progress, weigh=lambda r: (1, 0),
-                         check=lambda _, r: missing_keys(r, OPTIMUM_KEYS))
-            throughput.append(opt.throughput)
-            optima = {(sc.name, plant, dist): one for (sc, plant, dist), one in zip(groups, opt.results, strict=True)}
-            notes = [line for i in sorted(opt.computed) for line in opt.results[i].get("cache_rejected", ())]
-    finally:
-        if executor is None:
-            ex.close()
 
+def _tune(stage: _Stage, settings: CompareSettings, tuning_set: Sequence[Scenario], budget: int,
+          fixed: Mapping[str, Mapping[str, Any]], tuning: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Stage 1: the random search of every controller with a search space (one budget, one tuning set), or its
+    given or default options; each controller's options, recorded in ``tuning["controllers"]``."""
+    searched = {name: tuning_tasks(name, tuning_set, budget=budget, seed=settings.tuning_seed,
+                                   fixed=fixed.get(name))
+                for name in settings.controllers
+                if name not in settings.tuned and name in SEARCH_SPACES and budget > 1}
+    chosen: dict[str, dict[str, Any]] = {}
+    if searched:
+        flat = [t for ts in searched.values() for t in ts]
+        per_candidate = len(tuning_set) * len(TUNING_PLANTS)
+        res = stage.run(flat, "tuning", weigh=lambda r: (per_candidate, r["samples"]),
+                        check=lambda _, r: missing_keys(r, ("objective", "samples")))
+        objectives = iter(r["objective"] for r in res.results)
+        chosen = {name: choose([t.args[3] for t in ts], [next(objectives) for _ in ts])
+                  for name, ts in searched.items()}
+    params: dict[str, dict[str, Any]] = {}
+    for name in settings.controllers:
+        if name in settings.tuned:
+            params[name] = {**fixed.get(name, {}), **dict(settings.tuned[name])}
+            tuning["controllers"][name] = {"tuned": False, "source": "given", "params": params[name]}
+        elif name in chosen:
+            params[name] = dict(chosen[name]["params"])
+            tuning["controllers"][name] = {"tuned": True, "source": "random search", **chosen[name]}
+        else:
+            params[name] = dict(fixed.get(name, {}))
+            why = "paper's values (not tuned)" if name not in SEARCH_SPACES else "defaults (search disabled)"
+            tuning["controllers"][name] = {"tuned": False, "source": why, "params": params[name]}
+    return params
+
+
+def _combos(settings: CompareSettings, scenarios: Sequence[Scenario]) -> list[tuple[Scenario, str, str, str]]:
+    """Every (scenario, plant, disturbance, controller) of the comparison, in the order of comparison.csv."""
+    return [(sc, plant, dist, ctl) for sc in scenarios for plant in settings.plants
+            for dist in settings.disturbances for ctl in settings.controllers]
+
+
+def _run_all(stage: _Stage, settings: CompareSettings, scenarios: Sequence[Scenario],
+             params: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Stage 2: every combination with its controller's options (the robot's path kept for the first plant and
+    disturbance, for the figures); :func:`run_task`'s results in :func:`_combos` order."""
+    first_plant, first_dist = settings.plants[0], settings.disturbances[0]
+    tasks = [Task(f"run-{i:05d}", run_task, (sc, ctl, plant, dist, params[ctl],
+                                             plant == first_plant and dist == first_dist))
+             for i, (sc, plant, dist, ctl) in enumerate(_combos(settings, scenarios))]
+    res = stage.run(tasks, "compare", weigh=lambda r: (1, r["row"]["samples"]), check=_check_run)
+    return list(res.results)
+
+
+def _optima(stage: _Stage, settings: CompareSettings, scenarios: Sequence[Scenario], cache: str
+            ) -> tuple[dict[tuple[str, str, str], dict[str, Any]], list[str]]:
+    """Stage 3: the open-loop optimum of every group on the plants asked for; ``(optima by (scenario, plant,
+    disturbance), the notes of rejected cache entries)``."""
+    first_plant, first_dist = settings.plants[0], settings.disturbances[0]
+    solved_plants = settings.plants if settings.optimal_plants is None else settings.optimal_plants
+    every = [(sc, plant, dist) for sc in scenarios for plant in settings.plants for dist in settings.disturbances]
+    # Task names index every group, so a resume with other optimal_plants finds the same tasks.
+    numbered = [(i, g) for i, g in enumerate(every) if g[1] in solved_plants]
+    groups = [g for _, g in numbered]
+    opt_tasks = [Task(f"optimum-{i:04d}", optimal_task,
+                      (sc, plant, dist, cache, plant == first_plant and dist == first_dist,
+                       dict(settings.optimal_options)))
+                 for i, (sc, plant, dist) in numbered]
+    opt = stage.run(opt_tasks, "optimum", weigh=lambda r: (1, 0), check=lambda _, r: missing_keys(r, OPTIMUM_KEYS))
+    optima = {(sc.name, plant, dist): one for (sc, plant, dist), one in zip(groups, opt.results, strict=True)}
+    notes = [line for i in sorted(opt.computed) for line in opt.results[i].get("cache_rejected", ())]
+    return optima, notes
+
+
+def _write_outputs(out: Path, settings: CompareSettings, scenarios: Sequence[Scenario],
+                   skipped: Sequence[tuple[str, str]],
+                   results: Sequence[Mapping[str, Any]], optima: Mapping[tuple[str, str, str], dict[str, Any]],
+                   missing: str | None, tuning: dict[str, Any]) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Stage 4: rows with their optimum, the compute figures, the verdict, and every output file;
+    ``(rows, verdict)``."""
     rows: list[dict[str, Any]] = []
     paths: dict[str, dict[str, np.ndarray]] = defaultdict(dict)
     times: dict[str, list[np.ndarray]] = defaultdict(list)
-    for (sc, _plant, _dist, ctl), one in zip(combos, res.results, strict=True):
+    for (sc, _plant, _dist, ctl), one in zip(_combos(settings, scenarios), results, strict=True):
         rows.append(one["row"])
         times[ctl].append(np.asarray(one["compute_us"], dtype=float))
         if one["path"] is not None:
@@ -307,7 +314,6 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     tuning["machine"] = machine
     md = render_markdown(rows, verdict, tuning, settings, scenarios, skipped, compute, machine)
 
-    out = Path(out_dir)
     write_rows(out / "comparison.csv", [{k: r[k] for k in ROW_COLUMNS} for r in rows])
     write_text(out / "comparison.md", md)
     write_json(out / "tuning.json", tuning)
@@ -319,7 +325,54 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
     sections.insert(after_compute, Section("Path following (medians per controller)",
                                            tables=[Table(path_summary(rows, settings.controllers))]))
     write_html_report(out / "report.html", "boundtrack compare", sections)
-    return CompareOutcome(out, rows, tuning, verdict, throughput, missing, notes)
+    return rows, verdict
+
+
+def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings(), *,
+                executor: Executor | None = None, progress: ProgressCallback | None = None,
+                restart: bool = False, optimal_cache: str | Path | None = None) -> CompareOutcome:
+    """Tune, run every combination, solve every group's optimum, write the outputs into ``out_dir``. See the
+    module doc.
+
+    The stages, in order, on one executor and one task store: :func:`_tune`, :func:`_run_all`, :func:`_optima`
+    (when the optimum is on and installed), :func:`_write_outputs`.
+
+    ``executor``: where the tasks run (default: a local pool of ``os.cpu_count()`` workers, closed at the
+    end); ``progress``: the executor's progress callback; ``restart``: discard the tasks kept in
+    ``out_dir/tasks`` first; ``optimal_cache``: folder of the optima's cache (default ``out_dir/optimal-cache``;
+    on a Dask cluster, a folder every worker can reach, or each worker keeps its own).
+    """
+    catalogue = scenario_catalogue(quick=settings.quick, seed=settings.seed)
+    names = settings.scenarios or (QUICK_SCENARIOS if settings.quick else None)
+    scenarios, skipped = select_scenarios(names, catalogue)
+    missing = optimal_missing() if settings.optimal else "the optimum was switched off (--no-optimal)"
+    budget = settings.tuning_budget
+    if budget is None:
+        budget = QUICK_TUNING_BUDGET if settings.quick else TUNING_BUDGET
+    tuning_set = tuning_scenarios(quick=settings.quick, seed=settings.tuning_seed)
+    for sc in (*scenarios, *tuning_set):
+        _ = sc.reference  # built here and shipped with the tasks: a cluster's workers need no reference file
+
+    tuning = _tuning_record(settings, tuning_set, budget)
+    fixed = {k: dict(v) for k, v in QUICK_OPTIONS.items() if k in settings.controllers} if settings.quick else {}
+    if fixed:
+        tuning["quick_options"] = fixed
+    check_lineup(settings, scenarios[0])
+    store = TaskStore(Path(out_dir) / "tasks", definition(settings, scenarios, tuning_set, budget), restart=restart)
+    stage = _Stage(executor if executor is not None else Executor(), store, progress)
+    optima: dict[tuple[str, str, str], dict[str, Any]] = {}
+    notes: list[str] = []
+    try:
+        params = _tune(stage, settings, tuning_set, budget, fixed, tuning)
+        results = _run_all(stage, settings, scenarios, params)
+        if missing is None:
+            cache = str(Path(optimal_cache) if optimal_cache is not None else Path(out_dir) / "optimal-cache")
+            optima, notes = _optima(stage, settings, scenarios, cache)
+    finally:
+        if executor is None:
+            stage.ex.close()
+    rows, verdict = _write_outputs(Path(out_dir), settings, scenarios, skipped, results, optima, missing, tuning)
+    return CompareOutcome(Path(out_dir), rows, tuning, verdict, stage.throughput, missing, notes)
 
 
 def _check_run(task: Task, result: Any) -> str | None:
