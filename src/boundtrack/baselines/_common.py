@@ -18,6 +18,11 @@ LIMIT_MODES: tuple[str, ...] = ("clip", "scale")
 
 NAN = float("nan")
 
+#: A solution of the MPC or the NMPC may sit this far (absolute, m/s or rad/s) outside a bound before the
+#: projection onto the bounds counts as a clip (OSQP's polished solutions and IPOPT's land on active bounds
+#: to ~1e-9).
+PROJECTION_TOL = 1e-6
+
 
 def check_limit_mode(mode: str) -> str:
     if mode not in LIMIT_MODES:

@@ -11,15 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from boundtrack.baselines._common import NAN, check_pose, check_reference, robot_frame_error
+from boundtrack.baselines._common import NAN, PROJECTION_TOL, check_pose, check_reference, robot_frame_error
 from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels
 from boundtrack.core.params import Limits, PathLimits, check_positive
 from boundtrack.core.reference import Reference
-
-#: A QP solution may sit this far (absolute, m/s or rad/s) outside a bound before the projection onto the
-#: bounds counts as a clip: OSQP's polished solutions land on active bounds to ~1e-9.
-PROJECTION_TOL = 1e-6
 
 
 def _import_osqp() -> Any:

@@ -12,14 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from boundtrack.baselines._common import check_pose, check_reference
+from boundtrack.baselines._common import PROJECTION_TOL, check_pose, check_reference
 from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels
 from boundtrack.core.params import Limits, PathLimits, check_positive
 from boundtrack.core.reference import Reference
 
-#: A solution may sit this far (m/s, rad/s) outside a bound before the projection onto it counts as a clip.
-PROJECTION_TOL = 1e-6
 #: Below this |w T0 / 2| the exact model's sin(z)/z is its Taylor series (error < z^8 / 9! there).
 SINC_TAYLOR = 0.5
 #: IPOPT's return statuses whose solution is used.
