@@ -353,16 +353,17 @@ class Recorder:
             time.sleep(step)
 
 
-@pytest.fixture
+@pytest.fixture(autouse=True)
 def loopback(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
-    """Cyclone on 127.0.0.1 only, for this process and its children."""
+    """Cyclone on 127.0.0.1 only, for this process and its children: every test of this module, before any
+    participant (a test that tries a bad configuration sets its own)."""
     monkeypatch.setenv("CYCLONEDDS_URI", loopback_config())
     monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
     return dict(os.environ)
 
 
 @pytest.fixture
-def recorder() -> Iterator[Callable[[int, dict[str, type]], Recorder]]:
+def recorder(loopback: dict[str, str]) -> Iterator[Callable[[int, dict[str, type]], Recorder]]:
     """``recorder(domain, topics)``: a :class:`Recorder`, closed after the test (its listeners stop before the
     interpreter does)."""
     made: list[Recorder] = []

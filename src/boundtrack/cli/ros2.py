@@ -211,8 +211,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("--params", metavar="FILE.yaml",
                        help="Nav2-style parameter file (boundtrack: ros__parameters: sample_time, controller, "
-                            "limits, odom_timeout, cmd_vel_stamped, frame_id, topics); default: the run "
-                            "specification's defaults (the paper's bounds and T0)")
+                            "limits, odom_timeout, cmd_vel_stamped, frame_id, topics, node_name, ros_distro; "
+                            "boundtrack ros2 params prints them all); default: the run specification's defaults "
+                            "(the paper's bounds and T0)")
         p.add_argument("--domain-id", type=int, metavar="N",
                        help="DDS domain id 0..232 (default: $ROS_DOMAIN_ID, else 0)")
 
@@ -221,7 +222,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                                    "are a trajectory, unstamped a path timed within the limits); publish /cmd_vel "
                                    "every T0, /boundtrack/reference (PoseStamped) and /boundtrack/status "
                                    "(std_msgs/String, JSON). Zero command without a plan, with odometry older than "
-                                   "odom_timeout, and last on SIGINT/SIGTERM (exit 0).",
+                                   "odom_timeout, and last on SIGINT/SIGTERM (exit 0). Listed in ROS 2's node graph "
+                                   "(ros2 node list) as node_name.",
                        epilog="Example: boundtrack ros2 node --params boundtrack.yaml --domain-id 7")
     common(p)
     p.set_defaults(func=_cmd_node)
