@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from boundtrack.control import ConstrainedController
-from boundtrack.core.params import GainBounds, Limits, PathLimits
+from boundtrack.core.params import GainBounds, Limits
 from boundtrack.core.reference import Reference
 from boundtrack.sim import EulerPlant, simulate
 from boundtrack.spec.models import BuildContext, LimitsSpec, RandomReference
@@ -43,7 +43,7 @@ class RelativeNoise:
         return v * (1.0 + self.sigma * float(a)), w * (1.0 + self.sigma * float(b))
 
 
-def _controller(setting: str, limits: Limits | PathLimits) -> ConstrainedController:
+def _controller(setting: str, limits: Limits) -> ConstrainedController:
     if setting == "paper":
         return ConstrainedController(limits, T0)
     opts = dict(TUNED)
@@ -62,7 +62,7 @@ def cases(setting: str) -> list[dict[str, object]]:
     """One row per case: distance to the last point 100 s after the end, at rest, the last command."""
     rows = []
     ctx = BuildContext(sample_time=T0, limits=LimitsSpec())
-    for lname, lim in (("paper", Limits(0.5, 0.45)), ("robot", PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5))):
+    for lname, lim in (("paper", Limits(0.5, 0.45)), ("robot", Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5))):
         for noise in (0.0, 0.03):
             for i in range(6):
                 ref = RandomReference(seed=2026, index=i, duration=60.0).build(ctx)

@@ -21,7 +21,7 @@ from boundtrack.control.arrival import Arrival, ArrivalSettings, braking_speed, 
 from boundtrack.control.presets import PRESETS
 from boundtrack.core.law import GainProblem
 from boundtrack.core.limits import violations
-from boundtrack.core.params import Limits, PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference, from_segments, random_smooth
 from boundtrack.sim import ArcPlant, EulerPlant, simulate
 from boundtrack.solvers import solve_gains
@@ -78,8 +78,8 @@ def test_at_rest_at_the_last_point_100_s_after_the_end(seed, duration, t0, robot
     rng = np.random.default_rng(seed)
     limits = Limits(0.5, 0.45)
     ref = random_smooth(rng, limits, t0, duration, start=(0.0, 0.0), theta0=float(rng.uniform(-math.pi, math.pi)))
-    lim = {"none": PathLimits(0.5, 0.45), "accel": PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5),
-           "accel+wheels": PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.5,
+    lim = {"none": Limits(0.5, 0.45), "accel": Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5),
+           "accel+wheels": Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.5,
                                       track_width=0.38)}[robot]
     tol = options["goal_tolerance"]
     ctl = ConstrainedController(lim, t0, restart_tolerance=3.0 * tol, **options)
@@ -108,7 +108,7 @@ def test_the_runs_of_the_reference_are_unchanged_by_the_arrival_options():
     # Arrival acts past the last sample only: a run of the reference's own length is the same whatever its
     # options, and a longer run agrees with it up to the last sample.
     ref = from_segments((0.0, 0.0), [(0.3, 0.0, 5.0), (0.3, 0.3, 5.0)], 0.1)
-    lim = PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5)
+    lim = Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5)
     base = simulate(ConstrainedController(lim, 0.1), EulerPlant(0.1), ref, (0.1, -0.2, 0.3))
     other = simulate(ConstrainedController(lim, 0.1, goal_tolerance=0.2, restart_tolerance=0.4, goal_heading=True),
                      EulerPlant(0.1), ref, (0.1, -0.2, 0.3), steps=len(ref) + 50)
@@ -156,7 +156,7 @@ def test_hysteresis_noise_inside_the_restart_tolerance_never_restarts_it():
 def test_arrival_brakes_inside_the_robot_limits_and_stops_short_of_passing_the_point():
     # The robot passes the last sample at 0.4 m/s; with a_max = 0.5 m/s^2 it cannot stop at once.
     ref = from_segments((0.0, 0.0), [(0.4, 0.0, 5.0)], 0.1)
-    lim = PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.5, track_width=0.4)
+    lim = Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.5, track_width=0.4)
     for direction in ("forward", "reverse"):
         run = _run_past_end(ConstrainedController(lim, 0.1, direction=direction), ref, after=60.0)
         assert all(v["count"] == 0 for v in violations(run["v"], run["w"], lim, 0.1).values())
@@ -184,7 +184,7 @@ def test_goal_heading_turns_in_place_to_the_last_heading():
     ref = from_segments((0.0, 0.0), [(0.3, 0.0, 3.0), (0.3, 0.4, 2.0)], 0.1)
     gx, gy = (float(c) for c in ref.xy[-1])
     goal_th = float(ref.theta[-1])
-    for lim in (Limits(0.5, 0.45), PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5)):
+    for lim in (Limits(0.5, 0.45), Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5)):
         ctl = ConstrainedController(lim, 0.1, goal_heading=True, heading_tolerance=0.02)
         state, plant = (gx + 0.01, gy, goal_th + 2.5), EulerPlant(0.1)
         cmds = []
@@ -336,7 +336,7 @@ def test_a_path_ends_at_rest_at_its_last_point(seed, n_points, reverse):
     heading = np.cumsum(rng.uniform(-1.0, 1.0, n_points))  # a random polyline, legs of 0.5-1.5 m
     xy = np.cumsum(rng.uniform(0.5, 1.5, (n_points, 1)) * np.column_stack([np.cos(heading), np.sin(heading)]),
                    axis=0)
-    lim = PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5)
+    lim = Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5)
     ref = from_path(xy, 0.1, lim)
     ctl = ConstrainedController(lim, 0.1, direction="reverse" if reverse else "forward", goal_heading=True)
     run = _run_past_end(ctl, ref, plant="arc", noise=0.03, seed=seed, after=60.0)

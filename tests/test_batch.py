@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from boundtrack.control import ConstrainedController
-from boundtrack.core.params import GainBounds, Limits, PathLimits
+from boundtrack.core.params import GainBounds, Limits
 from boundtrack.core.reference import from_segments, square
 from boundtrack.experiments.batched import batchable, execute_batch, fleet, unbatchable
 from boundtrack.experiments.executor import Executor
@@ -160,7 +160,7 @@ def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
                                                                       "track_width"))})
     res = batch.simulate_batch(fl, _REFS, logs=True)
     for i, r in enumerate(robots):
-        lim = Limits(*r["limits"]) if r["robot"] == (None,) * 4 else PathLimits(*r["limits"], *r["robot"])
+        lim = Limits(*r["limits"]) if r["robot"] == (None,) * 4 else Limits(*r["limits"], *r["robot"])
         ctl = ConstrainedController(lim, 0.1, gains=GainBounds(r["kv"][0], r["kw"][0], r["kv"][1], r["kw"][1]),
                                     heading_lookahead=r["mode"], keep_curvature=r["keep"], speed_law=r["law"],
                                     direction=r["direction"], observer=r["observer"])

@@ -24,7 +24,7 @@ if os.environ.get("CI"):
 else:
     irsim = pytest.importorskip("irsim", reason="ir-sim is not installed (pip install 'boundtrack[irsim]')")
 
-from boundtrack.core.params import Limits, PathLimits  # noqa: E402
+from boundtrack.core.params import Limits  # noqa: E402
 from boundtrack.core.reference import figure_eight  # noqa: E402
 from boundtrack.integrations.irsim import (  # noqa: E402
     BEHAVIOR,
@@ -136,7 +136,7 @@ def test_without_the_robots_acce_irsim_clips_the_commands(adapter_run, tmp_path:
 
 def test_limits_come_from_the_robot(tmp_path: Path) -> None:
     env = irsim.make(str(world_yaml(tmp_path / "world.yaml")), headless=True, log_level="ERROR")
-    assert limits_from_robot(env.robot) == PathLimits(V_MAX, W_MAX, a_max=ACCE[0], alpha_max=ACCE[1])
+    assert limits_from_robot(env.robot) == Limits(V_MAX, W_MAX, a_max=ACCE[0], alpha_max=ACCE[1])
     env.end(0)
     # No acce in the world file: ir-sim's default is unbounded, so only |V|, |W| are limited.
     (tmp_path / "free.yaml").write_text(world_yaml(tmp_path / "w2.yaml").read_text().replace(
@@ -206,5 +206,5 @@ def test_yaml_speed_law_and_direction_reach_the_controller(tmp_path: Path) -> No
     ctrl = env.robot.obj_behavior._invoke_func.tracker.controller
     assert (ctrl.speed_law, ctrl.direction) == ("projected", "reverse")
     # vel_min = -vel_max here, so reversing keeps v_max, and acce is held as in the forward runs.
-    assert ctrl.limits == PathLimits(V_MAX, W_MAX, a_max=ACCE[0], alpha_max=ACCE[1])
+    assert ctrl.limits == Limits(V_MAX, W_MAX, a_max=ACCE[0], alpha_max=ACCE[1])
     env.end(0)

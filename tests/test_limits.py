@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from boundtrack.baselines.smoother import smooth
 from boundtrack.cli.main import main
-from boundtrack.core.params import PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.experiments.compare.catalogue import P3DX_LIMITS, scenario_catalogue
 from boundtrack.experiments.compare.runs import run_one, run_spec
 from boundtrack.sim import simulate
@@ -33,7 +33,7 @@ T0 = 0.1
 SLACK = 1e-12
 
 limits_strategy = st.builds(
-    PathLimits,
+    Limits,
     v_max=st.floats(0.1, 2.0), w_max=st.floats(0.1, 6.0),
     a_max=st.one_of(st.none(), st.floats(0.05, 5.0)), alpha_max=st.one_of(st.none(), st.floats(0.05, 10.0)),
     wheel_speed_max=st.floats(0.1, 2.0), track_width=st.floats(0.1, 0.8),
@@ -41,7 +41,7 @@ limits_strategy = st.builds(
 commands = st.lists(st.tuples(st.floats(-20.0, 20.0), st.floats(-50.0, 50.0)), min_size=1, max_size=60)
 
 
-def excess(v: np.ndarray, w: np.ndarray, lim: PathLimits, *, check_vw: bool = True) -> float:
+def excess(v: np.ndarray, w: np.ndarray, lim: Limits, *, check_vw: bool = True) -> float:
     """The largest excess over any enabled limit (m/s or rad/s per sample), from the definitions."""
     dv = np.abs(np.diff(v, prepend=0.0))
     dw = np.abs(np.diff(w, prepend=0.0))
@@ -84,7 +84,7 @@ def test_smoother_outputs_stay_inside_every_limit(lim, cmds):
 
 def test_a_hundred_thousand_random_commands_through_both():
     rng = np.random.default_rng(9)
-    lim = PathLimits(0.75, 5.236, 0.3, 1.745, 1.2, 0.33)
+    lim = Limits(0.75, 5.236, 0.3, 1.745, 1.2, 0.33)
     plant = ActuatorPlant(ArcPlant(T0), lim)
     state = plant.initial((0.0, 0.0, 0.0))
     prev = (0.0, 0.0)
@@ -100,21 +100,21 @@ def test_a_hundred_thousand_random_commands_through_both():
 
 
 def test_smoother_order_clip_then_rate_then_wheels():
-    lim = PathLimits(0.5, 1.0, a_max=1.0, alpha_max=2.0, wheel_speed_max=0.6, track_width=0.4)
+    lim = Limits(0.5, 1.0, a_max=1.0, alpha_max=2.0, wheel_speed_max=0.6, track_width=0.4)
     # Clip first: 10 m/s becomes 0.5, then the rate limit allows 0.1 m/s from rest.
     assert smooth((0.0, 0.0), 10.0, 0.0, lim, T0) == (pytest.approx(0.1), 0.0, "rate")
     # Wheels last, by one factor (curvature kept): from (0.4, 0.9), asking (0.5, 1.0) passes the clip and the
     # rate limit, and its wheels 0.5 + 0.2 = 0.7 m/s are scaled to 0.6 by the factor 6/7.
-    v, w, stage = smooth((0.4, 0.9), 0.5, 1.0, PathLimits(0.5, 1.0, 10.0, 10.0, 0.6, 0.4), T0)
+    v, w, stage = smooth((0.4, 0.9), 0.5, 1.0, Limits(0.5, 1.0, 10.0, 10.0, 0.6, 0.4), T0)
     assert stage == "wheels" and w / v == pytest.approx(2.0) and v + 0.2 * w == pytest.approx(0.6)
     # Braking into a turn-rate step: scaling (0.5, 1.0) by 6/7 would take 0.071 m/s off V in one sample, more
     # than a_max T0 = 0.01 m/s; the smoother instead keeps V = 0.5 and stops W on the wheel limit, W = 0.5.
-    v, w, stage = smooth((0.5, 0.0), 0.5, 1.0, PathLimits(0.5, 1.0, 0.1, 10.0, 0.6, 0.4), T0)
+    v, w, stage = smooth((0.5, 0.0), 0.5, 1.0, Limits(0.5, 1.0, 0.1, 10.0, 0.6, 0.4), T0)
     assert stage == "wheels" and (v, w) == (pytest.approx(0.5), pytest.approx(0.5))
 
 
 def test_actuator_keeps_the_curvature_when_only_the_wheels_bind():
-    lim = PathLimits(1.0, 5.0, wheel_speed_max=0.5, track_width=0.5)
+    lim = Limits(1.0, 5.0, wheel_speed_max=0.5, track_width=0.5)
     plant = ActuatorPlant(ArcPlant(T0), lim)
     state = plant.step(plant.initial((0.0, 0.0, 0.0)), 0.5, 1.0)  # wheels 0.5 +- 0.25: 0.75 > 0.5
     v, w = plant.applied(state)
@@ -122,7 +122,7 @@ def test_actuator_keeps_the_curvature_when_only_the_wheels_bind():
 
 
 def test_actuator_around_the_pioneer_model_keeps_its_dynamics():
-    lim = PathLimits(0.75, 5.0, a_max=0.3)
+    lim = Limits(0.75, 5.0, a_max=0.3)
     plant = ActuatorPlant(PioneerPlant(T0), lim)
     state = plant.initial((0.0, 0.0, 0.0))
     assert len(state) == 7  # (x, y, theta, u, omega) then the applied (V, W)
@@ -144,13 +144,13 @@ def _cornering(controller: dict, plant: dict | None = None) -> object:
 def _run(spec):
     ref = spec.build_reference()
     return simulate(spec.build_controller(), spec.build_plant(), ref, spec.resolved_start(ref),
-                    limits=spec.limits.path_limits())
+                    limits=spec.limits.build())
 
 
 def test_mpc_with_the_limits_in_its_qp_never_violates_them_on_a_corner():
     from boundtrack.sim.metrics import summarize
 
-    lim = PathLimits(0.5, 0.45, 0.5, 1.5, 0.6, 0.33)
+    lim = Limits(0.5, 0.45, 0.5, 1.5, 0.6, 0.33)
     run = _run(_cornering({"kind": "mpc"}))
     assert excess(run["v"], run["w"], lim) <= 1e-9 * 0.5
     s = summarize(run)
@@ -165,7 +165,7 @@ def test_mpc_with_the_limits_in_its_qp_never_violates_them_on_a_corner():
 
 def test_the_applied_command_is_logged_beside_the_sent_one():
     run = _run(_cornering({"kind": "kanayama", "kx": 3.0, "ky": 30.0, "kth": 10.0}))
-    lim = PathLimits(0.5, 0.45, 0.5, 1.5, 0.6, 0.33)
+    lim = Limits(0.5, 0.45, 0.5, 1.5, 0.6, 0.33)
     assert excess(run["v"], run["w"], lim) > 0.01  # Kanayama ignores the robot limits ...
     assert excess(run["v_applied"], run["w_applied"], lim, check_vw=False) <= SLACK  # ... the robot holds them
     assert np.any(np.abs(run["w_applied"] - run["w"]) > 0.01)
@@ -231,3 +231,60 @@ def test_compare_limits_group_runs_baselines_through_the_smoother_and_keeps_the_
     for ctl in ("mpc", "kanayama-clip", "pure-pursuit"):
         row = run_one(cat["limits-4.4-nlp"], ctl, "arc", "none").row
         assert row["violations"] == 0, ctl
+
+
+# --- one limits type -------------------------------------------------------------------------------------
+def test_one_limits_type_holds_the_bounds_and_the_robot_limits():
+    from boundtrack import PathLimits
+
+    assert PathLimits is Limits  # the former name of the same class
+    full = Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
+    assert full.has_robot_limits and not Limits(0.5, 0.45).has_robot_limits
+    assert full.bounds() == Limits(0.5, 0.45) and full.bounds().has_robot_limits is False
+    assert Limits(0.5, 0.45, alpha_max=1.0).has_robot_limits
+    with pytest.raises(ValueError, match="track_width: required with wheel_speed_max"):
+        Limits(0.5, 0.45, wheel_speed_max=0.6)
+    with pytest.raises(ValueError, match="a_max: must be > 0"):
+        Limits(0.5, 0.45, a_max=0.0)
+
+
+def test_every_controller_kind_gets_the_robot_limits_in_its_limits():
+    # The spec builds one Limits and hands it to every kind; each controller keeps it as `limits`.
+    spec = _cornering({"kind": "constrained"})
+    for kind in ("constrained", "mpc", "kanayama", "pure-pursuit", "rpp", "graceful"):
+        ctl = with_changes(spec, {("controller",): {"kind": kind}}).build_controller()
+        assert ctl.limits == Limits(0.5, 0.45, 0.5, 1.5, 0.6, 0.33), kind
+
+
+def test_the_mpc_takes_the_robot_limits_from_limits_as_from_the_old_robot_argument():
+    from boundtrack.baselines.mpc import MPCController
+    from boundtrack.core.reference import from_segments
+
+    full = Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
+    ref = from_segments((0.0, 0.0), [(0.3, 0.0, 2.0), (0.3, 0.45, 3.0)], T0)
+    new = MPCController(full, T0)
+    with pytest.warns(DeprecationWarning, match="robot"):
+        old = MPCController(Limits(0.5, 0.45), T0, robot=full)
+    bounds_only = MPCController(Limits(0.5, 0.45), T0)
+    pose = (0.2, -0.3, 0.5)
+    sent = [(new.step(pose, ref, n), old.step(pose, ref, n), bounds_only.step(pose, ref, n)) for n in range(5)]
+    assert all((a.v, a.w) == (b.v, b.w) for a, b, _ in sent)
+    assert abs(sent[0][0].v) <= 0.5 * T0 + SLACK  # from rest, inside a_max T0 ...
+    assert any(abs(c.v - a.v) > 1e-6 for a, _, c in sent)  # ... which the bounds alone do not hold
+
+
+def test_actuator_clipping_of_one_axis_only():
+    # `actuator_v_max` without `actuator_w_max`: W is not clipped (inf), V is.
+    from boundtrack.sim.plants import ActuatorLimits
+
+    act = ActuatorLimits(0.2, math.inf)
+    assert act.apply(0.5, -7.0) == (0.2, -7.0)
+    with pytest.raises(ValueError, match="actuator w_max: must be > 0"):
+        ActuatorLimits(0.2, float("nan"))
+    spec = spec_from_dict({"name": "clip", "reference": {"kind": "segments", "segments": [[0.4, 0.3, 10.0]]},
+                           "limits": {"v_max": 0.5, "w_max": 0.45}, "controller": {"kind": "constrained"},
+                           "plant": {"kind": "arc", "actuator_v_max": 0.25}})
+    from boundtrack.experiments.run import execute
+
+    run, _ = execute(spec)
+    assert np.max(np.abs(run["v_applied"])) == pytest.approx(0.25) and np.max(np.abs(run["v"])) > 0.3

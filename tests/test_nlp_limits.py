@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from boundtrack.control import ConstrainedController
 from boundtrack.core.law import GainProblem
-from boundtrack.core.params import GainBounds, Limits, PathLimits
+from boundtrack.core.params import GainBounds, Limits
 from boundtrack.core.reference import from_velocities
 from boundtrack.sim import make_plant
 from boundtrack.solvers import exact, solve_gains
@@ -119,7 +119,7 @@ def test_closed_loop_commands_satisfy_every_limit_from_rest(law, direction, a_ma
     within 1e-12 of every limit, the accelerations measured from the previous command sent (from rest at the
     first sample, and again after reset())."""
     t0 = 0.1
-    lim = PathLimits(0.5, 0.45, a_max=a_max, alpha_max=alpha_max, wheel_speed_max=wheel,
+    lim = Limits(0.5, 0.45, a_max=a_max, alpha_max=alpha_max, wheel_speed_max=wheel,
                      track_width=None if wheel is None else PIONEER_TRACK)
     ctrl = ConstrainedController(lim, t0, speed_law=law, direction=direction)
     rng = np.random.default_rng(seed)
@@ -241,7 +241,7 @@ def test_bad_limits_are_refused_with_the_field_named(kwargs, field):
 
 
 def test_controller_reset_restores_rest_and_the_spec_passes_the_robot_limits():
-    lim = PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=PIONEER_TRACK)
+    lim = Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=PIONEER_TRACK)
     ctrl = ConstrainedSpec().build(lim, 0.1)
     assert isinstance(ctrl, ConstrainedController) and ctrl.robot_limits == lim
     ref = from_velocities((0.0, 0.0), [0.4] * 30, [0.0] * 30, 0.1)
@@ -250,9 +250,9 @@ def test_controller_reset_restores_rest_and_the_spec_passes_the_robot_limits():
     assert cmd.v > 0.3
     ctrl.reset()
     assert ctrl.step((0.0, 0.0, 0.0), ref, 0).v <= 0.05 + 1e-15  # from rest again
-    # The paper's Limits (or a PathLimits with no robot limit): the NLP is the paper's.
+    # The paper's Limits (or a Limits with no robot limit): the NLP is the paper's.
     assert ConstrainedController(Limits(0.5, 0.45), 0.1).robot_limits is None
-    assert ConstrainedController(PathLimits(0.5, 0.45), 0.1, gains=GainBounds()).robot_limits is None
+    assert ConstrainedController(Limits(0.5, 0.45), 0.1, gains=GainBounds()).robot_limits is None
 
 
 def test_every_kernel_status_is_a_named_status():

@@ -20,7 +20,7 @@ pytest.importorskip("casadi")
 
 from boundtrack.control import ConstrainedController  # noqa: E402
 from boundtrack.core.limits import violations  # noqa: E402
-from boundtrack.core.params import Limits, PathLimits  # noqa: E402
+from boundtrack.core.params import Limits  # noqa: E402
 from boundtrack.core.reference import (  # noqa: E402
     Reference,
     from_samples,
@@ -312,7 +312,7 @@ def test_cache_hit_returns_identical_arrays_without_solving(tmp_path, monkeypatc
 
 # --- robot limits (acceleration, wheel speeds) on the applied commands ---------------------------------------
 
-ROBOT = PathLimits(0.5, 0.45, a_max=0.3, alpha_max=0.5, wheel_speed_max=0.45, track_width=0.33)
+ROBOT = Limits(0.5, 0.45, a_max=0.3, alpha_max=0.5, wheel_speed_max=0.45, track_width=0.33)
 
 
 @pytest.mark.parametrize("plant", ["arc", "pioneer"])
@@ -341,7 +341,7 @@ def test_cache_keeps_robot_limits(tmp_path):
     first = optimal_for_scenario(sc, "arc", cache=cache, **FEW)
     again = optimal_for_scenario(sc, "arc", cache=OptimalCache(tmp_path), **FEW)
     assert again.limits == ROBOT and np.array_equal(first.v, again.v)
-    k = [cache_key(sc.reference, sc.start, "arc", lim) for lim in (PAPER, ROBOT, PathLimits(0.5, 0.45),
+    k = [cache_key(sc.reference, sc.start, "arc", lim) for lim in (PAPER, ROBOT, Limits(0.5, 0.45),
                                                                      dataclasses.replace(ROBOT, a_max=0.31))]
     assert k[0] == k[2]  # no robot limit: the key of the bounds alone (cached optima stay valid)
     assert len({k[0], k[1], k[3]}) == 3

@@ -17,7 +17,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from boundtrack import PathLimits, from_path, from_samples
+from boundtrack import Limits, from_path, from_samples
 from boundtrack.cli.main import main
 from boundtrack.core.path import estimate_noise, smooth_path, speed_profile
 from conftest import examples
@@ -42,7 +42,7 @@ def _measure(xy: np.ndarray, theta: np.ndarray, t0: float, track_width: float = 
             "wheel": speed + 0.5 * track_width * np.abs(w)}
 
 
-def _assert_within(ref, lim: PathLimits) -> None:
+def _assert_within(ref, lim: Limits) -> None:
     m = _measure(ref.xy, ref.theta, ref.sample_time, lim.track_width or 0.0)
     assert m["v"].max() <= lim.v_max * (1 + RTOL)
     assert m["w"].max() <= lim.w_max * (1 + RTOL)
@@ -95,7 +95,7 @@ def _optimal_duration(lengths: list[float], caps: list[float], a_max: float, n: 
 
 
 def test_corner_within_limits_and_no_slower_than_the_time_optimal_profile():
-    lim = PathLimits(v_max=0.5, w_max=0.45, a_max=0.5)
+    lim = Limits(v_max=0.5, w_max=0.45, a_max=0.5)
     ref = from_path(_corner(), T0, lim)
     _assert_within(ref, lim)
     # Source: analytic profile of the ideal corner; on the arc |W| = V / R <= w_max caps V at w_max R = 0.225 m/s.
@@ -108,7 +108,7 @@ def test_corner_within_limits_and_no_slower_than_the_time_optimal_profile():
 
 
 def test_corner_with_every_limit_enabled():
-    lim = PathLimits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
+    lim = Limits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
     ref = from_path(_corner(), T0, lim)
     _assert_within(ref, lim)
     assert ref.first_violation(lim) is None
@@ -119,14 +119,14 @@ def test_corner_with_every_limit_enabled():
 def test_straight_line_is_the_trapezoid_profile():
     # Source: accelerate at a to v_max, cruise, brake: T = L / v_max + v_max / a = 3/0.5 + 0.5/0.5 = 7 s.
     xy = np.column_stack((np.linspace(0.0, 3.0, 31), np.zeros(31)))
-    ref = from_path(xy, T0, PathLimits(v_max=0.5, w_max=0.45, a_max=0.5))
+    ref = from_path(xy, T0, Limits(v_max=0.5, w_max=0.45, a_max=0.5))
     assert 7.0 - 1e-9 <= ref.duration <= 7.0 + T0 + 1e-9  # whole samples: at most one more
     assert np.allclose(ref.theta, 0.0) and np.allclose(ref.w, 0.0)
 
 
 def test_start_and_end_speeds_and_absolute_start_time():
     xy = np.column_stack((np.linspace(0.0, 3.0, 31), np.zeros(31)))
-    lim = PathLimits(v_max=0.5, w_max=0.45, a_max=0.5)
+    lim = Limits(v_max=0.5, w_max=0.45, a_max=0.5)
     ref = from_path(xy, T0, lim, start_speed=0.3, end_speed=0.3, start_time=12.5)
     assert ref.t[0] == 12.5 and ref.t[1] == pytest.approx(12.6)
     v = ref.speeds()
@@ -156,7 +156,7 @@ def test_coarse_waypoints_give_a_smooth_turn_rate():
     # Today's resampling of the same points (timed): a polyline, W alternates between 0 and 0.5 rad/s.
     polyline = from_samples(np.arange(xy.shape[0]) * 0.2, xy, T0)
     assert _total_variation(polyline.w) > 100
-    lim = PathLimits(v_max=0.3, w_max=0.45, a_max=0.5)
+    lim = Limits(v_max=0.3, w_max=0.45, a_max=0.5)
     ref = from_path(xy, T0, lim)
     _assert_within(ref, lim)
     # The spline through the points: within the tolerance (the chords' sagitta, 0.4 mm) and faster than a blend at
@@ -175,7 +175,7 @@ def test_noisy_waypoints_are_smoothed(seed):
     rng = np.random.default_rng(seed)
     xy = _circle_waypoints() + rng.normal(0.0, sigma, (151, 2))
     assert estimate_noise(xy) == pytest.approx(sigma, rel=0.25)  # 151 points: MAD's spread ~ 10 %
-    lim = PathLimits(v_max=0.3, w_max=0.45, a_max=0.5)
+    lim = Limits(v_max=0.3, w_max=0.45, a_max=0.5)
     ref = from_path(xy, T0, lim, smoothing="auto")  # smoothing is asked for: by default points are the path
     assert ref.geometry == "smoothed"
     _assert_within(ref, lim)
@@ -198,7 +198,7 @@ def test_polyline_corner_is_followed_as_a_curve():
     # A planner's L-shaped polyline: the spline goes through the points and turns the corner as a tight curve.
     xy = np.vstack((np.column_stack((np.arange(0, 2, 0.05), np.zeros(40))),
                     np.column_stack((np.full(41, 2.0), np.arange(0, 2.001, 0.05)))))
-    lim = PathLimits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5)
+    lim = Limits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5)
     ref = from_path(xy, T0, lim)
     _assert_within(ref, lim)
     assert np.unwrap(ref.theta)[-1] - ref.theta[0] == pytest.approx(math.pi / 2, abs=1e-3)
@@ -217,7 +217,7 @@ def _polyline_distance(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
 
 
 SQUARE = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [0.0, 0.0]])
-ROBOT = PathLimits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
+ROBOT = Limits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
 
 
 @pytest.mark.parametrize("corners, within", [("blend", 0.05), ("stop", 0.01)])
@@ -282,16 +282,16 @@ polyline_st = st.lists(st.tuples(st.floats(0.3, 3.0), st.floats(math.radians(30)
 
 
 @settings(max_examples=examples(100))
-@given(legs=polyline_st, lim=st.sampled_from([PathLimits(0.5, 0.45), ROBOT,
-                                               PathLimits(1.0, 2.0, a_max=1.0, alpha_max=3.0),
+@given(legs=polyline_st, lim=st.sampled_from([Limits(0.5, 0.45), ROBOT,
+                                               Limits(1.0, 2.0, a_max=1.0, alpha_max=3.0),
                                                # turning in place is held by the wheels: |W| <= 2 u / b = 1.2 rad/s
-                                               PathLimits(1.0, 2.0, a_max=1.0, wheel_speed_max=0.3, track_width=0.5)]),
+                                               Limits(1.0, 2.0, a_max=1.0, wheel_speed_max=0.3, track_width=0.5)]),
        t0=st.sampled_from([0.05, 0.1, 0.2]), corners=st.sampled_from(["blend", "stop"]),
        tol=st.sampled_from([0.05, 0.02, 0.1]))
 # Found by exploration: the spline through these 3 points kept within 0.1 m but left at 0.34 rad, not along x.
-@example(legs=[(0.375, 0.5625, False)], lim=PathLimits(0.5, 0.45), t0=0.05, corners="blend", tol=0.1)
+@example(legs=[(0.375, 0.5625, False)], lim=Limits(0.5, 0.45), t0=0.05, corners="blend", tol=0.1)
 # ... and these 4 (two 32-43 degree turns 0.375 m apart): the spline left at 0.42 rad.
-@example(legs=[(0.375, 0.5625, False), (0.5, 0.75, False)], lim=PathLimits(0.5, 0.45), t0=0.05, corners="blend",
+@example(legs=[(0.375, 0.5625, False), (0.5, 0.75, False)], lim=Limits(0.5, 0.45), t0=0.05, corners="blend",
          tol=0.1)
 def test_random_polylines_stay_within_the_tolerance(legs, lim, t0, corners, tol):
     # A polyline from (0, 0) along x, then legs of 0.3-3 m each after a turn of 30-150 deg either way.
@@ -311,13 +311,13 @@ def test_random_polylines_stay_within_the_tolerance(legs, lim, t0, corners, tol)
 
 # --- properties ---------------------------------------------------------------------------------------------
 limits_st = st.builds(
-    PathLimits,
+    Limits,
     v_max=st.floats(0.1, 2.0), w_max=st.floats(0.1, 3.0),
     a_max=st.none() | st.floats(0.05, 3.0), alpha_max=st.none() | st.floats(0.1, 10.0),
 ).flatmap(lambda lim: st.one_of(
     st.just(lim),
     st.tuples(st.floats(0.1, 2.0), st.floats(0.1, 0.8)).map(
-        lambda uw: PathLimits(lim.v_max, lim.w_max, lim.a_max, lim.alpha_max, uw[0], uw[1]))))
+        lambda uw: Limits(lim.v_max, lim.w_max, lim.a_max, lim.alpha_max, uw[0], uw[1]))))
 
 
 @given(
@@ -362,13 +362,13 @@ def test_speed_profile_holds_every_limit_at_the_nodes(kappa0, slope, lim):
     if lim.wheel_speed_max is not None:
         assert np.all(v * (1 + np.abs(kappa) * lim.track_width / 2) <= lim.wheel_speed_max * (1 + tol))
     # Dropping the angular-acceleration limit can only make it faster.
-    free = speed_profile(s, kappa, dkappa, PathLimits(lim.v_max, lim.w_max, lim.a_max, None, lim.wheel_speed_max,
+    free = speed_profile(s, kappa, dkappa, Limits(lim.v_max, lim.w_max, lim.a_max, None, lim.wheel_speed_max,
                                                       lim.track_width))
     assert free.duration <= prof.duration * (1 + 1e-9)
 
 
 def test_bad_paths_and_limits_are_refused_with_the_field():
-    lim = PathLimits(0.5, 0.45)
+    lim = Limits(0.5, 0.45)
     with pytest.raises(ValueError, match="xy: needs at least 2 distinct points"):
         from_path(np.array([[1.0, 1.0], [1.0, 1.0]]), T0, lim)
     with pytest.raises(ValueError, match=r"xy: NaN or inf at row 1"):
@@ -380,9 +380,9 @@ def test_bad_paths_and_limits_are_refused_with_the_field():
     with pytest.raises(ValueError, match="smoothing: must be >= 0"):
         from_path(_corner(), T0, lim, smoothing=-1.0)
     with pytest.raises(ValueError, match="track_width: required with wheel_speed_max"):
-        PathLimits(0.5, 0.45, wheel_speed_max=0.6)
+        Limits(0.5, 0.45, wheel_speed_max=0.6)
     with pytest.raises(ValueError, match="a_max: must be > 0"):
-        PathLimits(0.5, 0.45, a_max=-1.0)
+        Limits(0.5, 0.45, a_max=-1.0)
     with pytest.raises(ValueError, match="end: expected one of hold, error"):
         from_path(_corner(), T0, lim, end="loop")
 

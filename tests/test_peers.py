@@ -25,7 +25,7 @@ from boundtrack.baselines.mppi import SG_COEFFS, savitzky_golay, softmax_weights
 from boundtrack.baselines.rpp import approach_regulated, curvature_regulated, dynamic_window_command
 from boundtrack.cli.main import main
 from boundtrack.control.base import Status
-from boundtrack.core.params import Limits, PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import from_segments
 from boundtrack.experiments.compare import CONTROLLERS
 from boundtrack.experiments.compare.runs import PATH_COLUMNS, ROW_COLUMNS
@@ -224,8 +224,8 @@ def test_nmpc_holds_every_limit_as_a_hard_constraint(x, y, th, n, v_max, w_max):
     # With the robot limits too (accelerations from rest, wheel speeds): the first two commands are inside
     # every one of them.
     pytest.importorskip("casadi")
-    robot = PathLimits(v_max, w_max, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
-    ctl = NMPCController(Limits(v_max, w_max), T0, params=NMPCParams(horizon=10, max_iter=15), robot=robot)
+    limits = Limits(v_max, w_max, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
+    ctl = NMPCController(limits, T0, params=NMPCParams(horizon=10, max_iter=15))
     prev = (0.0, 0.0)
     for k in (n, n + 1):
         cmd = ctl.step((x, y, th), circle(), k)

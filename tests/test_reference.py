@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from boundtrack.core.params import Limits, PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import figure_eight, from_samples, from_segments, from_velocities
 from boundtrack.io.reference_csv import read_reference_csv
 
@@ -22,8 +22,8 @@ def test_line_circle_eq12_and_feedforward(ref_41):
     assert np.allclose(ref_41.v, 0.3, atol=1e-12)  # Eq. 13
     assert np.allclose(ref_41.w[:300], 0.0) and np.allclose(ref_41.w[300:-1], 0.25, atol=1e-9)  # Eq. 14
     assert np.allclose(ref_41.speeds(), 0.3, atol=1e-12)
-    assert ref_41.first_violation(PathLimits(0.5, 0.45)) is None
-    bad = ref_41.first_violation(PathLimits(0.29, 0.45))
+    assert ref_41.first_violation(Limits(0.5, 0.45)) is None
+    bad = ref_41.first_violation(Limits(0.29, 0.45))
     assert (bad.limit, bad.sample, bad.time) == ("v_max", 0, 0.0)
 
 
@@ -38,7 +38,7 @@ def test_from_velocities_rejects_mismatched_shapes():
 
 def test_first_violation_names_first_fast_sample():
     ref = from_segments((0, 0), [(0.3, 0, 2.0), (0.8, 0, 1.0)], 0.1)
-    bad = ref.first_violation(PathLimits(0.5, 0.45))
+    bad = ref.first_violation(Limits(0.5, 0.45))
     assert bad.time == pytest.approx(2.0) and bad.limit == "v_max" and bad.value == pytest.approx(0.8)
     assert str(bad) == "reference: needs |V| = 0.8 m/s at t = 2 s, above v_max = 0.5 m/s"
 
@@ -50,7 +50,7 @@ def test_first_infeasible_time_of_0_1_0_still_works_and_warns():
     ref = from_segments((0, 0), [(0.3, 0, 2.0), (0.8, 0, 1.0)], 0.1)
     with pytest.warns(DeprecationWarning, match=r"deprecated since boundtrack 0\.2\.0.*first_violation"):
         t = ref.first_infeasible_time(0.5)
-    assert t == pytest.approx(2.0) == ref.first_violation(PathLimits(0.5, 0.45)).time
+    assert t == pytest.approx(2.0) == ref.first_violation(Limits(0.5, 0.45)).time
     with pytest.warns(DeprecationWarning):
         assert ref.first_infeasible_time(0.8) is None  # exactly at the limit: feasible (1e-9 round-off slack)
     with pytest.warns(DeprecationWarning):
@@ -60,10 +60,10 @@ def test_first_infeasible_time_of_0_1_0_still_works_and_warns():
 # Source of the numbers below: the line-circle of Section 4.1, V = 0.3 m/s, W jumps 0 -> 0.25 rad/s at t = 30 s
 # (sample 300): dW/dt = 0.25 / 0.1 = 2.5 rad/s^2 there, wheels V + W b/2 = 0.3 + 0.25 * 0.2 = 0.35 m/s (b = 0.4).
 @pytest.mark.parametrize("limits, message", [
-    (PathLimits(0.5, 0.2), "reference: needs |W| = 0.25 rad/s at t = 30 s, above w_max = 0.2 rad/s"),
-    (PathLimits(0.5, 0.45, alpha_max=1.0),
+    (Limits(0.5, 0.2), "reference: needs |W| = 0.25 rad/s at t = 30 s, above w_max = 0.2 rad/s"),
+    (Limits(0.5, 0.45, alpha_max=1.0),
      "reference: needs |dW/dt| = 2.5 rad/s^2 at t = 30 s, above alpha_max = 1 rad/s^2"),
-    (PathLimits(0.5, 0.45, wheel_speed_max=0.33, track_width=0.4),
+    (Limits(0.5, 0.45, wheel_speed_max=0.33, track_width=0.4),
      "reference: needs wheel speed |V| + |W| b/2 = 0.35 m/s at t = 30 s, above wheel_speed_max = 0.33 m/s"),
 ])
 def test_first_violation_covers_w_wheels_and_accelerations(ref_41, limits, message):
@@ -71,17 +71,17 @@ def test_first_violation_covers_w_wheels_and_accelerations(ref_41, limits, messa
     assert str(bad) == message
     assert bad.sample == 300 and ref_41.t[bad.sample] == pytest.approx(30.0)
     # A limit just above what the reference needs passes.
-    assert ref_41.first_violation(PathLimits(0.5, 0.26, alpha_max=2.6, wheel_speed_max=0.36, track_width=0.4)) is None
+    assert ref_41.first_violation(Limits(0.5, 0.26, alpha_max=2.6, wheel_speed_max=0.36, track_width=0.4)) is None
 
 
 def test_first_violation_linear_acceleration_and_earliest_limit():
     # 0.3 -> 0.5 m/s at t = 2 s: dV/dt = 0.2 / 0.1 = 2 m/s^2 at sample 20; the W limit (0.25 rad/s from
     # t = 3 s) fails later, so the acceleration is reported.
     ref = from_segments((0, 0), [(0.3, 0, 2.0), (0.5, 0, 1.0), (0.5, 0.25, 1.0)], 0.1)
-    bad = ref.first_violation(PathLimits(0.5, 0.2, a_max=1.0))
+    bad = ref.first_violation(Limits(0.5, 0.2, a_max=1.0))
     assert str(bad) == "reference: needs |dV/dt| = 2 m/s^2 at t = 2 s, above a_max = 1 m/s^2"
-    assert ref.first_violation(PathLimits(0.5, 0.2)).limit == "w_max"
-    assert ref.first_violation(PathLimits(0.5, 0.45, a_max=2.0 + 1e-6)) is None
+    assert ref.first_violation(Limits(0.5, 0.2)).limit == "w_max"
+    assert ref.first_violation(Limits(0.5, 0.45, a_max=2.0 + 1e-6)) is None
 
 
 def test_build_reference_tracks_or_refuses_when_strict(tmp_path):
@@ -91,10 +91,10 @@ def test_build_reference_tracks_or_refuses_when_strict(tmp_path):
                               "reference": {"kind": "segments", "segments": [[0.3, 0.0, 3.0], [0.3, 0.25, 2.0]]}})
     ref = scn.build_reference()  # asks more than w_max: tracked with bounded commands, not refused
     # Source: W = 0.25 rad/s on the 20 samples of the second segment (30-49) against w_max = 0.2.
-    assert ref.violations(PathLimits(0.5, 0.2)) == {"w_max": {"count": 20, "first_time": pytest.approx(3.0),
+    assert ref.violations(Limits(0.5, 0.2)) == {"w_max": {"count": 20, "first_time": pytest.approx(3.0),
                                                               "max_value": pytest.approx(0.25), "bound": 0.2,
                                                               "unit": "rad/s"}}
-    assert ref.violations(PathLimits(0.5, 0.45)) == {}
+    assert ref.violations(Limits(0.5, 0.45)) == {}
     with pytest.raises(ValueError, match=r"^reference: needs \|W\| = 0.25 rad/s at t = 3 s, above w_max = 0.2 rad/s "
                                          r"\(refused: run.strict_reference\)"):
         with_changes(scn, {("run", "strict_reference"): True}).build_reference()

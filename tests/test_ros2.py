@@ -35,7 +35,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from boundtrack.cli.main import main  # noqa: E402
 from boundtrack.cli.ros2 import load_params  # noqa: E402
-from boundtrack.core.params import PathLimits  # noqa: E402
+from boundtrack.core.params import Limits  # noqa: E402
 from boundtrack.experiments.run import execute  # noqa: E402
 from boundtrack.integrations.ros2 import msgs  # noqa: E402
 from boundtrack.integrations.ros2.dds import Bus, dds_topic, loopback_config, take  # noqa: E402
@@ -170,7 +170,7 @@ def test_a_stamped_plan_is_the_scenarios_reference() -> None:
     spec = load_spec("paper-4.4-nlp")
     ref = spec.build_reference()
     plan = reference_from_plan(plan_message(ref, "odom", 1_700_000_000_123_456_789), "odom", 0.1,
-                               spec.limits.path_limits())
+                               spec.limits.build())
     assert plan.timed and plan.exceeds is None and len(plan.reference) == len(ref)
     # stamps are whole nanoseconds: positions agree to the speed times 1 ns
     np.testing.assert_allclose(plan.reference.xy, ref.xy, atol=1e-9)
@@ -185,7 +185,7 @@ def _path(xy: list[tuple[float, float]], *, stamps: list[int] | None = None, fra
 
 
 def test_an_unstamped_plan_is_timed_within_the_limits() -> None:
-    limits = PathLimits(0.5, 0.45, a_max=0.5, alpha_max=1.5)
+    limits = Limits(0.5, 0.45, a_max=0.5, alpha_max=1.5)
     plan = reference_from_plan(_path([(0, 0), (1, 0), (2, 0.5), (3, 0.5)]), "odom", 0.1, limits)
     assert not plan.timed and plan.exceeds is None
     assert plan.reference.first_violation(limits) is None
@@ -205,13 +205,13 @@ def test_an_unstamped_plan_is_timed_within_the_limits() -> None:
 ])
 def test_an_untrackable_plan_is_refused_in_one_line(path: msgs.Path, message: str) -> None:
     with pytest.raises(PlanRefused, match=message) as info:
-        reference_from_plan(path, "odom", 0.1, PathLimits(0.5, 0.45))
+        reference_from_plan(path, "odom", 0.1, Limits(0.5, 0.45))
     assert "\n" not in str(info.value)
 
 
 def test_a_plan_faster_than_the_limits_is_accepted_and_says_so() -> None:
     stamps = [int(1e9 * k) for k in range(5)]  # 1 m/s, above v_max = 0.5
-    plan = reference_from_plan(_path([(k, 0) for k in range(5)], stamps=stamps), "odom", 0.1, PathLimits(0.5, 0.45))
+    plan = reference_from_plan(_path([(k, 0) for k in range(5)], stamps=stamps), "odom", 0.1, Limits(0.5, 0.45))
     assert plan.timed and plan.exceeds is not None and plan.exceeds.limit == "v_max"
 
 

@@ -17,11 +17,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from boundtrack import PathLimits, from_path
+from boundtrack import Limits, from_path
 from boundtrack.control import ConstrainedController, Status
 from boundtrack.control.arrival import turn_in_place
 from boundtrack.control.tracker import turns_in_place
-from boundtrack.core.limits import RobotLimits, violations
+from boundtrack.core.limits import SampleSteps, violations
 from boundtrack.experiments.batched import fleet
 from boundtrack.sim import ArcPlant, EulerPlant, simulate
 from boundtrack.spec import load_spec
@@ -30,7 +30,7 @@ from conftest import examples
 T0 = 0.1
 SQUARE = np.array([[0, 0], [2, 0], [2, 2], [0, 2], [0, 0]], float)
 #: The robot limits of docs/paths.md's example.
-ROBOT = PathLimits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
+ROBOT = Limits(v_max=0.5, w_max=0.45, a_max=0.5, alpha_max=1.5, wheel_speed_max=0.6, track_width=0.33)
 #: Round-off bound of the error (m) of a robot that starts on a feasible reference, on the arc plant.
 ROUND_OFF = 1e-9
 
@@ -39,7 +39,7 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def _track(ref, limits: PathLimits, start: tuple[float, float, float], plant=ArcPlant, **options):
+def _track(ref, limits: Limits, start: tuple[float, float, float], plant=ArcPlant, **options):
     ctl = ConstrainedController(limits, T0, **options)
     return simulate(ctl, plant(T0), ref, start)
 
@@ -50,7 +50,7 @@ def _turning(ref) -> np.ndarray:
     return np.flatnonzero(still)
 
 
-def _assert_inside(run, limits: PathLimits) -> None:
+def _assert_inside(run, limits: Limits) -> None:
     bad = {k: r for k, r in violations(run["v"], run["w"], limits, T0).items() if r["count"]}
     assert bad == {}
 
@@ -111,7 +111,7 @@ def test_a_robot_started_off_the_reference_stays_within_the_restart_tolerance(pl
 
 
 def test_turn_in_place_brakes_a_moving_robot_inside_the_limits():
-    steps = RobotLimits.of(ROBOT, T0)
+    steps = SampleSteps.of(ROBOT, T0)
     # Still moving at 0.2 m/s: V can only drop by a_max T0 = 0.05 m/s; W is asked for 1 rad in one sample.
     v, w, w_want = turn_in_place(0.0, 1.0, 0.2, 0.0, ROBOT, steps, T0, reverse=False)
     assert w_want == pytest.approx(1.0 / T0)
@@ -123,8 +123,8 @@ def test_turn_in_place_brakes_a_moving_robot_inside_the_limits():
     v, w, _ = turn_in_place(0.0, 1.0, 0.0, ROBOT.w_max, ROBOT, steps, T0, reverse=False)
     assert v == 0.0 and w == ROBOT.w_max
     # The wheels: |W| b / 2 <= u when V = 0.
-    slow = PathLimits(1.0, 5.0, wheel_speed_max=0.3, track_width=0.5)
-    v, w, _ = turn_in_place(0.0, 1.0, 0.0, 0.0, slow, RobotLimits.of(slow, T0), T0, reverse=False)
+    slow = Limits(1.0, 5.0, wheel_speed_max=0.3, track_width=0.5)
+    v, w, _ = turn_in_place(0.0, 1.0, 0.0, 0.0, slow, SampleSteps.of(slow, T0), T0, reverse=False)
     assert v == 0.0 and w == pytest.approx(0.3 / 0.25)
 
 
@@ -133,8 +133,8 @@ legs_st = st.lists(st.tuples(st.floats(0.3, 3.0), st.floats(math.radians(30), ma
 
 
 @settings(max_examples=examples(15))
-@given(legs=legs_st, lim=st.sampled_from([ROBOT, PathLimits(0.5, 0.45), PathLimits(1.0, 2.0, a_max=1.0, alpha_max=3.0),
-                                          PathLimits(1.0, 2.0, a_max=1.0, wheel_speed_max=0.3, track_width=0.5)]),
+@given(legs=legs_st, lim=st.sampled_from([ROBOT, Limits(0.5, 0.45), Limits(1.0, 2.0, a_max=1.0, alpha_max=3.0),
+                                          Limits(1.0, 2.0, a_max=1.0, wheel_speed_max=0.3, track_width=0.5)]),
        start_heading=st.one_of(st.none(), st.floats(-3.1, 3.1)))
 def test_random_polylines_with_stops_are_tracked_inside_every_limit(legs, lim, start_heading):
     heading, pts = 0.0, [np.zeros(2), np.array([1.0, 0.0])]
@@ -156,7 +156,7 @@ def test_the_scenarios_never_turn_in_place_and_stop_corners_stay_off_the_batched
     # before, bit for bit). A stop-and-turn reference is refused by the batched engine, which has no turn.
     spec = load_spec(name)
     assert turns_in_place(spec.build_reference()).size == 0
-    stop = from_path(SQUARE, spec.sample_time, spec.limits.path_limits(), corners="stop")
+    stop = from_path(SQUARE, spec.sample_time, spec.limits.build(), corners="stop")
     assert turns_in_place(stop).tolist() == _turning(stop).tolist() != []
     if name == "paper-4.4-nlp":
         with pytest.raises(ValueError, match="turns in place"):

@@ -6,6 +6,7 @@ osqp is an optional dependency (``pip install 'boundtrack[mpc]'``), imported whe
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,8 +14,8 @@ import numpy as np
 
 from boundtrack.baselines._common import NAN, PROJECTION_TOL, check_pose, check_reference, robot_frame_error
 from boundtrack.control.base import Command, Pose, SampleOrder, Status
-from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels
-from boundtrack.core.params import Limits, PathLimits, check_positive
+from boundtrack.core.limits import AT_REST, SampleSteps, pull_inside_wheels
+from boundtrack.core.params import ROBOT_LIMITS, Limits, check_positive
 from boundtrack.core.reference import Reference
 
 
@@ -78,7 +79,7 @@ class MPCController:
     bounds the **total** command (feed-forward plus feedback). ``c_0 = cos(e_th,0)``, so at k = 0 the bound is
     exactly on the command sent; for k >= 1 ``c_k = 1`` (the linearization point).
 
-    With ``robot`` limits (docs/limits.md), the same total commands ``v_k, w_k`` are also constrained,
+    With robot limits in ``limits`` (docs/limits.md), the same total commands ``v_k, w_k`` are also constrained,
     all linear in ``u``: ``|v_k - v_{k-1}| <= a_max T0`` and ``|w_k - w_{k-1}| <= alpha_max T0`` from the command
     sent at the previous sample (``v_{-1}, w_{-1}``; at rest after :meth:`reset`), and the wheel speeds
     ``|v_k +- w_k b/2| <= wheel_speed_max`` (two rows each: the polytope of the wheel limit). The QP stays
@@ -101,17 +102,21 @@ class MPCController:
 
     Parameters
     ----------
-    limits : the bounds |v| <= v_max (m/s), |w| <= w_max (rad/s) (required: they are the constraints).
+    limits : the bounds |v| <= v_max (m/s), |w| <= w_max (rad/s) and the robot limits set in them (a_max,
+        alpha_max, wheel_speed_max with track_width; those not set add no constraint).
     sample_time : T0, s.
     params : :class:`MPCParams`.
-    robot : optional robot limits (:class:`~boundtrack.core.params.PathLimits`: a_max, alpha_max,
-        wheel_speed_max with track_width; those not given add no constraint; its v_max, w_max are ignored).
+    robot : deprecated: robot limits in place of those of ``limits`` (its v_max, w_max are ignored).
     """
 
     def __init__(self, limits: Limits, sample_time: float, *, params: MPCParams = MPCParams(),
-                 name: str = "mpc", robot: PathLimits | None = None) -> None:
+                 name: str = "mpc", robot: Limits | None = None) -> None:
         if not isinstance(limits, Limits):
-            raise ValueError(f"limits: the MPC needs Limits(v_max, w_max), got {limits!r}")
+            raise ValueError(f"limits: the MPC needs Limits(v_max, w_max, ...), got {limits!r}")
+        if robot is not None:
+            warnings.warn("MPCController(robot=...) is deprecated: give the robot limits in limits",
+                          DeprecationWarning, stacklevel=2)
+            limits = Limits.from_limits(limits, **{k: getattr(robot, k) for k in ROBOT_LIMITS})
         self._osqp = _import_osqp()
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
@@ -119,9 +124,9 @@ class MPCController:
         self.params = params
         self.name = name
         self.failures = 0
-        self.robot = robot
-        self._steps = RobotLimits.of(robot if robot is not None else PathLimits(limits.v_max, limits.w_max),
-                                     self.sample_time)
+        #: ``limits`` when it sets a robot limit (held in the QP), else None.
+        self.robot = limits if limits.has_robot_limits else None
+        self._steps = SampleSteps.of(limits, self.sample_time)
         self._prev = AT_REST
         self._build()
 

@@ -11,7 +11,7 @@ import numpy as np
 from boundtrack.baselines._common import NAN, PathLength, check_pose, check_reference
 from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST
-from boundtrack.core.params import Limits, PathLimits, check_positive
+from boundtrack.core.params import Limits, check_positive
 from boundtrack.core.reference import Reference
 
 #: Nav2's 9-point quadratic Savitzky-Golay smoothing coefficients (window 9, degree 2), before the /231.
@@ -212,25 +212,24 @@ class MPPIController:
 
     Parameters
     ----------
-    limits : bounds |v| <= v_max (m/s), |w| <= w_max (rad/s).
+    limits : bounds |v| <= v_max (m/s), |w| <= w_max (rad/s); the robot limits set in them: a_max, alpha_max
+        replace ax_max, az_max, wheel speeds join the constraint critic.
     sample_time : T0, s.
     params : :class:`MPPIParams`.
-    robot : optional robot limits (a_max, alpha_max replace ax_max, az_max; wheel speeds join the constraint
-        critic).
     """
 
     def __init__(self, limits: Limits, sample_time: float, *, params: MPPIParams = MPPIParams(),
-                 name: str = "mppi", robot: PathLimits | None = None) -> None:
+                 name: str = "mppi") -> None:
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
         self._order = SampleOrder()
         self.params = params
         self.name = name
         p = params
-        self._ax = p.ax_max if robot is None or robot.a_max is None else robot.a_max
-        self._az = p.az_max if robot is None or robot.alpha_max is None else robot.alpha_max
-        self._wheel = (math.inf if robot is None or robot.wheel_speed_max is None else robot.wheel_speed_max,
-                       0.0 if robot is None or robot.track_width is None else 0.5 * robot.track_width)
+        self._ax = p.ax_max if limits.a_max is None else limits.a_max
+        self._az = p.az_max if limits.alpha_max is None else limits.alpha_max
+        self._wheel = (math.inf if limits.wheel_speed_max is None else limits.wheel_speed_max,
+                       0.0 if limits.track_width is None else 0.5 * limits.track_width)
         self._v_lo = -REVERSE_RATIO * limits.v_max if p.reverse else 0.0
         self._t = (np.arange(p.time_steps) + 1) * p.model_dt  # time of each rollout point after now, s
         self._length = PathLength()

@@ -14,8 +14,8 @@ import numpy as np
 
 from boundtrack.baselines._common import PROJECTION_TOL, check_pose, check_reference
 from boundtrack.control.base import Command, Pose, SampleOrder, Status
-from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels
-from boundtrack.core.params import Limits, PathLimits, check_positive
+from boundtrack.core.limits import AT_REST, SampleSteps, pull_inside_wheels
+from boundtrack.core.params import Limits, check_positive
 from boundtrack.core.reference import Reference
 
 #: Below this |w T0 / 2| the exact model's sin(z)/z is its Taylor series (error < z^8 / 9! there).
@@ -139,21 +139,20 @@ class NMPCController:
 
     Parameters
     ----------
-    limits : the bounds |v| <= v_max (m/s), |w| <= w_max (rad/s) (hard constraints).
+    limits : the bounds |v| <= v_max (m/s), |w| <= w_max (rad/s) and the robot limits set in them (a_max,
+        alpha_max, wheel_speed_max with track_width), every one a hard constraint.
     sample_time : T0, s.
     params : :class:`NMPCParams`.
-    robot : optional robot limits (a_max, alpha_max, wheel_speed_max with track_width), hard constraints too.
     """
 
     def __init__(self, limits: Limits, sample_time: float, *, params: NMPCParams = NMPCParams(),
-                 name: str = "nmpc", robot: PathLimits | None = None) -> None:
+                 name: str = "nmpc") -> None:
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
         self._order = SampleOrder()
         self.params = params
         self.name = name
-        self._steps = RobotLimits.of(robot if robot is not None else PathLimits(limits.v_max, limits.w_max),
-                                     self.sample_time)
+        self._steps = SampleSteps.of(limits, self.sample_time)
         st = self._steps
         accel = math.isfinite(st.dv) or math.isfinite(st.dw)
         wheels = math.isfinite(st.u)

@@ -18,7 +18,7 @@ from boundtrack.baselines._common import (
 )
 from boundtrack.control.base import Command, Pose, SampleOrder, Status
 from boundtrack.core.limits import AT_REST
-from boundtrack.core.params import Limits, PathLimits, check_finite, check_positive
+from boundtrack.core.params import Limits, check_finite, check_positive
 from boundtrack.core.reference import Reference
 
 #: Below this squared chord (m^2) to the carrot the curvature is 0 (Nav2's threshold).
@@ -146,21 +146,21 @@ class RPPController:
 
     Parameters
     ----------
-    limits : bounds |v| <= v_max (m/s), |w| <= w_max (rad/s).
+    limits : bounds |v| <= v_max (m/s), |w| <= w_max (rad/s); a_max, alpha_max set in them replace the
+        params' accelerations.
     sample_time : T0, s.
     params : :class:`RPPParams`.
-    robot : optional robot limits (a_max, alpha_max replace the params' accelerations when given).
     """
 
-    def __init__(self, limits: Limits, sample_time: float, *, params: RPPParams = RPPParams(), name: str = "rpp",
-                 robot: PathLimits | None = None) -> None:
+    def __init__(self, limits: Limits, sample_time: float, *, params: RPPParams = RPPParams(),
+                 name: str = "rpp") -> None:
         self.limits = limits
         self.sample_time = check_positive("sample_time", sample_time)
         self._order = SampleOrder()
         self.params = params
         self.name = name
-        a = params.max_linear_accel if robot is None or robot.a_max is None else robot.a_max
-        alpha = params.max_angular_accel if robot is None or robot.alpha_max is None else robot.alpha_max
+        a = params.max_linear_accel if limits.a_max is None else limits.a_max
+        alpha = params.max_angular_accel if limits.alpha_max is None else limits.alpha_max
         self._alpha = alpha
         self._dv = a * self.sample_time if params.dynamic_window else math.inf
         self._dw = alpha * self.sample_time if params.dynamic_window else math.inf

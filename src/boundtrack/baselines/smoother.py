@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 
 from boundtrack.control.base import Command, Controller, Pose, SampleOrder, Status
-from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels, rate_limit, wheel_scale
-from boundtrack.core.params import PathLimits
+from boundtrack.core.limits import AT_REST, SampleSteps, pull_inside_wheels, rate_limit, wheel_scale
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 
 
-def smooth(prev: tuple[float, float], v: float, w: float, limits: PathLimits, sample_time: float
+def smooth(prev: tuple[float, float], v: float, w: float, limits: Limits, sample_time: float
            ) -> tuple[float, float, str | None]:
     """One command through the smoother's three stages, in this order:
 
@@ -25,7 +25,7 @@ def smooth(prev: tuple[float, float], v: float, w: float, limits: PathLimits, sa
     Returns ``(v, w, stage)``: ``stage`` names the last stage that changed the command (``"clip"``, ``"rate"``,
     ``"wheels"``) or is None. Limits not given are skipped.
     """
-    lim = RobotLimits.of(limits, sample_time)
+    lim = SampleSteps.of(limits, sample_time)
     v1 = min(max(v, -limits.v_max), limits.v_max)
     w1 = min(max(w, -limits.w_max), limits.w_max)
     stage = "clip" if (v1, w1) != (v, w) else None
@@ -57,10 +57,10 @@ class VelocitySmoother:
     Parameters
     ----------
     inner : the controller whose commands are smoothed (its sample time is the smoother's).
-    limits : every limit (:class:`~boundtrack.core.params.PathLimits`; the ones not given are skipped).
+    limits : every limit (:class:`~boundtrack.core.params.Limits`; the ones not given are skipped).
     """
 
-    def __init__(self, inner: Controller, limits: PathLimits) -> None:
+    def __init__(self, inner: Controller, limits: Limits) -> None:
         self.inner = inner
         self.robot_limits = limits
         self.limits = inner.limits

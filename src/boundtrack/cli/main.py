@@ -261,8 +261,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ValueError(msg + (TIMED_CORNERS_HINT if source == "--reference" and turns else "")) from None
     folder = check_out_dir("--out", Path(args.out) / spec.name, marker="summary.json", inside=True)
     if not spec.allow_infeasible_reference:
-        asked = reference.violations(spec.limits.path_limits())
-        bad = reference.first_violation(spec.limits.path_limits())
+        asked = reference.violations(spec.limits.build())
+        bad = reference.first_violation(spec.limits.build())
         if bad is not None:
             count = sum(int(v["count"]) for v in asked.values())
             hint = TIMED_CORNERS_HINT if source == "--reference" and set(asked) & set(TURN_LIMITS) else ""

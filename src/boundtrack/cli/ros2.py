@@ -116,7 +116,7 @@ def _cmd_node(args: argparse.Namespace) -> int:
     if isinstance(spec.controller, ConstrainedSpec) and spec.controller.method == "exact":
         prepare_solver()  # compiled once per machine (the user is told), before the node is ready
     controller = spec.build_controller()
-    node = TrackingNode(controller, spec.limits.path_limits(), spec.sample_time, options, domain_id=domain)
+    node = TrackingNode(controller, spec.limits.build(), spec.sample_time, options, domain_id=domain)
     cmd = "TwistStamped" if options.cmd_vel_stamped else "Twist"
     with _stop_on_signals(node.stop):
         print(f"boundtrack ros2 node: ready on domain {domain}: {options.odom_topic}, {options.plan_topic} -> "

@@ -43,8 +43,8 @@ from dataclasses import dataclass
 from boundtrack.control.base import Status
 from boundtrack.core.angles import TWO_PI
 from boundtrack.core.law import choose_backward
-from boundtrack.core.limits import RobotLimits, pull_inside_wheels, rate_limit
-from boundtrack.core.params import Limits, PathLimits, check_positive
+from boundtrack.core.limits import SampleSteps, pull_inside_wheels, rate_limit
+from boundtrack.core.params import Limits, check_positive
 
 #: Gains of the approach (1/s): speed per metre of distance, turn rate per radian of bearing (K_W > K_V).
 K_V = 1.0
@@ -114,8 +114,8 @@ def stopping_distance(speed: float, rate: float | None, sample_time: float) -> f
     return sample_time * (k * s - 0.5 * k * (k + 1) * dv)
 
 
-def limit_command(v: float, w: float, v_prev: float, w_prev: float, limits: Limits | PathLimits,
-                  robot: RobotLimits | None, v_low: float) -> tuple[float, float]:
+def limit_command(v: float, w: float, v_prev: float, w_prev: float, limits: Limits,
+                  robot: SampleSteps | None, v_low: float) -> tuple[float, float]:
     """``(v, w)`` moved into the limits: ``v in [v_low, v_max]``, ``|w| <= w_max``; with ``robot`` the rate
     box around ``(v_prev, w_prev)`` (a_max, alpha_max) and then the wheel diamond, pulled back along the
     segment from ``(v_prev, w_prev)`` (:func:`boundtrack.core.limits.pull_inside_wheels`), which keeps the box.
@@ -128,8 +128,8 @@ def limit_command(v: float, w: float, v_prev: float, w_prev: float, limits: Limi
     return pull_inside_wheels(v_prev, w_prev, v, w, robot.u, robot.half_track)
 
 
-def turn_in_place(heading: float, target: float, v_prev: float, w_prev: float, limits: Limits | PathLimits,
-                  robot: RobotLimits | None, sample_time: float, *, reverse: bool) -> tuple[float, float, float]:
+def turn_in_place(heading: float, target: float, v_prev: float, w_prev: float, limits: Limits,
+                  robot: SampleSteps | None, sample_time: float, *, reverse: bool) -> tuple[float, float, float]:
     """``(v, w, w_want)``: the command that turns a robot at ``heading`` (rad) in place towards ``target``
     (rad) in one sample, ``V = 0`` and ``W = wrap(target - heading) / T0`` (``w_want``, rad/s), moved into
     every limit by :func:`limit_command` from the command ``(v_prev, w_prev)`` sent at n-1 (``reverse``: V
@@ -146,12 +146,12 @@ class Arrival:
     None; ``reverse``: the robot may drive backwards (``direction = "reverse"``).
     """
 
-    def __init__(self, settings: ArrivalSettings, limits: Limits | PathLimits, robot: PathLimits | None,
+    def __init__(self, settings: ArrivalSettings, limits: Limits, robot: Limits | None,
                  sample_time: float, *, reverse: bool) -> None:
         self.settings = settings
         self.limits = limits
         self.robot = robot
-        self._steps = None if robot is None else RobotLimits.of(robot, sample_time)
+        self._steps = None if robot is None else SampleSteps.of(robot, sample_time)
         self.sample_time = sample_time
         self.reverse = reverse
         self.reset()

@@ -20,14 +20,13 @@ from boundtrack.control.base import Command, Pose, SampleOrder, Status, check_po
 from boundtrack.control.presets import preset as preset_options
 from boundtrack.control.preview import PreviewCache
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms, choose_backward
-from boundtrack.core.limits import RobotLimits
+from boundtrack.core.limits import SampleSteps
 from boundtrack.core.observer import DriftObserver
 from boundtrack.core.params import (
     DEFAULT_GAINS,
     PAPER_FIXED_GAIN,
     GainBounds,
     Limits,
-    PathLimits,
     check_finite,
     check_positive,
 )
@@ -69,7 +68,7 @@ class ConstrainedController:
     Parameters
     ----------
     limits : the bounds |V| <= v_max (m/s), |W| <= w_max (rad/s); a
-        :class:`~boundtrack.core.params.PathLimits` adds the robot limits, held inside the per-sample NLP
+        :class:`~boundtrack.core.params.Limits` adds the robot limits, held inside the per-sample NLP
         (``docs/robot-limits-nlp.md``): ``|V(n) - V(n-1)| <= a_max T0``, ``|W(n) - W(n-1)| <= alpha_max T0``
         from the command sent at n-1 (the robot starts at rest, ``(0, 0)``; :meth:`reset` restores that) and
         the wheel speeds ``|V +- W track_width/2| <= wheel_speed_max``.
@@ -101,7 +100,7 @@ class ConstrainedController:
     """
 
     def __init__(
-        self, limits: Limits | PathLimits, sample_time: float, *, gains: GainBounds | None = None,
+        self, limits: Limits, sample_time: float, *, gains: GainBounds | None = None,
         heading_lookahead: str = "predict", method: str = "exact", keep_curvature: bool = False,
         speed_law: str = "paper", direction: str = "forward", observer: float = 0.0, preview: float | None = None,
         kv_min: float | None = None, kw_min: float | None = None, kv_max: float | None = None,
@@ -116,10 +115,8 @@ class ConstrainedController:
         if direction not in DIRECTIONS:
             raise ValueError(f"direction: expected one of {', '.join(DIRECTIONS)}, got {direction!r}")
         self.limits = limits
-        robot = limits if isinstance(limits, PathLimits) else None
-        #: The robot limits held in the NLP (a PathLimits), or None (the paper's |V|, |W| bounds only).
-        self.robot_limits = robot if robot is not None and (
-            robot.a_max is not None or robot.alpha_max is not None or robot.wheel_speed_max is not None) else None
+        #: ``limits`` when it sets a robot limit (held in the NLP), or None (the paper's |V|, |W| bounds only).
+        self.robot_limits = limits if limits.has_robot_limits else None
         self.sample_time = check_positive("sample_time", sample_time)
         self._order = SampleOrder()
         g = DEFAULT_GAINS if gains is None else gains
@@ -135,7 +132,7 @@ class ConstrainedController:
         self._arrival = Arrival(self.arrival, limits, self.robot_limits, self.sample_time,
                                 reverse=direction == "reverse")
         self._arrival_ref: Reference | None = None  # the reference the arrival belongs to
-        self._steps = None if self.robot_limits is None else RobotLimits.of(self.robot_limits, self.sample_time)
+        self._steps = None if self.robot_limits is None else SampleSteps.of(self.robot_limits, self.sample_time)
         self._end = 0  # its last sample, N-1
         self._sent = (0.0, 0.0)  # the command sent at n-1, for the arrival's rate limits
         self.heading_lookahead = _check_lookahead(heading_lookahead)
@@ -173,14 +170,14 @@ class ConstrainedController:
         self._sent = (0.0, 0.0)
 
     @classmethod
-    def from_preset(cls, name: str, limits: Limits | PathLimits, sample_time: float,
+    def from_preset(cls, name: str, limits: Limits, sample_time: float,
                     **options: Any) -> ConstrainedController:
         """The controller with the settings of preset ``name`` (``"paper"`` or ``"tuned"``,
         :data:`boundtrack.control.presets.PRESETS`); ``options`` (any constructor option) override them."""
         return cls(limits, sample_time, **{**preset_options(name), **options})
 
     @classmethod
-    def tuned(cls, limits: Limits | PathLimits, sample_time: float, **options: Any) -> ConstrainedController:
+    def tuned(cls, limits: Limits, sample_time: float, **options: Any) -> ConstrainedController:
         """The tuned settings of the latest full comparison (preset ``"tuned"``: ``kv_min = 0.913,
         kw_min = 0.8474, preview = 0.8919, speed_law = "projected", direction = "reverse",
         observer = 0.1716``; docs/results.md); ``options`` override them."""

@@ -41,7 +41,7 @@ from boundtrack.core.params import (
     PAPER_KV_MIN,
     PAPER_KW_MIN,
     GainBounds,
-    PathLimits,
+    Limits,
     check_finite,
     check_positive,
 )
@@ -239,8 +239,8 @@ class GainProblem:
         if self.backward and self.direction == "forward":
             raise ValueError("backward: True needs direction='reverse' (forward driving never reverses)")
         object.__setattr__(self, "backward", bool(self.backward))
-        # The robot limits: PathLimits validates each (positive or None) and the wheel pair.
-        lim = PathLimits(self.v_max, self.w_max, self.a_max, self.alpha_max, self.wheel_speed_max,
+        # The robot limits: Limits validates each (positive or None) and the wheel pair.
+        lim = Limits(self.v_max, self.w_max, self.a_max, self.alpha_max, self.wheel_speed_max,
                          self.track_width)
         for name in ("a_max", "alpha_max", "wheel_speed_max", "track_width"):
             object.__setattr__(self, name, getattr(lim, name))

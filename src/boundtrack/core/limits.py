@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from boundtrack.core.params import FEASIBILITY_RTOL, PathLimits
+from boundtrack.core.params import FEASIBILITY_RTOL, Limits
 
 #: The command before sample 0: the robot starts at rest, ``(V m/s, W rad/s)``.
 AT_REST: tuple[float, float] = (0.0, 0.0)
@@ -69,8 +69,9 @@ def pull_inside_wheels(prev_v: float, prev_w: float, v: float, w: float, u: floa
 
 
 @dataclass(frozen=True, slots=True)
-class RobotLimits:
-    """The robot limits of a :class:`~boundtrack.core.params.PathLimits` as the per-sample steps they allow.
+class SampleSteps:
+    """What the robot limits of a :class:`~boundtrack.core.params.Limits` allow in one sample (derived from
+    it by :meth:`of`; not a limit of its own).
 
     ``dv = a_max T0`` (m/s) and ``dw = alpha_max T0`` (rad/s) per sample (``inf`` when not given); the wheel
     limit ``u`` (m/s) with ``half_track = b/2`` (m) (``u = inf`` when not given).
@@ -82,7 +83,7 @@ class RobotLimits:
     half_track: float
 
     @classmethod
-    def of(cls, limits: PathLimits, sample_time: float) -> RobotLimits:
+    def of(cls, limits: Limits, sample_time: float) -> SampleSteps:
         """The steps of ``limits`` at T0 = ``sample_time`` s."""
         inf = math.inf
         return cls(inf if limits.a_max is None else limits.a_max * sample_time,
@@ -96,7 +97,7 @@ class RobotLimits:
         return math.isfinite(self.dv) or math.isfinite(self.dw) or math.isfinite(self.u)
 
 
-def demands(v: np.ndarray, w: np.ndarray, limits: PathLimits, sample_time: float,
+def demands(v: np.ndarray, w: np.ndarray, limits: Limits, sample_time: float,
             prev: tuple[float, float] = AT_REST) -> dict[str, tuple[np.ndarray, float]]:
     """What the command sequence ``v, w`` (shape (N,), m/s and rad/s) asks of every enabled limit.
 
@@ -115,7 +116,7 @@ def demands(v: np.ndarray, w: np.ndarray, limits: PathLimits, sample_time: float
     return out
 
 
-def violations(v: np.ndarray, w: np.ndarray, limits: PathLimits, sample_time: float,
+def violations(v: np.ndarray, w: np.ndarray, limits: Limits, sample_time: float,
                prev: tuple[float, float] = AT_REST) -> dict[str, dict[str, float | int | str]]:
     """Per enabled limit: ``{"count", "max_excess", "bound", "unit"}`` for the command sequence ``v, w``.
 
@@ -131,7 +132,7 @@ def violations(v: np.ndarray, w: np.ndarray, limits: PathLimits, sample_time: fl
     return out
 
 
-def violating_samples(v: np.ndarray, w: np.ndarray, limits: PathLimits, sample_time: float,
+def violating_samples(v: np.ndarray, w: np.ndarray, limits: Limits, sample_time: float,
                       prev: tuple[float, float] = AT_REST) -> np.ndarray:
     """Boolean mask (N,) of the samples whose command violates any enabled limit (see :func:`violations`)."""
     bad = np.zeros(np.shape(v), dtype=bool)

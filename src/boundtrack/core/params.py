@@ -37,16 +37,60 @@ def check_positive(name: str, value: float) -> float:
     return v
 
 
+def _optional_positive(name: str, value: float | None) -> float | None:
+    return None if value is None else check_positive(name, value)
+
+
 @dataclass(frozen=True, slots=True)
 class Limits:
-    """Hard bounds on the commands: ``|V| <= v_max`` (m/s) and ``|W| <= w_max`` (rad/s)."""
+    """What a command may do: the hard bounds ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s) (Eqs. 23-25),
+    and the optional robot limits of a differential drive (docs/limits.md).
+
+    ``|dV/dt| <= a_max`` (m/s^2), ``|dW/dt| <= alpha_max`` (rad/s^2) and the wheel speeds
+    ``|V +- W b/2| <= wheel_speed_max`` (m/s) with ``b = track_width`` (m); ``None`` disables an optional
+    limit; ``wheel_speed_max`` and ``track_width`` go together. Every controller takes one as its first
+    argument and holds what it says (the constrained tracker inside its per-sample NLP); a path is timed
+    against it (:func:`boundtrack.core.path.from_path`) and a reference checked against it
+    (:meth:`Reference.first_violation`). The run specification's ``[limits]`` builds one.
+    """
 
     v_max: float
     w_max: float
+    a_max: float | None = None
+    alpha_max: float | None = None
+    wheel_speed_max: float | None = None
+    track_width: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "v_max", check_positive("v_max", self.v_max))
         object.__setattr__(self, "w_max", check_positive("w_max", self.w_max))
+        for name in ROBOT_LIMITS:
+            object.__setattr__(self, name, _optional_positive(name, getattr(self, name)))
+        if (self.wheel_speed_max is None) != (self.track_width is None):
+            given, missing = (("wheel_speed_max", "track_width") if self.track_width is None
+                              else ("track_width", "wheel_speed_max"))
+            raise ValueError(f"{missing}: required with {given} (wheel speeds are V +- W track_width/2)")
+
+    @property
+    def has_robot_limits(self) -> bool:
+        """Whether an acceleration or wheel-speed limit is set (beyond the |V|, |W| bounds)."""
+        return self.a_max is not None or self.alpha_max is not None or self.wheel_speed_max is not None
+
+    def bounds(self) -> Limits:
+        """The |V|, |W| bounds alone (the robot limits off)."""
+        return self if not self.has_robot_limits else Limits(self.v_max, self.w_max)
+
+    @classmethod
+    def from_limits(cls, limits: Limits, **optional: float | None) -> Limits:
+        """The bounds of ``limits`` (v_max, w_max) with the optional robot limits given by keyword."""
+        return cls(limits.v_max, limits.w_max, **optional)
+
+
+#: The optional robot limits of :class:`Limits`, by field name.
+ROBOT_LIMITS: tuple[str, ...] = ("a_max", "alpha_max", "wheel_speed_max", "track_width")
+
+#: The former name of :class:`Limits` with robot limits (one class holds both now).
+PathLimits = Limits
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,43 +116,6 @@ class GainBounds:
             raise ValueError(f"kv_min: {self.kv_min} is above kv_max {self.kv_max} (inverted gain bounds)")
         if self.kw_min > self.kw_max:
             raise ValueError(f"kw_min: {self.kw_min} is above kw_max {self.kw_max} (inverted gain bounds)")
-
-
-def _optional_positive(name: str, value: float | None) -> float | None:
-    return None if value is None else check_positive(name, value)
-
-
-@dataclass(frozen=True, slots=True)
-class PathLimits:
-    """What a timed reference may ask of a differential-drive robot (docs/paths.md).
-
-    ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s), and when given ``|dV/dt| <= a_max`` (m/s^2),
-    ``|dW/dt| <= alpha_max`` (rad/s^2) and the wheel speeds ``|V +- W b/2| <= wheel_speed_max`` (m/s) with
-    ``b = track_width`` (m). ``None`` disables an optional limit; ``wheel_speed_max`` and ``track_width`` go
-    together. Used by :func:`boundtrack.core.path.from_path` and :meth:`Reference.first_violation`.
-    """
-
-    v_max: float
-    w_max: float
-    a_max: float | None = None
-    alpha_max: float | None = None
-    wheel_speed_max: float | None = None
-    track_width: float | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "v_max", check_positive("v_max", self.v_max))
-        object.__setattr__(self, "w_max", check_positive("w_max", self.w_max))
-        for name in ("a_max", "alpha_max", "wheel_speed_max", "track_width"):
-            object.__setattr__(self, name, _optional_positive(name, getattr(self, name)))
-        if (self.wheel_speed_max is None) != (self.track_width is None):
-            given, missing = (("wheel_speed_max", "track_width") if self.track_width is None
-                              else ("track_width", "wheel_speed_max"))
-            raise ValueError(f"{missing}: required with {given} (wheel speeds are V +- W track_width/2)")
-
-    @classmethod
-    def from_limits(cls, limits: Limits, **optional: float | None) -> PathLimits:
-        """The bounds of ``limits`` (v_max, w_max) with the optional ones given by keyword."""
-        return cls(limits.v_max, limits.w_max, **optional)
 
 
 #: The paper's gain intervals (Eqs. 23-24): the one place their values are written.

@@ -3,7 +3,7 @@ profile.
 
 A planner or a recording gives points ``(x, y)`` without time. :func:`from_path` turns them into the fastest
 :class:`~boundtrack.core.reference.Reference` a differential-drive robot can follow within
-:class:`~boundtrack.core.params.PathLimits`, within ``corner_tolerance`` of the polyline of the points, in four
+:class:`~boundtrack.core.params.Limits`, within ``corner_tolerance`` of the polyline of the points, in four
 steps:
 
 1. **The path.** Noise-free points (the default) are the path: the polyline through them, whose corners are
@@ -66,7 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BSpline, CubicHermiteSpline, make_splprep
 
-from boundtrack.core.params import PathLimits, check_finite, check_positive
+from boundtrack.core.params import Limits, check_finite, check_positive
 from boundtrack.core.reference import Reference, from_poses
 
 #: Points closer than this (m) to the previous one are dropped as duplicates.
@@ -273,7 +273,7 @@ def _alpha_bounds(
 
 
 def speed_profile(
-    s: np.ndarray, kappa: np.ndarray, dkappa: np.ndarray, limits: PathLimits, *, start_speed: float = 0.0,
+    s: np.ndarray, kappa: np.ndarray, dkappa: np.ndarray, limits: Limits, *, start_speed: float = 0.0,
     end_speed: float = 0.0,
 ) -> SpeedProfile:
     """Time-optimal forward speed along a path of curvature ``kappa(s)`` (1/m), ``dkappa/ds`` (1/m^2) (step 3).
@@ -552,7 +552,7 @@ def _spline_deviation(path: SmoothPath, pts: np.ndarray, s: np.ndarray) -> float
     return float(np.max(best))
 
 
-def _turn_in_place(theta: float, turn: float, limits: PathLimits, t0: float) -> np.ndarray:
+def _turn_in_place(theta: float, turn: float, limits: Limits, t0: float) -> np.ndarray:
     """Headings (rad) of the samples that turn a robot at rest from ``theta`` by ``turn`` (rad), shape (K,),
     the last one ``theta + turn``.
 
@@ -578,7 +578,7 @@ def _turn_in_place(theta: float, turn: float, limits: PathLimits, t0: float) -> 
     return theta + math.copysign(1.0, turn) * steps
 
 
-def _sample(path: SmoothPath | BlendedPolyline, t0: float, limits: PathLimits, *, start_speed: float,
+def _sample(path: SmoothPath | BlendedPolyline, t0: float, limits: Limits, *, start_speed: float,
             end_speed: float) -> tuple[np.ndarray, np.ndarray]:
     """Steps 3-4 of the module docstring on one stretch of path: ``(xy (K+1, 2), theta (K+1,))`` every T0 from its
     start (at ``start_speed``) to its end (at no more than ``end_speed``), passing ``first_violation(limits)``."""
@@ -650,7 +650,7 @@ class TimedPath(Reference):
 
 
 def from_path(
-    xy: np.ndarray, sample_time: float, limits: PathLimits, *, start_speed: float = 0.0, end_speed: float = 0.0,
+    xy: np.ndarray, sample_time: float, limits: Limits, *, start_speed: float = 0.0, end_speed: float = 0.0,
     smoothing: float | str | None = None, start_time: float = 0.0, end: str = "hold", corners: str = "blend",
     corner_tolerance: float = CORNER_TOLERANCE, start_heading: float | None = None,
 ) -> TimedPath:
@@ -749,7 +749,7 @@ def from_path(
     return out
 
 
-def _join(sections: list[SmoothPath | BlendedPolyline], *, limits: PathLimits, t0: float, start_speed: float,
+def _join(sections: list[SmoothPath | BlendedPolyline], *, limits: Limits, t0: float, start_speed: float,
           end_speed: float, heading: float | None) -> tuple[np.ndarray, np.ndarray]:
     """The samples ``(xy (N, 2), theta (N,))`` every T0 along ``sections`` in turn, each timed from rest to rest
     (the first from ``start_speed``, the last to ``end_speed``), joined by turns in place; a first turn in place

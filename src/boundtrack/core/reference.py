@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from boundtrack.core.angles import wrap_array
-from boundtrack.core.params import FEASIBILITY_RTOL, Limits, PathLimits, check_finite, check_positive
+from boundtrack.core.params import FEASIBILITY_RTOL, Limits, check_finite, check_positive
 
 Point = tuple[float, float]
 
@@ -43,7 +43,7 @@ class ReferenceState(NamedTuple):
 class LimitViolation:
     """The first sample at which a reference asks more than a limit allows (:meth:`Reference.first_violation`).
 
-    ``limit`` is the field of :class:`~boundtrack.core.params.PathLimits` (``v_max``, ``w_max``, ``a_max``,
+    ``limit`` is the field of :class:`~boundtrack.core.params.Limits` (``v_max``, ``w_max``, ``a_max``,
     ``alpha_max`` or ``wheel_speed_max``); ``value`` is what the reference needs there, ``bound`` the limit
     (units of the limit); ``time`` the absolute time (s) of ``sample``.
     """
@@ -209,7 +209,7 @@ class Reference:
         """``|pd(n+1) - pd(n)| / T0`` for n = 0..N-2, m/s: the speed a robot needs to stay on it."""
         return np.hypot(*np.diff(self.xy, axis=0).T) / self.sample_time
 
-    def first_violation(self, limits: PathLimits) -> LimitViolation | None:
+    def first_violation(self, limits: Limits) -> LimitViolation | None:
         """The earliest sample at which the reference asks more than ``limits`` allow, or None.
 
         What a robot needs to follow the samples, n = 0..N-2 (the last sample repeats the one before):
@@ -231,7 +231,7 @@ class Reference:
                                        value=float(values[k]), bound=float(bound))
         return first
 
-    def violations(self, limits: PathLimits) -> dict[str, dict[str, float | int | str]]:
+    def violations(self, limits: Limits) -> dict[str, dict[str, float | int | str]]:
         """Every limit of ``limits`` the reference asks more of (as :meth:`first_violation` checks them), in the
         order of :meth:`demands`: ``{limit: {"count", "first_time", "max_value", "bound", "unit"}}`` (samples
         over the limit, the absolute time of the first one in s, the largest value asked, the limit, the unit of
@@ -249,16 +249,16 @@ class Reference:
         accelerations and wheel speeds too.
 
         The time (s) of the first sample whose step needs more than ``v_max`` (m/s), or None: the speed check
-        of ``first_violation(PathLimits(v_max, w_max))`` alone, as in 0.1.0. Warns ``DeprecationWarning``.
+        of ``first_violation(Limits(v_max, w_max))`` alone, as in 0.1.0. Warns ``DeprecationWarning``.
         """
         warnings.warn("Reference.first_infeasible_time(v_max) is deprecated since boundtrack 0.2.0 and will be "
-                      "removed in 0.3.0; use Reference.first_violation(PathLimits(v_max, w_max)), which returns "
+                      "removed in 0.3.0; use Reference.first_violation(Limits(v_max, w_max)), which returns "
                       "the limit, sample and time (None if the reference is feasible)",
                       DeprecationWarning, stacklevel=2)
         k = _first_over(self.speeds(), float(v_max))
         return None if k is None else float(self.t[k])
 
-    def demands(self, limits: PathLimits) -> list[tuple[str, np.ndarray, float, int]]:
+    def demands(self, limits: Limits) -> list[tuple[str, np.ndarray, float, int]]:
         """What the reference asks for each enabled limit of ``limits`` (see :meth:`first_violation`).
 
         One ``(limit, values, bound, offset)`` per limit: ``values[k]`` belongs to sample ``k + offset``;

@@ -53,12 +53,12 @@ def execute(spec: RunSpec, *, reference: Reference | None = None,
     _return_free_heap()  # the reference's temporaries (~80 MB for 10^6 samples) before the log is allocated
     run = simulate(spec.build_controller(), spec.build_plant(), reference, spec.resolved_start(reference),
                    disturbance=spec.disturbance.build(spec.rng()), actuator=spec.plant.actuator(), name=spec.name,
-                   steps=spec.run.steps(reference), limits=spec.limits.path_limits(), spec=spec, progress=progress)
+                   steps=spec.run.steps(reference), limits=spec.limits.build(), spec=spec, progress=progress)
     m = spec.metrics
     metrics = summarize(run, threshold=m.convergence_threshold, steady_after=m.steady_after)
     summary = {"name": spec.name, "description": spec.description, "boundtrack_version": __version__,
                "spec": spec_to_json(spec), **metrics,
-               "reference_violations": reference.violations(spec.limits.path_limits())}
+               "reference_violations": reference.violations(spec.limits.build())}
     if isinstance(reference, TimedPath):
         summary["path"] = reference.report()
     return run, summary

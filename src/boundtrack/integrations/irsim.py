@@ -43,7 +43,7 @@ import numpy as np
 
 from boundtrack.control.base import Command
 from boundtrack.control.tracker import ConstrainedController
-from boundtrack.core.params import GainBounds, Limits, PathLimits
+from boundtrack.core.params import GainBounds, Limits
 from boundtrack.core.reference import Reference, figure_eight, from_samples, from_segments, square
 
 #: Name of the ir-sim behavior, and the kinematics it is registered for.
@@ -87,12 +87,12 @@ def _robot_acce(robot: Any) -> tuple[float | None, float | None]:
     return a, alpha
 
 
-def limits_from_robot(robot: Any, direction: str = "forward") -> Limits | PathLimits:
+def limits_from_robot(robot: Any, direction: str = "forward") -> Limits:
     """The limits of an ir-sim diff robot, for :class:`ConstrainedController`.
 
     ``v_max = vel_max[0]``, ``w_max = min(vel_max[1], -vel_min[1])`` (m/s, rad/s). A finite ``acce = [a,
     alpha]`` (ir-sim's acceleration limits; unbounded by default) adds ``a_max = a`` and ``alpha_max = alpha``
-    (a :class:`~boundtrack.core.params.PathLimits`), so no command leaves ir-sim's window
+    (a :class:`~boundtrack.core.params.Limits`), so no command leaves ir-sim's window
     ``velocity +- acce * step_time``. The paper's law drives forward (V = |Delta| / T0 >= 0), so ``vel_min[0]``
     must allow V = 0; with ``direction="reverse"`` (V in [-v_max, v_max]) ``v_max`` is also at most
     ``-vel_min[0]``, which must then be < 0.
@@ -113,7 +113,7 @@ def limits_from_robot(robot: Any, direction: str = "forward") -> Limits | PathLi
     a_max, alpha_max = _robot_acce(robot)
     if a_max is None and alpha_max is None:
         return Limits(v_max=v_max, w_max=w_max)
-    return PathLimits(v_max, w_max, a_max=a_max, alpha_max=alpha_max)
+    return Limits(v_max, w_max, a_max=a_max, alpha_max=alpha_max)
 
 
 class IrsimTracker:
@@ -123,7 +123,7 @@ class IrsimTracker:
     ----------
     reference : the trajectory to track, sampled at ir-sim's ``step_time``.
     limits : ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s), and a
-        :class:`~boundtrack.core.params.PathLimits`'s acceleration limits; see :meth:`for_robot` to read them
+        :class:`~boundtrack.core.params.Limits`'s acceleration limits; see :meth:`for_robot` to read them
         from ir-sim.
     controller : a ready controller (its sample time must be the reference's); by default a
         :class:`ConstrainedController` built from ``limits`` and ``options`` (``gains``, ``heading_lookahead``,
@@ -133,7 +133,7 @@ class IrsimTracker:
     the law's output before saturation), or None.
     """
 
-    def __init__(self, reference: Reference, limits: Limits | PathLimits, *,
+    def __init__(self, reference: Reference, limits: Limits, *,
                  controller: ConstrainedController | None = None, **options: Any) -> None:
         if controller is not None and options:
             raise ValueError(f"options: give either a controller or options for one, not both ({', '.join(options)})")

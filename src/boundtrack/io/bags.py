@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack._version import __version__
-from boundtrack.core.params import PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference, from_samples
 from boundtrack.io.atomic import check_output_parent, staged_dir
 from boundtrack.io.tables import read_columns
@@ -581,7 +581,7 @@ def time_path(xy: np.ndarray, sample_time: float, speed: float) -> Reference:
 
 
 def read_reference_bag(path: str | Path, topic: str | None, sample_time: float, *, v_max: float | None = None,
-                       speed: float | None = None, limits: PathLimits | None = None,
+                       speed: float | None = None, limits: Limits | None = None,
                        option: str = "--reference-bag") -> Reference:
     """Read a reference from ``topic`` of a ROS 2 bag (a rosbag2 folder, or one ``.mcap`` / ``.db3`` file).
 

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack._version import __version__
-from boundtrack.core.params import Limits, PathLimits
+from boundtrack.core.params import ROBOT_LIMITS, Limits
 from boundtrack.io.atomic import json_ready, staged_dir, write_json
 from boundtrack.optimal import Attempt, OptimalResult
 
@@ -89,7 +89,7 @@ class OptimalCache:
             scal["iae"], scal["iae_nlp"] = _nan(scal["iae"]), _nan(scal["iae_nlp"])
             lim = meta["limits"]
             limits = (Limits(lim["v_max"], lim["w_max"]) if set(lim) == {"v_max", "w_max"}
-                      else PathLimits(**lim))
+                      else Limits(**lim))
             return OptimalResult(**arrays, **scal, attempts=attempts, limits=limits)
         except (ValueError, KeyError, TypeError) as exc:
             return self._reject(entry, f"unexpected content ({type(exc).__name__}: {exc})")
@@ -113,12 +113,10 @@ class OptimalCache:
             write_json(tmp / "result.json", meta)
 
 
-def _limits_json(limits: Limits | PathLimits) -> dict[str, float]:
-    """The bounds, and the robot limits that are set (a PathLimits), by field name."""
+def _limits_json(limits: Limits) -> dict[str, float]:
+    """The bounds, and the robot limits that are set (a Limits), by field name."""
     out = {"v_max": limits.v_max, "w_max": limits.w_max}
-    if isinstance(limits, PathLimits):
-        out.update({k: getattr(limits, k) for k in ("a_max", "alpha_max", "wheel_speed_max", "track_width")
-                    if getattr(limits, k) is not None})
+    out.update({k: getattr(limits, k) for k in ROBOT_LIMITS if getattr(limits, k) is not None})
     return out
 
 

@@ -9,7 +9,7 @@ The problem, for a reference ``pd(0..N-1)``, a start pose ``p(0)``, sample time 
                 |V(n)| <= v_max, |W(n)| <= w_max, q(0) = the plant's initial state at the start pose
 
 where ``q`` is the plant state (its first three entries the pose ``p, theta``) and ``d_n`` the (deterministic)
-disturbance on the applied velocities. With robot limits (a :class:`~boundtrack.core.params.PathLimits` with
+disturbance on the applied velocities. With robot limits (a :class:`~boundtrack.core.params.Limits` with
 ``a_max``, ``alpha_max`` or ``wheel_speed_max``), the applied commands ``a_n = d_n(V(n), W(n))`` also hold them,
 as linear constraints from the robot at rest (``a_{-1} = (0, 0)``)::
 
@@ -59,7 +59,7 @@ import numpy as np
 
 from boundtrack.control.base import Command, Pose, Status, check_pose
 from boundtrack.control.tracker import ConstrainedController
-from boundtrack.core.params import Limits, PathLimits, check_positive
+from boundtrack.core.params import Limits, check_positive
 from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance, ProportionalToReference, WheelSlip
 from boundtrack.sim.loop import simulate
@@ -126,7 +126,7 @@ class OptimalResult:
         *and* the replay verified the objective; ``message`` explains a failure.
     iterations : IPOPT iterations of the kept solve; ``solve_seconds`` wall time of the whole call (s).
     start : name of the warm start that gave the kept solve; ``attempts`` every solve, in order.
-    plant, sample_time, limits : what the problem was solved for (``limits`` as given: a ``PathLimits`` when
+    plant, sample_time, limits : what the problem was solved for (``limits`` as given: a ``Limits`` when
         robot limits were held).
     """
 
@@ -145,7 +145,7 @@ class OptimalResult:
     message: str
     plant: str
     sample_time: float
-    limits: Limits | PathLimits
+    limits: Limits
 
 
 class _Replay:
@@ -169,20 +169,12 @@ class _Replay:
         return Command(v, w, v, w, math.nan, math.nan, Status.FREE)
 
 
-def robot_limits_of(limits: Limits | PathLimits) -> PathLimits | None:
-    """``limits`` when it is a :class:`PathLimits` with a robot limit (acceleration, wheel speeds), else None."""
-    if isinstance(limits, PathLimits) and (limits.a_max is not None or limits.alpha_max is not None
-                                           or limits.wheel_speed_max is not None):
-        return limits
-    return None
+def robot_limits_of(limits: Limits) -> Limits | None:
+    """``limits`` when it is a :class:`Limits` with a robot limit (acceleration, wheel speeds), else None."""
+    return limits if limits.has_robot_limits else None
 
 
-def _bounds(limits: Limits | PathLimits) -> Limits:
-    """The |V|, |W| bounds of ``limits``."""
-    return limits if isinstance(limits, Limits) else Limits(limits.v_max, limits.w_max)
-
-
-def _sim_plant(plant_name: str, sample_time: float, limits: Limits | PathLimits) -> Any:
+def _sim_plant(plant_name: str, sample_time: float, limits: Limits) -> Any:
     """The simulator's plant of the problem: ``plant_name``, inside the actuators when robot limits are held."""
     base = make_plant(plant_name, sample_time)
     robot = robot_limits_of(limits)
@@ -261,7 +253,7 @@ def _rollout(plant: Any, start: tuple[float, float, float], v: np.ndarray, w: np
 
 
 def _replay(v: np.ndarray, w: np.ndarray, reference: Reference, start: tuple[float, float, float], plant_name: str,
-            limits: Limits | PathLimits, disturbance: Disturbance | None) -> tuple[float, np.ndarray, np.ndarray]:
+            limits: Limits, disturbance: Disturbance | None) -> tuple[float, np.ndarray, np.ndarray]:
     """IAE (m s) by ``summarize``, error (N,) and poses (N+1, 3) of the commands run through ``simulate`` (in
     the actuators when robot limits are held: they pass commands that hold the limits unchanged)."""
     t0 = reference.sample_time
@@ -277,7 +269,7 @@ class _Problem:
     """The transcribed NLP for one (reference, start, plant, limits, disturbance); solved from many starts."""
 
     def __init__(self, reference: Reference, start: tuple[float, float, float], plant_name: str,
-                 limits: Limits | PathLimits, disturbance: Disturbance | None, options: Mapping[str, Any]) -> None:
+                 limits: Limits, disturbance: Disturbance | None, options: Mapping[str, Any]) -> None:
         ca = _import_casadi()
         self.ca = ca
         self.reference, self.start, self.limits, self.disturbance = reference, start, limits, disturbance
@@ -351,7 +343,7 @@ class _Problem:
 
     def solve(self, name: str, v: np.ndarray, w: np.ndarray) -> tuple[Attempt, np.ndarray, np.ndarray]:
         """Solve from the warm start ``(v, w)`` (N,) (clipped to the bounds); returns the attempt and (v, w)."""
-        lim, ref, t0, m = _bounds(self.limits), self.reference, self.reference.sample_time, self.m
+        lim, ref, t0, m = self.limits.bounds(), self.reference, self.reference.sample_time, self.m
         v = np.clip(np.asarray(v, dtype=float), -lim.v_max, lim.v_max)
         w = np.clip(np.asarray(w, dtype=float), -lim.w_max, lim.w_max)
         states = _rollout(self.plant, self.start, v[:m], w[:m], ref, self.disturbance)  # warm start: may break
@@ -383,7 +375,7 @@ class _Problem:
 
 
 def _builtin_start(name: str, reference: Reference, start: tuple[float, float, float], plant_name: str,
-                   limits: Limits | PathLimits,
+                   limits: Limits,
                    disturbance: Disturbance | None) -> tuple[np.ndarray, np.ndarray] | None:
     """The warm start ``name`` of :data:`STARTS` as commands (N,), or None when it would repeat another."""
     t0 = reference.sample_time
@@ -414,7 +406,7 @@ def _builtin_start(name: str, reference: Reference, start: tuple[float, float, f
 
 
 def _closed_loop(reference: Reference, start: tuple[float, float, float], plant_name: str,
-                 limits: Limits | PathLimits, disturbance: Disturbance | None, k: int) -> tuple[np.ndarray, np.ndarray]:
+                 limits: Limits, disturbance: Disturbance | None, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Commands of the constrained controller run from sample ``k`` on (the disturbance shifted with it)."""
     t0 = reference.sample_time
     ref = reference if k == 0 else reference.shifted(k)
@@ -445,7 +437,7 @@ class _Shifted:
 
 
 def optimal_tracking(
-    reference: Reference, start: Sequence[float], plant_name: str, limits: Limits | PathLimits, *,
+    reference: Reference, start: Sequence[float], plant_name: str, limits: Limits, *,
     disturbance: Disturbance | None = None, warm_start: Mapping[str, tuple[Any, Any]] | None = None,
     starts: Sequence[str] = STARTS, hops: int = 2, seed: int = 0, max_iter: int = 3000, tol: float = 1e-10,
     ipopt_options: Mapping[str, Any] | None = None,
@@ -459,7 +451,7 @@ def optimal_tracking(
     plant_name : a plant of :func:`boundtrack.sim.make_plant` (``arc``, ``euler``, ``pioneer``,
         ``pioneer-p3dx``); the NLP integrates exactly the same model.
     limits : ``|V| <= v_max`` (m/s), ``|W| <= w_max`` (rad/s) on every command; a
-        :class:`~boundtrack.core.params.PathLimits` with robot limits adds them on the applied commands (module
+        :class:`~boundtrack.core.params.Limits` with robot limits adds them on the applied commands (module
         doc), and the replay runs through the ``actuator`` plant.
     disturbance : applied to the commands as in :func:`boundtrack.sim.simulate`; only deterministic ones
         (:class:`~boundtrack.sim.disturbance.ProportionalToReference`, :class:`~boundtrack.sim.disturbance.WheelSlip`).
@@ -489,9 +481,9 @@ def optimal_tracking(
     """
     tic = time.perf_counter()
     pose = check_pose(tuple(start))  # type: ignore[arg-type]
-    if not isinstance(limits, (Limits, PathLimits)):
-        raise ValueError(f"limits: expected a boundtrack Limits or PathLimits, got {type(limits).__name__}")
-    bounds = _bounds(limits)
+    if not isinstance(limits, Limits):
+        raise ValueError(f"limits: expected a boundtrack Limits or Limits, got {type(limits).__name__}")
+    bounds = limits.bounds()
     _check_disturbance(disturbance)
     if int(max_iter) != max_iter or max_iter < 0:
         raise ValueError(f"max_iter: must be an integer >= 0, got {max_iter!r}")

@@ -16,7 +16,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from boundtrack._version import __version__
-from boundtrack.core.params import Limits, PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 from boundtrack.optimal._nlp import FORMULATION_VERSION, STARTS, OptimalResult, optimal_tracking, robot_limits_of
 from boundtrack.sim.disturbance import Disturbance
@@ -53,12 +53,12 @@ class ResultCache(Protocol):
         ...
 
 
-def cache_key(reference: Reference, start: Sequence[float], plant_name: str, limits: Limits | PathLimits, *,
+def cache_key(reference: Reference, start: Sequence[float], plant_name: str, limits: Limits, *,
               disturbance: Disturbance | None = None, options: Mapping[str, Any] | None = None) -> str:
     """SHA-256 (hex) of everything that fixes the solution of :func:`optimal_tracking`.
 
     Hashed: the reference's arrays (``t, xy, theta, v, w`` as float64 bytes) and T0, the start pose, the
-    plant, the limits (with the robot limits of a PathLimits), the disturbance's ``repr`` (its type and every
+    plant, the limits (with the robot limits of a Limits), the disturbance's ``repr`` (its type and every
     field), the solver options (``starts``, ``max_iter``, ``tol``, ...; JSON, keys sorted),
     :data:`~boundtrack.optimal.FORMULATION_VERSION` and the package version. Floats enter by their exact hex
     form, so equal keys mean bit-identical problems.
@@ -77,7 +77,7 @@ def cache_key(reference: Reference, start: Sequence[float], plant_name: str, lim
     return h.hexdigest()
 
 
-def _limits_key(limits: Limits | PathLimits) -> list[Any]:
+def _limits_key(limits: Limits) -> list[Any]:
     """``[v_max, w_max]`` in hex, then, for robot limits, ``{name: hex}`` of those set (so a problem without
     them keeps the key it always had)."""
     out: list[Any] = [float(limits.v_max).hex(), float(limits.w_max).hex()]
@@ -104,10 +104,10 @@ def optimal_for_scenario(scenario: ScenarioLike, plant: str = "arc", *, disturba
                          cache: ResultCache | None = None, starts: Sequence[str] = STARTS, hops: int = 2,
                          seed: int = 0, max_iter: int = 3000, tol: float = 1e-10,
                          ipopt_options: Mapping[str, Any] | None = None,
-                         limits: Limits | PathLimits | None = None) -> OptimalResult:
+                         limits: Limits | None = None) -> OptimalResult:
     """:func:`optimal_tracking` on ``scenario``'s reference, start and limits, looked up in ``cache`` first.
 
-    ``limits``: instead of ``scenario.limits``, e.g. a :class:`~boundtrack.core.params.PathLimits` with the
+    ``limits``: instead of ``scenario.limits``, e.g. a :class:`~boundtrack.core.params.Limits` with the
     robot limits the scenario's runs hold (acceleration, wheel speeds; the comparison passes them).
     A miss is solved and stored (successful or not: a failure is a result too, with ``success=False``, and is
     reported from the cache the same way). No ``warm_start`` here: the key covers only the named ``starts``.

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack.core import law, observer
-from boundtrack.core.params import Limits, PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 from boundtrack.sim import disturbance as disturbances
 from boundtrack.sim import metrics, plants
@@ -357,12 +357,12 @@ class Fleet:
         return cls(ref, st, cfg, np.ascontiguousarray(floats, dtype=float), np.ascontiguousarray(ints, dtype=np.int64),
                    np.ascontiguousarray(ctl))
 
-    def limits(self, i: int) -> PathLimits:
+    def limits(self, i: int) -> Limits:
         """Robot ``i``'s limits (its bounds and robot limits)."""
         c = self.settings[i]
         opt = {k: (None if math.isinf(c[k]) else float(c[k])) for k in ("a_max", "alpha_max", "wheel_speed_max")}
         track = float(c["track_width"]) if opt["wheel_speed_max"] is not None else None
-        return PathLimits(float(c["v_max"]), float(c["w_max"]), track_width=track, **opt)
+        return Limits(float(c["v_max"]), float(c["w_max"]), track_width=track, **opt)
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack.control.base import Controller
-from boundtrack.core.params import Limits, PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance
 from boundtrack.sim.plants import ActuatedPlant, ActuatorLimits, Plant
@@ -68,7 +68,7 @@ class RunResult:
     statuses as codes: see :meth:`status_table`); any mapping of arrays is accepted. ``error`` is
     ``|pd(n) - p(n)|`` (m); ``solve_time_us`` the controller's wall time per sample (microseconds).
     ``limits``: the bounds the run is judged against (None: unconstrained; a
-    :class:`~boundtrack.core.params.PathLimits` adds the robot limits to the count of violations);
+    :class:`~boundtrack.core.params.Limits` adds the robot limits to the count of violations);
     ``v_applied, w_applied``: what the plant applied (after a disturbance, the actuator clipping, and an
     :class:`~boundtrack.sim.plants.ActuatorPlant`'s limits); ``spec``: the run specification it came from, if
     any (a :class:`boundtrack.spec.RunSpec`; this layer does not look inside it).
@@ -79,7 +79,7 @@ class RunResult:
     columns: Mapping[str, np.ndarray]
     reference: Reference
     meta: dict[str, object] = field(default_factory=dict)
-    limits: Limits | PathLimits | None = None
+    limits: Limits | None = None
     spec: Any = None
 
     def __getitem__(self, key: str) -> np.ndarray:
@@ -104,7 +104,7 @@ class RunResult:
 def simulate(
     controller: Controller, plant: Plant, reference: Reference, start: tuple[float, float, float], *,
     disturbance: Disturbance | None = None, actuator: ActuatorLimits | None = None, name: str = "run",
-    steps: int | None = None, limits: Limits | PathLimits | None = None, spec: Any = None,
+    steps: int | None = None, limits: Limits | None = None, spec: Any = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> RunResult:
     """Run ``controller`` on ``plant`` along ``reference`` from pose ``start``, for ``steps`` samples.

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from boundtrack.core.limits import LIMIT_UNITS
-from boundtrack.core.params import FEASIBILITY_RTOL, Limits, PathLimits
+from boundtrack.core.params import FEASIBILITY_RTOL, ROBOT_LIMITS, Limits
 from boundtrack.core.status import Status
 from boundtrack.sim.loop import RunResult
 
@@ -391,12 +391,9 @@ def warmup() -> None:
     _compiled_fill()
 
 
-def limit_array(limits: Limits | PathLimits) -> np.ndarray:
+def limit_array(limits: Limits) -> np.ndarray:
     """``limits`` as :func:`_fill` takes them: (6,) floats, :data:`LIMITS` then the track width (``inf``: off)."""
-    if isinstance(limits, PathLimits):
-        opt = (limits.a_max, limits.alpha_max, limits.wheel_speed_max, limits.track_width)
-    else:
-        opt = (None, None, None, None)
+    opt = (limits.a_max, limits.alpha_max, limits.wheel_speed_max, limits.track_width)
     return np.array([limits.v_max, limits.w_max, *(math.inf if x is None else x for x in opt)], dtype=float)
 
 
@@ -405,7 +402,7 @@ def _column(run: RunResult, name: str) -> np.ndarray:
     return np.asarray(run[name], dtype=float)
 
 
-def run_metrics(run: RunResult, limits: Limits | PathLimits, *, threshold: float = 0.05,
+def run_metrics(run: RunResult, limits: Limits, *, threshold: float = 0.05,
                 steady_after: float | None = None) -> tuple[np.ndarray, tuple[str, ...]]:
     """The values of :data:`METRICS` of ``run`` against ``limits`` and its status counts (``(values, names)``:
     ``values[len(METRICS) + c]`` counts status ``names[c]``). See :func:`summarize` for the arguments."""
@@ -420,7 +417,7 @@ def run_metrics(run: RunResult, limits: Limits | PathLimits, *, threshold: float
 
 
 def summary_dict(values: np.ndarray, names: Sequence[str], *, sample_time: float, threshold: float,
-                 limits: Limits | PathLimits, reach: float | None, solve_us: tuple[float, float, float],
+                 limits: Limits, reach: float | None, solve_us: tuple[float, float, float],
                  steady_after: float | None = None, path: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON-ready summary from :func:`_fill`'s ``values`` (status counts by ``names``), the reach
     bound, the path-following figures ``path`` (:func:`path_following`; None: left out) and the solve times
@@ -459,7 +456,7 @@ def summarize(
     """The run's summary (docs/outputs.md, ``summary.json``) as a JSON-ready dict.
 
     ``v_max``, ``w_max`` (m/s, rad/s) default to the run's own ``limits``; with neither, ValueError. When the
-    run's limits are a :class:`~boundtrack.core.params.PathLimits`, its robot limits (a_max, alpha_max,
+    run's limits are a :class:`~boundtrack.core.params.Limits`, its robot limits (a_max, alpha_max,
     wheel_speed_max) are checked too: ``violations`` counts the samples whose *sent* command ``v, w`` breaks
     any enabled limit, ``limit_violations`` gives each limit's count and largest excess
     (:func:`boundtrack.core.limits.violations`; the robot starts at rest).
@@ -471,9 +468,8 @@ def summarize(
             raise ValueError("limits: the run carries none; give v_max and w_max")
         v_max = run.limits.v_max if v_max is None else v_max
         w_max = run.limits.w_max if w_max is None else w_max
-    robot = run.limits if isinstance(run.limits, PathLimits) else None
-    checked = PathLimits(v_max, w_max) if robot is None else PathLimits(
-        v_max, w_max, robot.a_max, robot.alpha_max, robot.wheel_speed_max, robot.track_width)
+    checked = Limits(v_max, w_max) if run.limits is None else Limits.from_limits(
+        Limits(v_max, w_max), **{k: getattr(run.limits, k) for k in ROBOT_LIMITS})
     values, names = run_metrics(run, checked, threshold=threshold, steady_after=steady_after)
     t = run["t"]
     start = (float(run["x"][0]), float(run["y"][0]))

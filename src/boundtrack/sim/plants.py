@@ -11,8 +11,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
-from boundtrack.core.limits import AT_REST, RobotLimits, pull_inside_wheels, rate_limit, wheel_scale
-from boundtrack.core.params import PathLimits, check_positive
+from boundtrack.core.limits import AT_REST, SampleSteps, pull_inside_wheels, rate_limit, wheel_scale
+from boundtrack.core.params import Limits, check_positive
 
 State = tuple[float, ...]
 
@@ -161,14 +161,22 @@ def clip_command(v: float, w: float, v_max: float, w_max: float) -> tuple[float,
 
 @dataclass(frozen=True, slots=True)
 class ActuatorLimits:
-    """Clip what is applied: |V| <= v_max, |W| <= w_max (Pioneer 3-AT hardware: 0.7 m/s, 2.44 rad/s)."""
+    """What the plant's hardware applies, clipped: |V| <= v_max (m/s), |W| <= w_max (rad/s); ``math.inf``
+    leaves an axis unclipped (Pioneer 3-AT hardware: 0.7 m/s, 2.44 rad/s).
+
+    Not a limit the controller is given (that is :class:`~boundtrack.core.params.Limits`): the plant's own
+    saturation, which a controller's commands may exceed.
+    """
 
     v_max: float = 0.7
     w_max: float = 2.44
 
     def __post_init__(self) -> None:
-        check_positive("actuator v_max", self.v_max)
-        check_positive("actuator w_max", self.w_max)
+        for name in ("v_max", "w_max"):
+            v = getattr(self, name)
+            if not float(v) > 0.0:  # NaN fails too
+                raise ValueError(f"actuator {name}: must be > 0 (inf: no clipping), got {v!r}")
+            object.__setattr__(self, name, float(v))
 
     def apply(self, v: float, w: float) -> tuple[float, float]:
         """``(v, w)`` clipped to ``[-v_max, v_max]`` m/s and ``[-w_max, w_max]`` rad/s."""
@@ -202,12 +210,12 @@ class ActuatorPlant:
     """
 
     base: EulerPlant | ArcPlant | PioneerPlant
-    limits: PathLimits
+    limits: Limits
     name: str = "actuator"
-    _steps: RobotLimits = field(init=False, repr=False, compare=False)
+    _steps: SampleSteps = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_steps", RobotLimits.of(self.limits, self.base.sample_time))
+        object.__setattr__(self, "_steps", SampleSteps.of(self.limits, self.base.sample_time))
 
     @property
     def sample_time(self) -> float:

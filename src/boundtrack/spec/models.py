@@ -34,7 +34,7 @@ from boundtrack.control.presets import PRESETS
 from boundtrack.control.tracker import PAPER_FIXED_GAIN
 from boundtrack.core import reference as refs
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS
-from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits, PathLimits
+from boundtrack.core.params import DEFAULT_GAINS, GainBounds, Limits
 from boundtrack.core.preview import MARGIN_MAX
 from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance, GaussianNoise, ProportionalToReference, WheelSlip
@@ -96,17 +96,12 @@ class LimitsSpec(Model):
 
     @model_validator(mode="after")
     def _pairs(self) -> LimitsSpec:
-        self.path_limits()  # raises ValueError naming the missing one of wheel_speed_max / track_width
+        self.build()  # raises ValueError naming the missing one of wheel_speed_max / track_width
         return self
 
     def build(self) -> Limits:
-        """The numeric :class:`~boundtrack.core.params.Limits`."""
-        return Limits(self.v_max, self.w_max)
-
-    def path_limits(self) -> PathLimits:
-        """Every limit as :class:`~boundtrack.core.params.PathLimits` (what a reference is checked against)."""
-        return PathLimits(self.v_max, self.w_max, self.a_max, self.alpha_max, self.wheel_speed_max,
-                          self.track_width)
+        """The numeric :class:`~boundtrack.core.params.Limits`: the bounds and the robot limits that are set."""
+        return Limits(self.v_max, self.w_max, self.a_max, self.alpha_max, self.wheel_speed_max, self.track_width)
 
     def robot_limits_given(self) -> list[str]:
         """The optional robot limits that are set."""
@@ -221,7 +216,7 @@ class PathReference(Kind):
 
         xy = read_path_csv(Path(self.path))
         try:
-            return from_path(xy, ctx.sample_time, ctx.limits.path_limits(), corners=self.corners,
+            return from_path(xy, ctx.sample_time, ctx.limits.build(), corners=self.corners,
                              corner_tolerance=self.corner_tolerance, smoothing=self.smoothing,
                              start_heading=ctx.start_heading)
         except ValueError as exc:
@@ -243,7 +238,7 @@ class BagReference(Kind):
         """The sampled reference at ``ctx.sample_time``."""
         from boundtrack.io.bags import read_reference_bag  # optional extra: imported when used
 
-        return read_reference_bag(Path(self.path), self.topic, ctx.sample_time, limits=ctx.limits.path_limits())
+        return read_reference_bag(Path(self.path), self.topic, ctx.sample_time, limits=ctx.limits.build())
 
 
 class RandomReference(Kind):
@@ -267,7 +262,7 @@ class RandomReference(Kind):
         dist = rng.uniform(0.2, 1.0)
         bearing = rng.uniform(-np.pi, np.pi)
         theta0 = float(rng.uniform(-np.pi, np.pi))
-        return refs.random_smooth(rng, ctx.limits.build(), ctx.sample_time, self.duration,
+        return refs.random_smooth(rng, ctx.limits.build().bounds(), ctx.sample_time, self.duration,
                                   start=(dist * math.cos(bearing), dist * math.sin(bearing)), theta0=theta0)
 
 
@@ -351,22 +346,21 @@ class ConstrainedSpec(Kind):
         """The gain intervals as :class:`~boundtrack.core.params.GainBounds`."""
         return GainBounds(self.kv_min, self.kw_min, self.kv_max, self.kw_max)
 
-    def build(self, limits: Limits, sample_time: float, name: str = "boundtrack", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the run's robot limits, held in
-        the NLP too (a_max, alpha_max, wheel speeds)."""
+    def build(self, limits: Limits, sample_time: float, name: str = "boundtrack") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; the robot limits
+        are held in the NLP too."""
         options = self.model_dump(exclude={"kind", "preset"})  # the constructor's options, by the same names
-        return ConstrainedController(limits if robot is None else robot, sample_time, name=name, **options)
+        return ConstrainedController(limits, sample_time, name=name, **options)
 
 
 LimitMode = Literal["clip", "scale"]
 
 
-def _smoothed(ctl: Controller, smoother: bool, limits: Limits, robot: PathLimits | None) -> Controller:
+def _smoothed(ctl: Controller, smoother: bool, limits: Limits) -> Controller:
     """``ctl`` followed by the velocity smoother (clip, rate-limit, wheel scaling) when ``smoother``."""
     if not smoother:
         return ctl
-    return VelocitySmoother(ctl, robot if robot is not None else PathLimits.from_limits(limits))
+    return VelocitySmoother(ctl, limits)
 
 
 class FixedSpec(Kind):
@@ -383,12 +377,12 @@ class FixedSpec(Kind):
     limit_mode: Literal["none", "clip"] = "none"
     smoother: bool = False
 
-    def build(self, limits: Limits, sample_time: float, name: str = "fixed-gain", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the limits of its smoother."""
+    def build(self, limits: Limits, sample_time: float, name: str = "fixed-gain") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; the robot limits
+        are its smoother's."""
         ctl = FixedGainController(limits if self.limit_mode == "clip" else None, sample_time, kv=self.kv,
                                   kw=self.kw, heading_lookahead=self.heading_lookahead, name=name)
-        return _smoothed(ctl, self.smoother, limits, robot)
+        return _smoothed(ctl, self.smoother, limits)
 
 
 _KG, _MP, _PP = KanayamaGains(), MPCParams(), PurePursuitParams()
@@ -406,12 +400,12 @@ class KanayamaSpec(Kind):
     limit_mode: LimitMode = "clip"
     smoother: bool = False
 
-    def build(self, limits: Limits, sample_time: float, name: str = "kanayama", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the limits of its smoother."""
+    def build(self, limits: Limits, sample_time: float, name: str = "kanayama") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; the robot limits
+        are its smoother's."""
         ctl = KanayamaController(limits, sample_time, gains=KanayamaGains(self.kx, self.ky, self.kth),
                                  limit_mode=self.limit_mode, name=name)
-        return _smoothed(ctl, self.smoother, limits, robot)
+        return _smoothed(ctl, self.smoother, limits)
 
 
 class MPCSpec(Kind):
@@ -430,11 +424,11 @@ class MPCSpec(Kind):
     eps: Positive = _MP.eps
     max_iter: Annotated[int, Field(ge=1)] = _MP.max_iter
 
-    def build(self, limits: Limits, sample_time: float, name: str = "mpc", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the robot limits its QP holds."""
+    def build(self, limits: Limits, sample_time: float, name: str = "mpc") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; its QP holds
+        the robot limits too."""
         params = MPCParams(**self.model_dump(exclude={"kind"}))
-        return MPCController(limits, sample_time, params=params, name=name, robot=robot)
+        return MPCController(limits, sample_time, params=params, name=name)
 
 
 class PurePursuitSpec(Kind):
@@ -448,12 +442,12 @@ class PurePursuitSpec(Kind):
     limit_mode: LimitMode = "scale"
     smoother: bool = False
 
-    def build(self, limits: Limits, sample_time: float, name: str = "pure-pursuit", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the limits of its smoother."""
+    def build(self, limits: Limits, sample_time: float, name: str = "pure-pursuit") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; the robot limits
+        are its smoother's."""
         params = PurePursuitParams(self.lookahead_time, self.speed_gain)
         ctl = PurePursuitController(limits, sample_time, params=params, limit_mode=self.limit_mode, name=name)
-        return _smoothed(ctl, self.smoother, limits, robot)
+        return _smoothed(ctl, self.smoother, limits)
 
 
 _NM, _MI, _RP, _GR = NMPCParams(), MPPIParams(), RPPParams(), GracefulParams()
@@ -473,11 +467,11 @@ class NMPCSpec(Kind):
     max_iter: PositiveInt = _NM.max_iter
     tol: Positive = _NM.tol
 
-    def build(self, limits: Limits, sample_time: float, name: str = "nmpc", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the robot limits it holds."""
+    def build(self, limits: Limits, sample_time: float, name: str = "nmpc") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; the robot limits
+        are hard constraints too."""
         return NMPCController(limits, sample_time, params=NMPCParams(**self.model_dump(exclude={"kind"})),
-                              name=name, robot=robot)
+                              name=name)
 
 
 class MPPISpec(Kind):
@@ -511,13 +505,12 @@ class MPPISpec(Kind):
     seed: Annotated[int, Field(ge=0)] = _MI.seed
     smoother: bool = False
 
-    def build(self, limits: Limits, sample_time: float, name: str = "mppi", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: its accelerations and the limits
-        of its smoother."""
+    def build(self, limits: Limits, sample_time: float, name: str = "mppi") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; the robot limits
+        give its accelerations and its smoother's limits."""
         params = MPPIParams(**self.model_dump(exclude={"kind", "smoother"}))
-        ctl = MPPIController(limits, sample_time, params=params, name=name, robot=robot)
-        return _smoothed(ctl, self.smoother, limits, robot)
+        ctl = MPPIController(limits, sample_time, params=params, name=name)
+        return _smoothed(ctl, self.smoother, limits)
 
 
 class RPPSpec(Kind):
@@ -554,12 +547,11 @@ class RPPSpec(Kind):
         """The numeric :class:`~boundtrack.baselines.rpp.RPPParams`."""
         return RPPParams(**self.model_dump(exclude={"kind", "smoother"}))
 
-    def build(self, limits: Limits, sample_time: float, name: str = "rpp", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: its accelerations and the limits
-        of its smoother."""
-        ctl = RPPController(limits, sample_time, params=self.params(), name=name, robot=robot)
-        return _smoothed(ctl, self.smoother, limits, robot)
+    def build(self, limits: Limits, sample_time: float, name: str = "rpp") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; the robot limits
+        give its accelerations and its smoother's limits."""
+        ctl = RPPController(limits, sample_time, params=self.params(), name=name)
+        return _smoothed(ctl, self.smoother, limits)
 
 
 class GracefulSpec(Kind):
@@ -594,11 +586,11 @@ class GracefulSpec(Kind):
         """The numeric :class:`~boundtrack.baselines.graceful.GracefulParams`."""
         return GracefulParams(**self.model_dump(exclude={"kind", "smoother"}))
 
-    def build(self, limits: Limits, sample_time: float, name: str = "graceful", *,
-              robot: PathLimits | None = None) -> Controller:
-        """The controller for ``limits`` at T0 = ``sample_time`` s; ``robot``: the limits of its smoother."""
+    def build(self, limits: Limits, sample_time: float, name: str = "graceful") -> Controller:
+        """The controller for ``limits`` (bounds and robot limits) at T0 = ``sample_time`` s; the robot limits
+        are its smoother's."""
         ctl = GracefulController(limits, sample_time, params=self.params(), name=name)
-        return _smoothed(ctl, self.smoother, limits, robot)
+        return _smoothed(ctl, self.smoother, limits)
 
 
 ControllerSpec = Annotated[
@@ -652,7 +644,7 @@ class ActuatorPlantSpec(_PlantKind):
         if limits is None or not limits.robot_limits_given():
             raise ValueError("plant.kind: 'actuator' enforces [limits] a_max, alpha_max, wheel_speed_max; "
                              "none is set")
-        return ActuatorPlant(make_plant(self.base, sample_time), limits.path_limits())
+        return ActuatorPlant(make_plant(self.base, sample_time), limits.build())
 
 
 PlantSpec = Annotated[ModelPlantSpec | ActuatorPlantSpec, Field(discriminator="kind")]
@@ -801,7 +793,7 @@ class RunSpec(Model):
         commands (:meth:`Reference.violations` says by how much), unless ``[run] strict_reference`` refuses it."""
         ref = self.reference.build(self.context())
         if self.run.strict_reference:
-            bad = ref.first_violation(self.limits.path_limits())
+            bad = ref.first_violation(self.limits.build())
             if bad is not None:
                 raise ValueError(f"{bad} (refused: run.strict_reference)")
         return ref
@@ -809,10 +801,9 @@ class RunSpec(Model):
     def build_controller(self, name: str | None = None) -> Controller:
         """The controller, called ``name`` (default: its kind's usual name)."""
         c = self.controller
-        robot = self.limits.path_limits()
         if name is None:
-            return c.build(self.limits.build(), self.sample_time, robot=robot)
-        return c.build(self.limits.build(), self.sample_time, name, robot=robot)
+            return c.build(self.limits.build(), self.sample_time)
+        return c.build(self.limits.build(), self.sample_time, name)
 
     def build_plant(self) -> Plant:
         """The plant at this spec's T0 (an ``actuator`` plant enforces the robot limits of ``[limits]``)."""

@@ -86,7 +86,7 @@ def optimal_task(scenario: Scenario, plant: str, disturbance: str, cache_dir: st
     cache = _Recording(store) if store is not None else None
     try:
         res = optimal_for_scenario(scenario, plant, disturbance=dist, cache=cache,
-                                   limits=spec.limits.path_limits() if scenario.robot_limits else None,
+                                   limits=spec.limits.build() if scenario.robot_limits else None,
                                    **dict(OPTIMAL_OPTIONS if options is None else options))
     except ImportError:
         return {"iae": math.nan, "status": NOT_INSTALLED, "success": False, "message": INSTALL_HINT,

@@ -32,7 +32,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from boundtrack.control.base import Controller
-from boundtrack.core.params import PathLimits, check_positive
+from boundtrack.core.params import Limits, check_positive
 from boundtrack.core.path import CORNER_TOLERANCE
 from boundtrack.integrations.ros2 import msgs
 from boundtrack.integrations.ros2.dds import Bus, dds_topic, ros_distro, take
@@ -143,7 +143,7 @@ class TrackingNode:
     command. Readers' callbacks run in Cyclone's threads and only store what arrived.
     """
 
-    def __init__(self, controller: Controller, limits: PathLimits, sample_time: float, options: NodeOptions, *,
+    def __init__(self, controller: Controller, limits: Limits, sample_time: float, options: NodeOptions, *,
                  domain_id: int, clock: Callable[[], float] = time.monotonic) -> None:
         self.controller = controller
         self.limits = limits

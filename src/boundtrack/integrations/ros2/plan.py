@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from boundtrack.core.params import PathLimits
+from boundtrack.core.params import Limits
 from boundtrack.core.path import CORNER_TOLERANCE, TimedPath, from_path
 from boundtrack.core.reference import LimitViolation, Reference, from_samples
 
@@ -49,7 +49,7 @@ def plan_arrays(path: object) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[
     return stamps, xy, quat, [p.header.frame_id for p in poses]
 
 
-def reference_from_plan(path: object, frame_id: str, sample_time: float, limits: PathLimits, *,
+def reference_from_plan(path: object, frame_id: str, sample_time: float, limits: Limits, *,
                         corners: str = "blend", corner_tolerance: float = CORNER_TOLERANCE,
                         start_heading: float | None = None) -> Plan:
     """The reference of a ``nav_msgs/Path`` message at T0 = ``sample_time`` s (module docstring).
