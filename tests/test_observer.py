@@ -1,4 +1,4 @@
-"""The drift observer (boundtrack.core.observer): its estimate, its effect, and the bounds it keeps."""
+"""The drift observer (boundtrack.control.observer): its estimate, its effect, and the bounds it keeps."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from boundtrack.control.observer import DriftObserver
 from boundtrack.control.tracker import ConstrainedController
-from boundtrack.core.observer import DriftObserver
 from boundtrack.core.params import GainBounds, Limits
 from boundtrack.experiments.run import execute
 from boundtrack.spec.files import load_spec, spec_from_dict, with_changes

@@ -513,3 +513,17 @@ def test_scenario_toml_with_a_path_reference(tmp_path: Path, capsys):
                  'segments = [[0.3, 0.0, 5.0]]\n')
     rc, _, err = _run(["run", str(bad), "--no-figures", "--out", str(tmp_path / "o2")], capsys)
     assert rc == 0, err  # robot limits apply to every reference kind (docs/limits.md)
+
+
+def test_time_path_walks_the_points_at_the_speed_that_lands_on_the_end():
+    # 1 m at 0.3 m/s, T0 = 0.1 s: ceil(1 / 0.03) = 34 steps, so the speed is lowered to 1 / 3.4 m/s and the
+    # last sample is the path's end; the repeated point is dropped.
+    from boundtrack.core.path import time_path
+
+    ref = time_path(np.array([[0.0, 0.0], [0.5, 0.0], [0.5, 0.0], [1.0, 0.0]]), 0.1, 0.3)
+    assert len(ref) == 35
+    np.testing.assert_allclose(ref.xy[-1], (1.0, 0.0), atol=1e-12)
+    np.testing.assert_allclose(np.diff(ref.xy[:, 0]), 1.0 / 34, rtol=1e-9)
+    np.testing.assert_allclose(ref.theta, 0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="two distinct points"):
+        time_path(np.array([[1.0, 2.0], [1.0, 2.0]]), 0.1, 0.3)

@@ -17,11 +17,11 @@ from boundtrack.control.arrival import (
     turn_in_place,
 )
 from boundtrack.control.base import Command, Pose, SampleOrder, Status, check_pose, check_reference
+from boundtrack.control.observer import DriftObserver
 from boundtrack.control.presets import preset as preset_options
 from boundtrack.control.preview import PreviewCache
 from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms, choose_backward
 from boundtrack.core.limits import SampleSteps
-from boundtrack.core.observer import DriftObserver
 from boundtrack.core.params import (
     DEFAULT_GAINS,
     PAPER_FIXED_GAIN,
@@ -84,7 +84,7 @@ class ConstrainedController:
         backwards while the reference direction is behind it, with a hysteresis,
         :func:`boundtrack.core.law.choose_backward`).
     observer : gain in [0, 1) of the drift observer (beyond the paper; 0, the default, is off): the law aims
-        past the drift its Euler model did not predict, :class:`boundtrack.core.observer.DriftObserver`.
+        past the drift its Euler model did not predict, :class:`boundtrack.control.observer.DriftObserver`.
     preview : None (default, off) or a margin in (0, 2]: track the reference averaged over time around its
         corners, whose turns then ask at most ``preview * w_max`` (beyond the paper;
         :func:`boundtrack.core.preview.corner_preview`), so the robot starts turning before a corner.

@@ -67,7 +67,7 @@ import numpy as np
 from scipy.interpolate import BSpline, CubicHermiteSpline, make_splprep
 
 from boundtrack.core.params import Limits, check_finite, check_positive
-from boundtrack.core.reference import Reference, from_poses
+from boundtrack.core.reference import Reference, from_poses, from_samples
 
 #: Points closer than this (m) to the previous one are dropped as duplicates.
 DUPLICATE_EPS = 1e-9
@@ -783,3 +783,23 @@ def _join(sections: list[SmoothPath | BlendedPolyline], *, limits: Limits, t0: f
         ths.append(theta)
         heading = float(theta[-1])
     return np.concatenate(xs), np.concatenate(ths)
+
+
+def time_path(xy: np.ndarray, sample_time: float, speed: float) -> Reference:
+    """Time an untimed path ``xy (M, 2)`` (m): walked at a constant ``speed`` (m/s, lowered just enough that
+    the last sample lands on the path's end), heading along the motion, resampled at ``sample_time`` (s).
+
+    How a bag's nav_msgs/Path is timed when no limits are given (:func:`boundtrack.io.bags.read_reference_bag`;
+    with ``limits``, as every run passes them, :func:`from_path` times it instead). Consecutive repeated points
+    are dropped.
+    """
+    xy = np.asarray(xy, dtype=float)
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    keep = np.concatenate(([True], step > 1e-12))
+    xy, step = xy[keep], step[step > 1e-12]
+    if xy.shape[0] < 2:
+        raise ValueError("path: needs at least two distinct points")
+    s = np.concatenate(([0.0], np.cumsum(step)))
+    steps = max(1, math.ceil(s[-1] / (speed * sample_time) - 1e-9))
+    speed = s[-1] / (steps * sample_time)
+    return from_samples(s / speed, xy, sample_time)

@@ -28,7 +28,7 @@ stored range; beams without a valid return are ``+inf``, REP 117).
 ``nav_msgs/msg/Odometry``, ``geometry_msgs/msg/PoseStamped`` or ``PoseWithCovarianceStamped`` (timed by their
 ``header.stamp``, resampled at T0 by :func:`~boundtrack.core.reference.from_samples`), or ``nav_msgs/msg/Path``
 (untimed: timed by :func:`boundtrack.core.path.from_path` within the run's limits, or, without limits, walked
-at a constant ``0.8 v_max``, :func:`time_path`).
+at a constant ``0.8 v_max``, :func:`boundtrack.core.path.time_path`).
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ import numpy as np
 
 from boundtrack._version import __version__
 from boundtrack.core.params import Limits
+from boundtrack.core.path import time_path
 from boundtrack.core.reference import Reference, from_samples
 from boundtrack.io.atomic import check_output_parent, staged_dir
 from boundtrack.io.tables import read_columns
@@ -68,7 +69,7 @@ TIMED_TYPES: tuple[str, ...] = ("nav_msgs/msg/Odometry", "geometry_msgs/msg/Pose
                                 "geometry_msgs/msg/PoseWithCovarianceStamped")
 PATH_TYPE = "nav_msgs/msg/Path"
 REFERENCE_TYPES: tuple[str, ...] = (*TIMED_TYPES, PATH_TYPE)
-#: An untimed nav_msgs/Path is walked at this fraction of v_max (:func:`time_path`).
+#: An untimed nav_msgs/Path is walked at this fraction of v_max (:func:`boundtrack.core.path.time_path`).
 PATH_SPEED_FRACTION = 0.8
 #: Case-study columns the export needs (the full list is ``boundtrack.experiments.reach.TIMESERIES_COLUMNS``).
 CASE_COLUMNS: tuple[str, ...] = ("t", "x", "y", "theta", "x_est", "y_est", "theta_est", "v", "w", "detected",
@@ -554,32 +555,6 @@ def _yaw(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-def _distinct(xy: np.ndarray) -> np.ndarray:
-    """``xy (M, 2)`` without consecutive repeated points."""
-    keep = np.concatenate(([True], np.any(np.diff(xy, axis=0) != 0.0, axis=1)))
-    return xy[keep]
-
-
-def time_path(xy: np.ndarray, sample_time: float, speed: float) -> Reference:
-    """Time an untimed path ``xy (M, 2)`` (m): walked at a constant ``speed`` (m/s, lowered just enough that
-    the last sample lands on the path's end), heading along the motion, resampled at ``sample_time`` (s).
-
-    The timing of a bag's nav_msgs/Path when no limits are given (:func:`read_reference_bag` with ``limits``,
-    as every run passes them, uses :func:`boundtrack.core.path.from_path` instead). Consecutive repeated points
-    are dropped.
-    """
-    xy = np.asarray(xy, dtype=float)
-    step = np.hypot(*np.diff(xy, axis=0).T)
-    keep = np.concatenate(([True], step > 1e-12))
-    xy, step = xy[keep], step[step > 1e-12]
-    if xy.shape[0] < 2:
-        raise ValueError("path: needs at least two distinct points")
-    s = np.concatenate(([0.0], np.cumsum(step)))
-    steps = max(1, math.ceil(s[-1] / (speed * sample_time) - 1e-9))
-    speed = s[-1] / (steps * sample_time)
-    return from_samples(s / speed, xy, sample_time)
-
-
 def read_reference_bag(path: str | Path, topic: str | None, sample_time: float, *, v_max: float | None = None,
                        speed: float | None = None, limits: Limits | None = None,
                        option: str = "--reference-bag") -> Reference:
@@ -590,7 +565,7 @@ def read_reference_bag(path: str | Path, topic: str | None, sample_time: float, 
     (:func:`~boundtrack.core.reference.from_samples`). ``nav_msgs/msg/Path`` (untimed; the last message if
     there are several): with ``limits``, timed by :func:`boundtrack.core.path.from_path` (the fastest
     reference within every limit: what a run does); else walked at ``speed`` m/s, default
-    ``PATH_SPEED_FRACTION * v_max`` (:func:`time_path`).
+    ``PATH_SPEED_FRACTION * v_max`` (:func:`boundtrack.core.path.time_path`).
 
     Raises ``ValueError`` with one line naming ``option``, the bag and the problem: missing, not a bag,
     damaged or truncated, missing topic (the topics present are listed), wrong message type, too few
@@ -629,7 +604,7 @@ def read_reference_bag(path: str | Path, topic: str | None, sample_time: float, 
         if msgtype == PATH_TYPE and limits is not None:
             from boundtrack.core.path import from_path
 
-            return from_path(_distinct(data[:, :2]), sample_time, limits)
+            return from_path(data[:, :2], sample_time, limits)  # from_path drops repeated points
         if msgtype == PATH_TYPE:
             if speed is None:
                 if v_max is None:

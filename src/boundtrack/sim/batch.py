@@ -41,7 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from boundtrack.core import law, observer
+from boundtrack.control import observer
+from boundtrack.core import law
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 from boundtrack.sim import disturbance as disturbances
@@ -170,8 +171,8 @@ _SOLVE: Any = None  # exact._solve, set by _kernel() (a global: numba compiles i
 _FILL: Any = None  # the metrics (metrics.jitable()), likewise
 _EQ26: Any = None  # disturbance.ProportionalToReference's step, likewise
 _SLIP: Any = None  # disturbance.WheelSlip's step, likewise
-_OBSERVE: Any = None  # the drift observer's update (core.observer.observe), likewise
-_SHIFT: Any = None  # and its window shift (core.observer.shift_window)
+_OBSERVE: Any = None  # the drift observer's update (control.observer.observe), likewise
+_SHIFT: Any = None  # and its window shift (control.observer.shift_window)
 _CHOOSE: Any = None  # the driving direction (core.law.choose_backward)
 _prange: Callable[..., Any] = range  # numba.prange, set by _kernel()
 
@@ -303,7 +304,7 @@ class Fleet:
         actuator : (2,) or (N, 2): clipping of what is applied, m/s and rad/s (inf: none).
         threshold : convergence threshold, m.
         steady_after : start of the steady window, s (NaN: summarize's default).
-        observer : the drift observer's gain in [0, 1) (0: off; :class:`boundtrack.core.observer.DriftObserver`).
+        observer : the drift observer's gain in [0, 1) (0: off; :class:`boundtrack.control.observer.DriftObserver`).
         control_reference : (N,) index of the reference each controller tracks in place of its robot's (the
             corner preview of :class:`~boundtrack.control.preview.PreviewController`); None: the robot's own.
         **settings : any other setting of the controller by its name in

@@ -296,7 +296,7 @@ class ConstrainedSpec(Kind):
     (V in [0, v_max]) or ``reverse`` (V in [-v_max, v_max], backwards while the reference is behind the robot).
     See ``docs/speed-laws.md``.
     ``observer`` (beyond the paper; 0: off): gain in [0, 1) of the drift observer, the law's integral action
-    (:class:`boundtrack.core.observer.DriftObserver`).
+    (:class:`boundtrack.control.observer.DriftObserver`).
     ``goal_tolerance`` (m), ``restart_tolerance`` (m), ``goal_heading``, ``heading_tolerance`` (rad): the
     arrival past the reference's last sample (:mod:`boundtrack.control.arrival`): at rest, ``V = W = 0``,
     within ``goal_tolerance`` of the last point until pushed beyond ``restart_tolerance``; with
