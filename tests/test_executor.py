@@ -18,6 +18,7 @@ from boundtrack.experiments.executor import (
     Executor,
     Task,
     TaskStore,
+    borrowed,
     definition_hash,
     seed_value,
     spawn_seeds,
@@ -252,3 +253,25 @@ def test_the_store_never_uses_a_file_it_cannot_trust(tmp_path, plan, reference):
     with Executor(workers=0) as ex:  # rewritten with true digests: all resumed now
         third = ex.run(tasks, store=TaskStore(tmp_path / "tasks", plan.definition))
     assert (third.throughput.resumed, third.throughput.discarded) == (6, ())
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def test_borrowed_closes_only_the_pool_it_made(monkeypatch):
+    # A campaign given an executor leaves it open for its owner; given None, it makes one and closes it.
+    from boundtrack.experiments import executor as ex_mod
+
+    given = Executor(workers=1)
+    with borrowed(given) as ex:
+        assert ex is given
+        assert ex.run([Task("a", _square, (3,))]).results == [9]
+    assert given._pool is not None  # still open: the owner's
+    given.close()
+    made: list[Executor] = []
+    monkeypatch.setattr(ex_mod, "Executor", lambda: made.append(Executor(workers=1)) or made[-1])
+    with borrowed(None) as ex:
+        assert ex is made[0] and ex.run([Task("b", _square, (4,))]).results == [16]
+        assert ex._pool is not None
+    assert made[0]._pool is None  # closed on leaving

@@ -592,3 +592,14 @@ class Executor:
             with contextlib.suppress(Exception):
                 client.cancel(list(futures))
             raise
+
+
+@contextlib.contextmanager
+def borrowed(executor: Executor | None) -> Iterator[Executor]:
+    """``executor`` as it is (its owner closes it), or, for None, a local pool of ``os.cpu_count()`` workers
+    closed on leaving: how every campaign takes the executor it is given."""
+    if executor is not None:
+        yield executor
+        return
+    with Executor() as own:
+        yield own

@@ -21,7 +21,7 @@ from boundtrack.casestudy import campaign as cs_campaign
 from boundtrack.casestudy.episode import EpisodeConfig, EpisodeResult, FaultConfig, run_episode
 from boundtrack.casestudy.slam import LINE
 from boundtrack.casestudy.world import World
-from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput
+from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput, borrowed
 from boundtrack.io.atomic import open_atomic, staged_dir, write_json
 from boundtrack.io.tables import write_columns, write_rows
 from boundtrack.report import campaign_sections, write_html_report
@@ -168,13 +168,9 @@ def run_campaign(world: World, out: str | Path, *, episodes: int, seed: int = 0,
     store = TaskStore(final / "tasks", definition, restart=restart)
     seqs = cs_campaign.episode_seeds(int(seed), int(episodes))
     tasks = [Task(f"episode-{i:05d}", _episode_task, (world, seqs[i], i, int(seed), cfg)) for i in range(len(seqs))]
-    ex = executor if executor is not None else Executor()
-    try:
+    with borrowed(executor) as ex:
         res = ex.run(tasks, store=store, label=f"reach {world.name}", progress=progress,
                      weigh=lambda r: (1, r["row"]["samples"]))
-    finally:
-        if executor is None:
-            ex.close()
     eps = [r["row"] for r in res.results]
     traces = [(np.asarray(r["t"], dtype=float), np.asarray(r["distance"], dtype=float)) for r in res.results]
     result = cs_campaign.CampaignResult(eps, traces, cs_campaign.aggregate(eps))

@@ -55,6 +55,7 @@ from boundtrack.experiments.executor import (
     Task,
     TaskStore,
     Throughput,
+    borrowed,
     missing_keys,
     seed_value,
     spawn_seeds,
@@ -625,13 +626,9 @@ def run_sweep(out_dir: str | Path, settings: SweepSettings, *, executor: Executo
         prepare(plan)
     out = Path(out_dir)
     store = TaskStore(out / "tasks", plan.definition, restart=restart)
-    ex = executor if executor is not None else Executor()
-    try:
+    with borrowed(executor) as ex:
         res = ex.run(plan.tasks(), store=store, label="sweep", progress=progress,
                      weigh=lambda r: (len(r), sum(int(m["samples"]) for m in r)), check=check_chunk)
-    finally:
-        if executor is None:
-            ex.close()
     rows = plan.rows(res.results)
     best = best_settings(rows, plan.fields, settings.metric)
     notes = [f"left out {name}: {why}" for name, why in plan.skipped] + plan.warnings

@@ -62,7 +62,15 @@ from boundtrack.experiments.compare.tuning import (
     choose,
     tuning_tasks,
 )
-from boundtrack.experiments.executor import Executor, ProgressCallback, Task, TaskStore, Throughput, missing_keys
+from boundtrack.experiments.executor import (
+    Executor,
+    ProgressCallback,
+    Task,
+    TaskStore,
+    Throughput,
+    borrowed,
+    missing_keys,
+)
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
 from boundtrack.report import Section, Table, compare_sections, write_html_report
@@ -359,18 +367,15 @@ def run_compare(out_dir: str | Path, settings: CompareSettings = CompareSettings
         tuning["quick_options"] = fixed
     check_lineup(settings, scenarios[0])
     store = TaskStore(Path(out_dir) / "tasks", definition(settings, scenarios, tuning_set, budget), restart=restart)
-    stage = _Stage(executor if executor is not None else Executor(), store, progress)
     optima: dict[tuple[str, str, str], dict[str, Any]] = {}
     notes: list[str] = []
-    try:
+    with borrowed(executor) as ex:
+        stage = _Stage(ex, store, progress)
         params = _tune(stage, settings, tuning_set, budget, fixed, tuning)
         results = _run_all(stage, settings, scenarios, params)
         if missing is None:
             cache = str(Path(optimal_cache) if optimal_cache is not None else Path(out_dir) / "optimal-cache")
             optima, notes = _optima(stage, settings, scenarios, cache)
-    finally:
-        if executor is None:
-            stage.ex.close()
     rows, verdict = _write_outputs(Path(out_dir), settings, scenarios, skipped, results, optima, missing, tuning)
     return CompareOutcome(Path(out_dir), rows, tuning, verdict, stage.throughput, missing, notes)
 
