@@ -254,7 +254,7 @@ def test_tuned_is_the_preset_and_options_override_it():
     tuned = ConstrainedController.tuned(lim, 0.1)
     p = PRESETS["tuned"]
     assert (tuned.gains.kv_min, tuned.gains.kw_min, tuned.preview, tuned.speed_law, tuned.direction,
-            tuned.observer.gain) == (p["kv_min"], p["kw_min"], p["preview"], p["speed_law"], p["direction"],
+            tuned.observer) == (p["kv_min"], p["kw_min"], p["preview"], p["speed_law"], p["direction"],
                                      p["observer"])
     assert ConstrainedController.tuned(lim, 0.1, kv_min=0.95).gains.kv_min == 0.95
     paper = ConstrainedController.from_preset("paper", lim, 0.1)
@@ -287,9 +287,10 @@ def test_spec_preset_fills_in_and_explicit_options_win():
         spec_from_dict({**base, "controller": {"goal_tolerance": 0.3}})
 
 
-def test_hold_after_runs_past_the_end_and_the_batched_engine_refuses_it():
-    from boundtrack.experiments.batched import unbatchable
+def test_hold_after_runs_past_the_end_and_the_batched_engine_runs_it_too():
+    from boundtrack.experiments.batched import execute_batch, unbatchable
     from boundtrack.experiments.run import execute
+    from boundtrack.sim import batch
     from boundtrack.spec import load_spec, with_changes
 
     spec = load_spec("paper-4.4-nlp")
@@ -298,8 +299,11 @@ def test_hold_after_runs_past_the_end_and_the_batched_engine_refuses_it():
     run, summary = execute(held)
     assert len(run) == len(ref) + 300 == summary["samples"]
     assert run["status"][-1] == Status.ARRIVED and summary["status_counts"][Status.ARRIVED] > 0
-    assert unbatchable(spec) is None
-    assert "run.hold_after" in str(unbatchable(held))
+    assert unbatchable(spec) is None and unbatchable(held) is None
+    if batch.available():  # the same arrival, compiled: every metric and status count equal
+        got = execute_batch([held], [ref])[0]
+        assert {k: v for k, v in got.items() if not k.startswith("solve_time")} == {
+            k: v for k, v in summary.items() if k in got and not k.startswith("solve_time")}
     with pytest.raises(ValueError, match="hold_after"):
         with_changes(spec, {("run", "hold_after"): -1.0})
 

@@ -42,7 +42,7 @@ def assert_runs_equal(scalar, batched):
         if c in WALL:
             continue
         a, b = scalar[c], batched[c]
-        assert a.shape == b.shape and np.array_equal(a, b), f"column {c} differs"
+        assert a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), f"column {c} differs"
     assert scalar.meta["final_state"] == batched.meta["final_state"]
 
 
@@ -65,6 +65,15 @@ def assert_in_bounds(res, limits):
         w = res.log[i, batch.LOG_COLUMNS.index("w"), :n]
         v_lo = -v_max if res.fleet.settings[i]["direction"] == exact.REVERSE else 0.0
         assert np.all(v >= v_lo) and np.all(v <= v_max) and np.all(np.abs(w) <= w_max)
+
+
+#: The tuned controller of the README (tuning.json).
+TUNED = {("controller", "kv_min"): 0.913, ("controller", "kw_min"): 0.8474, ("controller", "preview"): 0.8919,
+         ("controller", "speed_law"): "projected", ("controller", "direction"): "reverse",
+         ("controller", "observer"): 0.1716}
+#: A reference that stops and turns in place twice (V = 0, W != 0 segments: pd(n+1) = pd(n), heading turning).
+TURNING = {"kind": "segments", "segments": [[0.3, 0.0, 3.0], [0.0, 0.4, 2.5], [0.3, 0.0, 3.0], [0.0, -0.45, 2.0],
+                                            [0.25, 0.1, 3.0]]}
 
 
 def paper_variants():
@@ -97,14 +106,22 @@ def paper_variants():
                      ("controller", "observer"): 0.1716, ("limits", "a_max"): 0.5, ("limits", "alpha_max"): 1.5,
                      ("limits", "wheel_speed_max"): 0.6, ("limits", "track_width"): 0.381},
                     {("controller", "kv_min"): 0.3, ("controller", "kw_min"): 0.1},
-                    {("start",): (3.0, -2.0, 2.5), ("metrics", "steady_after"): None}):
+                    {("start",): (3.0, -2.0, 2.5), ("metrics", "steady_after"): None},
+                    # Past the end (the arrival), and references that turn in place.
+                    {("run", "hold_after"): 6.0}, {**TUNED, ("run", "hold_after"): 6.0},
+                    {("run", "hold_after"): 8.0, ("controller", "goal_heading"): True,
+                     ("controller", "direction"): "reverse", ("start",): (2.0, 3.0, 1.0)},
+                    {("reference",): TURNING, ("run", "hold_after"): 3.0},
+                    {**TUNED, ("reference",): TURNING, ("limits", "a_max"): 0.5, ("limits", "alpha_max"): 1.5,
+                     ("run", "hold_after"): 3.0, ("disturbance",): {"kind": "eq26", "factor": 0.1}},
+                    {("reference",): TURNING, ("controller", "observer"): 0.4, ("plant", "kind"): "euler"}):
         out.append(with_changes(base, changes).model_copy(update={"name": "variant"}))
     return out
 
 
 def test_paper_scenarios_are_bit_identical_to_the_scalar_loop_and_in_bounds():
     specs = paper_variants()
-    assert len(specs) >= 24
+    assert len(specs) >= 30
     refs = [s.build_reference() for s in specs]
     robots, distinct = fleet(specs, refs)
     res = batch.simulate_batch(robots, distinct, logs=True)
@@ -114,6 +131,9 @@ def test_paper_scenarios_are_bit_identical_to_the_scalar_loop_and_in_bounds():
         assert_runs_equal(run, res.run(i, spec.name))
         assert_summaries_equal(summary, res.summary(i))
     assert_in_bounds(res, [(s.limits.v_max, s.limits.w_max) for s in specs])
+    # Not vacuous: the variants turn in place, approach the end and arrive.
+    for status in ("turn", "arrived"):
+        assert res.metrics[f"status_{status}"].sum() > 0, status
     # The metrics-only mode (no N x L logs) gives the same metrics.
     alone = batch.simulate_batch(robots, distinct, logs=False, threads=1)
     assert alone.log is None
@@ -123,7 +143,19 @@ def test_paper_scenarios_are_bit_identical_to_the_scalar_loop_and_in_bounds():
 
 _REFS = [square((1.0, 1.0), 1.0, 0.3, 0.1, laps=1.0),
          from_segments((0.5, -0.5), [(0.3, 0.0, 3.0), (0.3, 0.4, 6.0), (0.2, -0.45, 4.0)], 0.1),
-         from_segments((0.0, 0.0), [(0.45, 0.2, 2.0)], 0.1)]
+         from_segments((0.0, 0.0), [(0.45, 0.2, 2.0)], 0.1),
+         from_segments((0.0, 0.0), [(0.3, 0.0, 2.0), (0.0, 0.45, 2.0), (0.3, 0.1, 2.0)], 0.1)]  # turns in place
+_HOLD = 25  # samples past the end of a held reference
+
+
+def _held(ref):
+    """``ref`` with ``_HOLD`` samples of its last row after it: what ``simulate`` logs past the end."""
+    k = np.minimum(np.arange(len(ref) + _HOLD), len(ref) - 1)
+    return type(ref)(ref.sample_time, ref.t[0] + ref.sample_time * np.arange(len(k)), ref.xy[k], ref.theta[k],
+                     ref.v[k], ref.w[k])
+
+
+_ALL = _REFS + [_held(r) for r in _REFS]  # the references, then each held past its end
 
 robot = st.fixed_dictionaries({
     "ref": st.integers(0, len(_REFS) - 1),
@@ -142,6 +174,8 @@ robot = st.fixed_dictionaries({
     # a_max, alpha_max, wheel_speed_max, track_width (a Pioneer 3-DX's track width)
     "robot": st.sampled_from([(None,) * 4, (0.5, 1.5, None, None), (None, None, 0.45, 0.381),
                               (0.4, None, 0.5, 0.381)]),
+    "hold": st.booleans(),  # run _HOLD samples past the end: the arrival
+    "goal_heading": st.booleans(),
 })
 
 
@@ -149,7 +183,9 @@ robot = st.fixed_dictionaries({
 @given(st.lists(robot, min_size=1, max_size=5))
 def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
     fl = batch.Fleet.build(
-        [r["ref"] for r in robots], [r["start"] for r in robots], limits=[r["limits"] for r in robots],
+        [r["ref"] + len(_REFS) * r["hold"] for r in robots], [r["start"] for r in robots],
+        control_reference=[r["ref"] for r in robots], goal_heading=[r["goal_heading"] for r in robots],
+        limits=[r["limits"] for r in robots],
         gains=[(r["kv"][0], r["kw"][0], r["kv"][1], r["kw"][1]) for r in robots],
         heading_lookahead=[r["mode"] for r in robots], keep_curvature=[r["keep"] for r in robots],
         plant=[r["plant"] for r in robots], disturbance=[r["dist"][0] for r in robots],
@@ -158,17 +194,18 @@ def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
         observer=[r["observer"] for r in robots],
         **{k: [r["robot"][j] for r in robots] for j, k in enumerate(("a_max", "alpha_max", "wheel_speed_max",
                                                                       "track_width"))})
-    res = batch.simulate_batch(fl, _REFS, logs=True)
+    res = batch.simulate_batch(fl, _ALL, logs=True)
     for i, r in enumerate(robots):
         lim = Limits(*r["limits"]) if r["robot"] == (None,) * 4 else Limits(*r["limits"], *r["robot"])
         ctl = ConstrainedController(lim, 0.1, gains=GainBounds(r["kv"][0], r["kw"][0], r["kv"][1], r["kw"][1]),
                                     heading_lookahead=r["mode"], keep_curvature=r["keep"], speed_law=r["law"],
-                                    direction=r["direction"], observer=r["observer"])
+                                    direction=r["direction"], observer=r["observer"], goal_heading=r["goal_heading"])
         kind, a, b = r["dist"]
         dist = {"none": None, "eq26": ProportionalToReference(a), "slip": WheelSlip(a, b)}[kind]
         act = None if math.isinf(r["actuator"][0]) else ActuatorLimits(*r["actuator"])
-        run = simulate(ctl, make_plant(r["plant"], 0.1), _REFS[r["ref"]], r["start"], disturbance=dist,
-                       actuator=act, limits=lim)
+        ref = _REFS[r["ref"]]
+        run = simulate(ctl, make_plant(r["plant"], 0.1), ref, r["start"], disturbance=dist, actuator=act,
+                       limits=lim, steps=len(ref) + _HOLD * r["hold"])
         assert_runs_equal(run, res.run(i))
         assert_summaries_equal(summarize(run), res.summary(i))
     assert_in_bounds(res, [r["limits"] for r in robots])

@@ -214,7 +214,7 @@ def test_constrained_controller_takes_every_option_of_the_constrained_kind_by_it
     assert isinstance(ctl, ConstrainedController)
     assert ctl.gains == GainBounds(0.8, 0.7, 0.99, 0.98)
     assert (ctl.heading_lookahead, ctl.keep_curvature, ctl.preview, ctl.speed_law, ctl.direction,
-            ctl.observer.gain) == ("previous", True, 0.6, "projected", "reverse", 0.2)
+            ctl.observer) == ("previous", True, 0.6, "projected", "reverse", 0.2)
     a = ctl.arrival
     assert (a.goal_tolerance, a.restart_tolerance, a.goal_heading, a.heading_tolerance) == (0.03, 0.2, True, 0.1)
 

@@ -173,8 +173,11 @@ def test_reversed_start_drives_backwards_and_converges(law):
     assert (v[:20] < 0.0).all(), v[:20]
     assert err[-50:].max() < 1e-3, err[-50:].max()  # last 5 s within 1 mm, driving backwards along the line
     assert (v >= -V_MAX).all() and (v <= V_MAX).all() and (np.abs(np.asarray(run["w"])) <= W_MAX).all()
+    # After reset() the next run starts afresh: its first sample is the first sample of a new controller's.
     ctrl.reset()
-    assert ctrl._backward_prev is None and ctrl._th_prev is None
+    fresh = ConstrainedController(Limits(V_MAX, W_MAX), T0, speed_law=law, direction="reverse")
+    ref = from_segments((0.0, 0.0), [(0.3, 0.0, 2.0)], T0)
+    assert ctrl.step((0.1, 0.0, math.pi), ref, 0) == fresh.step((0.1, 0.0, math.pi), ref, 0)
 
 
 @pytest.mark.parametrize("law", ["paper", "projected"])

@@ -151,13 +151,20 @@ def test_random_polylines_with_stops_are_tracked_inside_every_limit(legs, lim, s
 
 
 @pytest.mark.parametrize("name", ["paper-4.4-nlp", "paper-4.1-square", "figure-eight"])
-def test_the_scenarios_never_turn_in_place_and_stop_corners_stay_off_the_batched_engine(name):
+def test_the_scenarios_never_turn_in_place_and_stop_corners_run_batched_too(name):
     # The scenarios' references always move between samples: the turn never acts there (their runs are as
-    # before, bit for bit). A stop-and-turn reference is refused by the batched engine, which has no turn.
+    # before, bit for bit). A stop-and-turn reference runs on the batched engine as on the scalar loop.
+    from boundtrack.experiments.batched import execute_batch
+    from boundtrack.experiments.run import execute
+    from boundtrack.sim import batch
+
     spec = load_spec(name)
     assert turns_in_place(spec.build_reference()).size == 0
     stop = from_path(SQUARE, spec.sample_time, spec.limits.build(), corners="stop")
     assert turns_in_place(stop).tolist() == _turning(stop).tolist() != []
-    if name == "paper-4.4-nlp":
-        with pytest.raises(ValueError, match="turns in place"):
-            fleet([spec], [stop])
+    if name == "paper-4.4-nlp" and batch.available():
+        fleet([spec], [stop])  # accepted
+        _, scalar = execute(spec, reference=stop)
+        got = execute_batch([spec], [stop])[0]
+        assert scalar["status_counts"]["turn"] > 0 and got["status_counts"] == scalar["status_counts"]
+        assert got["iae"] == scalar["iae"] and got["max_error"] == scalar["max_error"]

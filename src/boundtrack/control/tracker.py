@@ -4,27 +4,25 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from boundtrack.control.arrival import (
-    GOAL_TOLERANCE,
-    HEADING_TOLERANCE,
-    RESTART_TOLERANCE,
-    Arrival,
-    ArrivalSettings,
-    turn_in_place,
-)
+from boundtrack.control import sample
+from boundtrack.control.arrival import ArrivalSettings
 from boundtrack.control.base import Command, Pose, SampleOrder, Status, check_pose, check_reference
 from boundtrack.control.observer import DriftObserver
 from boundtrack.control.presets import preset as preset_options
 from boundtrack.control.preview import PreviewCache
-from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms, choose_backward
-from boundtrack.core.limits import SampleSteps
+from boundtrack.control.sample import CODES, STILL_STEP
+from boundtrack.core.law import DIRECTIONS, LOOKAHEADS, SPEED_LAWS, GainProblem, angular_terms
 from boundtrack.core.params import (
     DEFAULT_GAINS,
+    GOAL_TOLERANCE,
+    HEADING_TOLERANCE,
     PAPER_FIXED_GAIN,
+    RESTART_TOLERANCE,
     GainBounds,
     Limits,
     check_finite,
@@ -32,19 +30,14 @@ from boundtrack.core.params import (
 )
 from boundtrack.core.preview import MARGIN_MAX
 from boundtrack.core.reference import Reference, from_velocities
-from boundtrack.solvers import METHODS, GainSolution, exact, solve_gains
-from boundtrack.solvers.exact import STATUSES
+from boundtrack.solvers import METHODS, exact, solve_gains
 
 __all__ = ["PAPER_FIXED_GAIN", "ConstrainedController", "FixedGainController", "turns_in_place"]
-
-#: A reference step shorter than this (m) does not move: with a heading change, it turns in place.
-STILL_STEP = 1e-9
-
 
 def turns_in_place(reference: Reference) -> np.ndarray:
     """The samples n (< N-1) where ``reference`` turns in place: ``|x(n+1) - x(n)|, |y(n+1) - y(n)| <=``
     :data:`STILL_STEP` and ``theta_d(n+1) != theta_d(n)``, as :meth:`ConstrainedController.step` tests them
-    (indices, shape (K,)). The batched engine has no such turn: references with any stay on the scalar loop."""
+    (indices, shape (K,))."""
     step = np.abs(np.diff(reference.xy, axis=0))
     still = (step[:, 0] <= STILL_STEP) & (step[:, 1] <= STILL_STEP) & (np.diff(reference.theta) != 0.0)
     return np.flatnonzero(still)
@@ -129,24 +122,16 @@ class ConstrainedController:
         self.preview = None if preview is None else float(preview)
         self._preview = None if self.preview is None else PreviewCache(limits.w_max, margin=self.preview)
         self.arrival = ArrivalSettings(goal_tolerance, restart_tolerance, goal_heading, heading_tolerance)
-        self._arrival = Arrival(self.arrival, limits, self.robot_limits, self.sample_time,
-                                reverse=direction == "reverse")
-        self._arrival_ref: Reference | None = None  # the reference the arrival belongs to
-        self._steps = None if self.robot_limits is None else SampleSteps.of(self.robot_limits, self.sample_time)
-        self._end = 0  # its last sample, N-1
-        self._sent = (0.0, 0.0)  # the command sent at n-1, for the arrival's rate limits
         self.heading_lookahead = _check_lookahead(heading_lookahead)
         self.method = method
         self.keep_curvature = bool(keep_curvature)
         self.speed_law = speed_law
         self.direction = direction
         self.name = name
-        self._th_prev: float | None = None
-        self._backward_prev: bool | None = None
-        self.observer = DriftObserver(observer, self.sample_time)
-        self._v_prev, self._w_prev = 0.0, 0.0  # the command sent at n-1: at rest before sample 0
+        #: The drift observer's gain in [0, 1) (0: off).
+        self.observer = DriftObserver(observer, self.sample_time).gain  # validated there
         rl = self.robot_limits
-        # The sample's NLP with this controller's settings, validated once; step() fills in pose and window.
+        # The sample's NLP with this controller's settings, validated once.
         self._problem = GainProblem(
             pose=(0.0, 0.0, 0.0), ref=((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)), sample_time=self.sample_time,
             v_max=limits.v_max, w_max=limits.w_max, kv_min=gains.kv_min, kw_min=gains.kw_min, kv_max=gains.kv_max,
@@ -154,20 +139,35 @@ class ConstrainedController:
             a_max=None if rl is None else rl.a_max, alpha_max=None if rl is None else rl.alpha_max,
             wheel_speed_max=None if rl is None else rl.wheel_speed_max,
             track_width=None if rl is None else rl.track_width)
-        # The exact kernel bound to these settings: step() solves a sample without building a problem.
-        self._sample = exact.sampler(self._problem, keep_curvature=self.keep_curvature) if method == "exact" else None
+        #: The settings record (:data:`boundtrack.solvers.exact.SETTINGS`, shape (1,)), built once.
+        self.settings = exact.settings_of(self._problem, keep_curvature=self.keep_curvature)
+        for key, value in (("observer", self.observer), ("goal_tolerance", self.arrival.goal_tolerance),
+                           ("restart_tolerance", self.arrival.restart_tolerance),
+                           ("goal_heading", self.arrival.goal_heading),
+                           ("heading_tolerance", self.arrival.heading_tolerance)):
+            self.settings[key] = value
+        self._options = tuple(float(v) for v in sample.options(self.settings[0]))
+        # The gain problem's solver, in the signature sample.step calls: the exact kernel, or a reference one.
+        self._solver: Any = exact.kernel() if method == "exact" else _reference_solver(self._problem, method,
+                                                                                     self.keep_curvature)
+        self._state = sample.new_state()  # what a sample carries to the next (control.sample)
+        self._reference: Reference | None = None  # the reference the state's arrival belongs to
+        self._end = 0  # its last sample, N-1
+        self._goal = (0.0, 0.0, 0.0)  # its last point and heading
         self.warmup()
 
     def reset(self) -> None:
-        """Forget the previous sample's heading, driving direction and command (the robot is at rest again)."""
+        """Forget the previous sample's heading, driving direction, command, drift and arrival (the robot is at
+        rest again)."""
         self._order.reset()
-        self._th_prev = None
-        self._backward_prev = None
-        self.observer.reset()
-        self._v_prev, self._w_prev = 0.0, 0.0
-        self._arrival.reset()
-        self._arrival_ref = None
-        self._sent = (0.0, 0.0)
+        sample.reset(self._state)
+        self._reference = None
+
+    @property
+    def drift(self) -> tuple[float, float, float]:
+        """The drift observer's estimate ``(bx m, by m, bth rad)`` per sample (zeros when it is off)."""
+        st = self._state
+        return float(st[sample.BX]), float(st[sample.BY]), float(st[sample.BTH])
 
     @classmethod
     def from_preset(cls, name: str, limits: Limits, sample_time: float,
@@ -194,27 +194,16 @@ class ConstrainedController:
             exact.warmup()
         t0, lim = self.sample_time, self.limits
         ref = from_velocities((0.0, 0.0), [0.5 * lim.v_max] * 4, [0.5 * lim.w_max] * 4, t0)
-        saved = (self._th_prev, self._backward_prev, self._v_prev, self._w_prev, self.observer, self._preview,
-                 self._arrival, self._arrival_ref, self._end, self._sent, self._order.state())
-        self.observer = DriftObserver(self.observer.gain, t0)
+        saved = (self._state.copy(), self._preview, self._reference, self._end, self._goal, self._order.state())
         self._preview = None  # the warm-up's reference is not previewed (and not kept)
-        self._arrival = Arrival(self.arrival, self.limits, self.robot_limits, t0, reverse=self.direction == "reverse")
         poses = ((0.0, 0.0, 0.0), (-0.1, 0.05, 0.3), (0.02, -0.02, -1.0), (0.0, 0.0, 3.0), (0.3, 0.1, 2.0))
         for _ in range(1 if self.method != "exact" else 4):  # the interpreter specialises hot code after ~8 calls
-            self._order.reset()
+            self.reset()
             for n, pose in enumerate(poses):  # the last one past the end: the arrival
                 self.step(pose, ref, n)
-        (self._th_prev, self._backward_prev, self._v_prev, self._w_prev, self.observer, self._preview,
-         self._arrival, self._arrival_ref, self._end, self._sent, order) = saved
+        state, self._preview, self._reference, self._end, self._goal, order = saved
+        self._state[:] = state
         self._order.restore(order)
-
-    def _solve(self, pose: tuple[float, float, float],
-               window: tuple[tuple[float, float], tuple[float, float], tuple[float, float]],
-               th_prev: float | None, backward: bool = False, heading_drift: float = 0.0) -> GainSolution:
-        problem = self._problem.at_sample(pose, window, th_prev, backward, self._v_prev, self._w_prev, heading_drift)
-        if self.method == "exact":
-            return exact.solve(problem, keep_curvature=self.keep_curvature)
-        return solve_gains(problem, self.method, keep_curvature=self.keep_curvature)
 
     def step(self, pose: Pose, reference: Reference, n: int) -> Command:
         """Command for sample ``n`` of ``reference`` with the robot at ``pose`` (x m, y m, theta rad).
@@ -222,91 +211,41 @@ class ConstrainedController:
         Up to the last sample N-1, Eq. 11 with the gains of the NLP (where the reference turns in place at the
         robot's point, ``V = 0`` and W towards its heading: status ``turn``, ``kv, kw`` NaN); past it
         (``n > N-1``, a reference whose ``end`` is ``hold``), the arrival at the last point
-        (:mod:`boundtrack.control.arrival`; ``kv, kw`` NaN).
+        (:mod:`boundtrack.control.arrival`; ``kv, kw`` NaN). :func:`boundtrack.control.sample.step` is the sample.
         """
         self._order.check(reference, n)
         check_reference(reference, self.sample_time)
-        pose_ = check_pose(pose)
-        if reference is not self._arrival_ref:  # a new reference: a new arrival
-            self._arrival_ref, self._end = reference, len(reference) - 1
-            self._arrival.reset()
+        x, y, th = check_pose(pose)
+        if reference is not self._reference:  # a new reference: a new arrival
+            end = len(reference) - 1
+            self._reference, self._end = reference, end
+            self._goal = (float(reference.xy[end, 0]), float(reference.xy[end, 1]), float(reference.theta[end]))
+            sample.reset_arrival(self._state)
         if n > self._end:
-            return self._arrive(pose_, reference, n)
-        if self._preview is not None:
-            reference = self._preview.previewed(reference)
-        window = reference.window(n)
-        if n < self._end:
-            (x0, y0), (x1, y1), _ = window
-            if abs(x1 - x0) <= STILL_STEP and abs(y1 - y0) <= STILL_STEP:
-                turn = self._turn(pose_, reference, n, x0, y0)
-                if turn is not None:
-                    return turn
-        obs = self.observer
-        drift = 0.0
-        if obs.gain:
-            obs.update(*pose_)
-            window = obs.shift(window)
-            drift = obs.heading_drift
-        backward = False
-        if self.direction == "reverse":
-            (x0, y0), (x1, y1), _ = window
-            backward = choose_backward(*pose_, x0, y0, x1, y1, 1.0 - self.gains.kv_min, self._backward_prev)
-            self._backward_prev = backward
-        if self._sample is not None:
-            (x0, y0), (x1, y1), (x2, y2) = window
-            kv, kw, v, w, v_cmd, w_cmd, code, tez = self._sample(
-                *pose_, x0, y0, x1, y1, x2, y2, self._th_prev, backward, self._v_prev, self._w_prev, drift)
-            status = STATUSES[code]
+            reference.point(n)  # raises under the 'error' end policy
+            x0 = y0 = x1 = y1 = x2 = y2 = 0.0  # not read past the end
         else:
-            sol = self._solve(pose_, window, self._th_prev, backward, drift)
-            kv, kw, v, w, v_cmd, w_cmd, status, tez = (sol.kv, sol.kw, sol.v, sol.w, sol.v_cmd, sol.w_cmd,
-                                                       sol.status, sol.th_ez)
-        self._th_prev = tez
-        if self.robot_limits is not None:
-            self._v_prev, self._w_prev = v, w
-        if obs.gain:
-            obs.record(*pose_, v, w)
-        self._sent = (v, w)
-        return Command(v, w, v_cmd, w_cmd, kv, kw, status)
+            if self._preview is not None:
+                reference = self._preview.previewed(reference)
+            (x0, y0), (x1, y1), (x2, y2) = reference.window(n)
+        v, w, v_cmd, w_cmd, kv, kw, code = sample.step(self._state, self._options, x, y, th, n, self._end, x0, y0,
+                                                       x1, y1, x2, y2, reference.theta, self._goal, self._solver,
+                                                       self.settings)
+        return Command(v, w, v_cmd, w_cmd, kv, kw, CODES[code])
 
-    def _turn(self, pose: tuple[float, float, float], reference: Reference, n: int, x0: float,
-              y0: float) -> Command | None:
-        """The command while the reference turns in place at ``pd(n) = (x0, y0)`` from sample n to n+1, or
-        None (its heading does not change, or the robot is further than ``restart_tolerance`` from the point:
-        Eq. 11 drives it there first). Within ``restart_tolerance`` the robot counts as on the point, as at the
-        arrival: it turns where it is and Eq. 11 takes up the offset once the reference drives off.
 
-        Eq. 11 steers by positions only: with ``pd(n+1) = pd(n)`` and the robot on the point, ``Delta ~ 0`` and
-        its heading target is the robot's own heading, so it would hold still while the reference turns. Here
-        ``V = 0`` and ``W = wrap(theta_d(n+1) - theta) / T0`` inside every limit
-        (:func:`boundtrack.control.arrival.turn_in_place`); ``kv, kw`` NaN, status ``turn``.
-        """
-        x, y, th = pose
-        target = float(reference.theta[n + 1])
-        if target == float(reference.theta[n]) or math.hypot(x0 - x, y0 - y) > self.arrival.restart_tolerance:
-            return None
-        obs = self.observer
-        if obs.gain:
-            obs.update(*pose)
-        v, w, w_want = turn_in_place(th, target, *self._sent, self.limits, self._steps, self.sample_time,
-                                     reverse=self.direction == "reverse")
-        self._th_prev = th + w * self.sample_time  # the heading this command aims at, for 'previous'
-        if self.robot_limits is not None:
-            self._v_prev, self._w_prev = v, w
-        if obs.gain:
-            obs.record(*pose, v, w)
-        self._sent = (v, w)
-        return Command(v, w, 0.0, w_want, math.nan, math.nan, Status.TURN)
+def _reference_solver(problem: GainProblem, method: str, keep_curvature: bool) -> Callable[..., tuple[Any, ...]]:
+    """A scipy reference solver (``method``) of ``problem``'s settings in the exact kernel's signature."""
 
-    def _arrive(self, pose: tuple[float, float, float], reference: Reference, n: int) -> Command:
-        """The arrival's command past the last sample (the reference's end policy applies first)."""
-        gx, gy = reference.point(n)  # raises under the 'error' end policy
-        goal = (gx, gy, float(reference.theta[self._end]))
-        v, w, v_want, w_want, status = self._arrival.step(pose, goal, *self._sent)
-        self._sent = (v, w)
-        if self.robot_limits is not None:
-            self._v_prev, self._w_prev = v, w
-        return Command(v, w, v_want, w_want, math.nan, math.nan, status)
+    def solve(x: float, y: float, th: float, x0: float, y0: float, x1: float, y1: float, x2: float, y2: float,
+              th_prev: float, backward: bool, v_prev: float, w_prev: float, drift: float,
+              cfg: Any) -> tuple[Any, ...]:
+        p = problem.at_sample((x, y, th), ((x0, y0), (x1, y1), (x2, y2)), None if math.isnan(th_prev) else th_prev,
+                              backward, float(v_prev), float(w_prev), drift)
+        sol = solve_gains(p, method, keep_curvature=keep_curvature)
+        return sol.kv, sol.kw, sol.v, sol.w, sol.v_cmd, sol.w_cmd, CODES.index(sol.status), sol.th_ez
+
+    return solve
 
 
 class FixedGainController:

@@ -17,6 +17,11 @@ PAPER_FIXED_GAIN = 0.94
 #: the violation counts, a reference's check against the limits).
 FEASIBILITY_RTOL = 1e-9
 
+#: Defaults of the constrained controller's arrival options (m, m, rad; control/arrival.py).
+GOAL_TOLERANCE = 0.05
+RESTART_TOLERANCE = 0.15
+HEADING_TOLERANCE = 0.05
+
 
 def check_finite(name: str, value: float) -> float:
     """Return ``value`` as float, or raise ``ValueError`` naming ``name`` if it is NaN/inf/not a number."""

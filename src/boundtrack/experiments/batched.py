@@ -15,7 +15,6 @@ import numpy as np
 from pydantic import BaseModel
 
 from boundtrack.control.preview import PreviewCache
-from boundtrack.control.tracker import turns_in_place
 from boundtrack.core.reference import Reference
 from boundtrack.sim import batch
 from boundtrack.solvers.exact import SETTING_NAMES
@@ -25,14 +24,12 @@ from boundtrack.spec import ConstrainedSpec, RunSpec
 #: (:data:`boundtrack.solvers.exact.SETTINGS`), the preview and the observer; any other option (one added
 #: later) must keep its default.
 _KNOWN: dict[str, frozenset[str]] = {
-    # The arrival options act past the reference's last sample only, where a batched run never goes (the run
-    # section's hold_after is not known, so such a run stays on the scalar loop); a preset is its values.
-    "controller": frozenset({"kind", "method", "preview", "observer", "goal_tolerance", "restart_tolerance",
-                             "goal_heading", "heading_tolerance", "preset", *SETTING_NAMES}),
+    # A preset is its values.
+    "controller": frozenset({"kind", "method", "preview", "preset", *SETTING_NAMES}),
     "plant": frozenset({"kind", "actuator_v_max", "actuator_w_max"}),
     "disturbance": frozenset({"kind", "factor", "slip_v", "slip_w"}),
     "metrics": frozenset({"convergence_threshold", "steady_after"}),
-    "run": frozenset(),
+    "run": frozenset({"hold_after"}),
 }
 
 
@@ -48,9 +45,10 @@ def unbatchable(spec: RunSpec) -> str | None:
     """Why ``spec`` cannot run on the batched engine, in words; None if it can.
 
     Batchable: the constrained controller with the exact solver and any of its options (gains, look-ahead,
-    speed law, direction, preview, observer, robot limits), on the ``euler`` or ``arc`` plant, with no
+    speed law, direction, preview, observer, robot limits, arrival), on the ``euler`` or ``arc`` plant, with no
     disturbance, ``eq26`` or ``slip`` (not ``gaussian``: its random stream is the scalar loop's), with or without
-    actuator clipping, on any reference.
+    actuator clipping, on any reference (turns in place included), held past its end or not
+    (``run.hold_after``); not ``run.strict_reference``.
     """
     c = spec.controller
     if c.kind != "constrained":
@@ -73,6 +71,16 @@ def batchable(spec: RunSpec) -> bool:
     return unbatchable(spec) is None
 
 
+def _held(reference: Reference, hold: int) -> Reference:
+    """``reference`` followed by ``hold`` samples of its last point, heading and feed-forward (what
+    :func:`~boundtrack.sim.loop.simulate` logs and the disturbance sees past the end of a held reference)."""
+    n = len(reference)
+    k = np.minimum(np.arange(n + hold), n - 1)
+    t = reference.t[0] + reference.sample_time * np.arange(n + hold)
+    return Reference(reference.sample_time, t, reference.xy[k], reference.theta[k], reference.v[k],
+                     reference.w[k])
+
+
 def fleet(specs: Sequence[RunSpec], references: Sequence[Reference]) -> tuple[batch.Fleet, list[Reference]]:
     """The batchable ``specs`` (each with its built reference) as a :class:`~boundtrack.sim.batch.Fleet` and
     its distinct references. ValueError naming the first spec that is not batchable."""
@@ -80,20 +88,27 @@ def fleet(specs: Sequence[RunSpec], references: Sequence[Reference]) -> tuple[ba
     index: dict[int, int] = {}
     cols: dict[str, list[Any]] = {k: [] for k in (
         "reference", "control_reference", "start", "plant", "disturbance", "disturbance_params", "actuator",
-        "threshold", "steady_after", "observer", *SETTING_NAMES)}
+        "threshold", "steady_after", *SETTING_NAMES)}
     previewed: dict[tuple[int, float, float], int] = {}
+    held: dict[tuple[int, int], int] = {}
     for spec, ref in zip(specs, references, strict=True):
         why = unbatchable(spec)
         if why is not None:
             raise ValueError(f"{spec.name}: not batchable: {why}")
-        if turns_in_place(ref).size:
-            raise ValueError(f"{spec.name}: not batchable: its reference turns in place (the engine has no turn)")
         if id(ref) not in index:
             index[id(ref)] = len(distinct)
             distinct.append(ref)
         c, d, p = spec.controller, spec.disturbance, spec.plant
         assert isinstance(c, ConstrainedSpec)  # unbatchable() said so
-        cols["reference"].append(index[id(ref)])
+        hold = spec.run.steps(ref) - len(ref)
+        if hold == 0:
+            cols["reference"].append(index[id(ref)])
+        else:  # the robot's reference with its last point held: what simulate logs past the end
+            key_h = (id(ref), hold)
+            if key_h not in held:
+                held[key_h] = len(distinct)
+                distinct.append(_held(ref, hold))
+            cols["reference"].append(held[key_h])
         if c.preview is None:
             cols["control_reference"].append(index[id(ref)])
         else:  # the reference the controller's preview tracks, built once per reference, w_max and margin
@@ -102,7 +117,6 @@ def fleet(specs: Sequence[RunSpec], references: Sequence[Reference]) -> tuple[ba
                 previewed[key] = len(distinct)
                 distinct.append(PreviewCache(spec.limits.w_max, margin=c.preview).previewed(ref))
             cols["control_reference"].append(previewed[key])
-        cols["observer"].append(c.observer)
         cols["start"].append(spec.resolved_start(ref))
         # The solver's settings by their names: the controller's options, the limits and T0.
         for name in SETTING_NAMES:

@@ -1,16 +1,21 @@
 """The batched closed loop: N robots through the exact gain solver and the plant, compiled with numba.
 
 Each robot is the closed loop of :func:`boundtrack.sim.loop.simulate` with a
-:class:`~boundtrack.control.tracker.ConstrainedController` (``method="exact"``, no preview, no observer,
-forward driving) on a kinematic plant (``euler``: Eq. 2, or ``arc``: exact Eq. 1), optionally with a
-deterministic disturbance (``eq26``: Eq. 26, or ``slip``) and actuator clipping. Robots differ in start,
-reference, their controller's settings (one :data:`boundtrack.solvers.exact.SETTINGS` record each: bounds, gain
-intervals, heading look-ahead, speed law, ``keep_curvature``, robot limits), plant and disturbance; references
-may have different lengths (each robot runs ``len(reference)`` samples, as ``simulate`` does by default).
+:class:`~boundtrack.control.tracker.ConstrainedController` (``method="exact"``, any of its options) on a
+kinematic plant (``euler``: Eq. 2, or ``arc``: exact Eq. 1), optionally with a deterministic disturbance
+(``eq26``: Eq. 26, or ``slip``) and actuator clipping. Robots differ in start, reference, their controller's
+settings (one :data:`boundtrack.solvers.exact.SETTINGS` record each: bounds, gain intervals, heading look-ahead,
+speed law, direction, ``keep_curvature``, robot limits, the drift observer, the arrival), the reference their
+controller tracks (a corner preview of theirs), plant and disturbance; references may have different lengths
+(each robot runs ``len(reference)`` samples; a controller reference shorter than the robot's ends earlier, and
+past its end the controller arrives at its last point, as ``simulate`` does with ``steps`` past the end of a
+reference that holds its last point).
 
-**One source.** The kernel is the scalar loop's parts run over many robots: the gain problem is solved by the
-exact solver's one source (:func:`boundtrack.solvers.exact.jitable`, i.e. ``_solve``, on the robot's settings
-record), the plant by the plant classes' functions (:func:`~boundtrack.sim.plants.euler_step`,
+**One source.** The kernel is the scalar loop's parts run over many robots: the controller's sample is
+:func:`boundtrack.control.sample.step`, the function :meth:`ConstrainedController.step` runs (the arrival, the
+turn in place, the observer, the direction, then the gain problem, solved by the exact solver's one source
+(:func:`boundtrack.solvers.exact.jitable`, i.e. ``_solve``, on the robot's settings record)), the plant by the
+plant classes' functions (:func:`~boundtrack.sim.plants.euler_step`,
 :func:`~boundtrack.sim.plants.arc_step`), the disturbances and the actuator clipping by the functions their
 classes call (:func:`~boundtrack.sim.disturbance.eq26_step`, :func:`~boundtrack.sim.disturbance.slip_step`,
 :func:`~boundtrack.sim.plants.clip_command`), the metrics by the function
@@ -41,8 +46,9 @@ from typing import Any
 
 import numpy as np
 
-from boundtrack.control import observer
-from boundtrack.core import law
+from boundtrack.control import sample
+from boundtrack.control.sample import CODES, STATE_SIZE
+from boundtrack.core import status as status_module
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 from boundtrack.sim import disturbance as disturbances
@@ -51,7 +57,7 @@ from boundtrack.sim.loop import RunResult
 from boundtrack.sim.metrics import METRICS, path_following, reach_bound, summary_dict
 from boundtrack.sim.plants import arc_step, clip_command, euler_step
 from boundtrack.solvers import exact
-from boundtrack.solvers.exact import SETTINGS, STATUSES
+from boundtrack.solvers.exact import SETTINGS
 
 #: Plant kinds the engine integrates, by code.
 PLANTS: dict[str, int] = {"euler": 0, "arc": 1}
@@ -60,56 +66,37 @@ DISTURBANCES: dict[str, int] = {"none": 0, "eq26": 1, "slip": 2}
 
 # Columns of the per-robot float parameters of the loop (Fleet.floats) and int parameters (Fleet.ints); the
 # controller's settings are the robot's SETTINGS record (Fleet.settings).
-_F_D0, _F_D1, _F_AV, _F_AW, _F_THR, _F_STEADY, _F_OBS = range(7)
+_F_D0, _F_D1, _F_AV, _F_AW, _F_THR, _F_STEADY = range(6)
 _I_PLANT, _I_DIST = range(2)
 # Rows of a robot's log (the float columns of RunResult, in this order).
 LOG_COLUMNS: tuple[str, ...] = ("x", "y", "theta", "v_cmd", "w_cmd", "v", "w", "v_applied", "w_applied", "kv",
                                 "kw", "error")
 _L_X, _L_Y, _L_TH, _L_VC, _L_WC, _L_V, _L_W, _L_VA, _L_WA, _L_KV, _L_KW, _L_ERR = range(12)
-_N_OUT = len(METRICS) + len(STATUSES)  # the metrics, then one count per status code
+_N_OUT = len(METRICS) + len(CODES)  # the metrics, then one count per status code
 
 
 # ---------------------------------------------------------------------------------------------------------
 # The kernel (plain Python on floats and arrays; numba compiles it, see _kernel)
 
 
-def _robot(pts, ctl, ref_v, ref_w, n_steps, t_ref, t_first, x, y, th, cfg, f, ip, buf, status, tt, lim, tmp,
-           out):
-    """One robot's run (``simulate``'s loop, sample by sample) into ``buf`` (12 x n_steps) and ``status``, and
-    its metrics (``summarize``'s, :func:`boundtrack.sim.metrics.jitable`) into ``out``."""
+def _robot(pts, ctl, th_ref, th_ctl, ref_v, ref_w, n_steps, end, t_ref, t_first, x, y, th, cfg, f, ip, buf, status,
+           tt, lim, tmp, out, st):
+    """One robot's run (``simulate``'s loop, sample by sample: the controller's sample is
+    :func:`boundtrack.control.sample.step`, as :meth:`ConstrainedController.step` runs it) into ``buf``
+    (12 x n_steps) and ``status``, and its metrics (``summarize``'s, :func:`boundtrack.sim.metrics.jitable`)
+    into ``out``. ``end``: the last sample of the controller's reference ``ctl`` (past it, the arrival)."""
     plant, dist = ip[_I_PLANT], ip[_I_DIST]
+    o = _OPTIONS(cfg)
     t0 = cfg["sample_time"]  # the controller's and plant's T0; t_ref: the reference's (the log's time axis)
-    limited = cfg["a_max"] < _INF or cfg["alpha_max"] < _INF or cfg["wheel_speed_max"] < _INF
-    reverse = cfg["direction"] == exact.REVERSE
-    s_min = 1.0 - cfg["kv_min"]  # the s at which choose_backward looks at Delta (as the controller)
-    gain = f[_F_OBS]  # the drift observer's gain (0: off)
-    th_prev = math.nan  # the first sample
-    v_prev, w_prev = 0.0, 0.0  # the command sent at n-1: at rest before sample 0
-    backward = False
-    bx, by, bth = 0.0, 0.0, 0.0  # the observer's drift estimate
-    lx, ly, lth, lv, lw = 0.0, 0.0, 0.0, 0.0, 0.0  # its record of sample n-1
+    _RESET(st)
+    goal = (pts[end, 0], pts[end, 1], th_ref[end])  # the reference's last point and heading
+    cx0, cy0, x1, y1, x2, y2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # the controller's window (not read past the end)
     for n in range(n_steps):
         x0, y0 = pts[n, 0], pts[n, 1]
-        x1, y1, x2, y2 = ctl[n + 1, 0], ctl[n + 1, 1], ctl[n + 2, 0], ctl[n + 2, 1]
-        cx0, cy0 = ctl[n, 0], ctl[n, 1]  # the controller's window: the previewed reference, if any
-        drift = 0.0
-        if gain != 0.0:  # ConstrainedController.step: update, shift the window, subtract the heading drift
-            if n > 0:
-                bx, by, bth = _OBSERVE(gain, t0, bx, by, bth, lx, ly, lth, lv, lw, x, y, th)
-            x1, y1, x2, y2 = _SHIFT(bx, by, x1, y1, x2, y2)
-            drift = bth
-        if reverse:
-            if n == 0:
-                backward = _CHOOSE(x, y, th, cx0, cy0, x1, y1, s_min, None)
-            else:
-                backward = _CHOOSE(x, y, th, cx0, cy0, x1, y1, s_min, backward)
-        kv, kw, v, w, v_cmd, w_cmd, code, tez = _SOLVE(x, y, th, cx0, cy0, x1, y1, x2, y2, th_prev, backward, v_prev,
-                                                      w_prev, drift, cfg)
-        th_prev = tez
-        if limited:
-            v_prev, w_prev = v, w
-        if gain != 0.0:
-            lx, ly, lth, lv, lw = x, y, th, v, w
+        if n <= end:
+            cx0, cy0, x1, y1, x2, y2 = ctl[n, 0], ctl[n, 1], ctl[n + 1, 0], ctl[n + 1, 1], ctl[n + 2, 0], ctl[n + 2, 1]
+        v, w, v_cmd, w_cmd, kv, kw, code = _STEP(st, o, x, y, th, n, end, cx0, cy0, x1, y1, x2, y2, th_ctl, goal,
+                                                 _SOLVE, cfg)
         va, wa = v, w
         if dist == 1:
             va, wa = _EQ26(va, wa, f[_F_D0], ref_v[n], ref_w[n])
@@ -132,8 +119,8 @@ def _robot(pts, ctl, ref_v, ref_w, n_steps, t_ref, t_first, x, y, th, cfg, f, ip
           buf[_L_VA], buf[_L_WA], buf[_L_ERR], status, lim, t_ref, f[_F_THR], f[_F_STEADY], tmp, out)
 
 
-def _batch(pts, ref_v, ref_w, ref_len, ref_time, ref_of, ctl_of, start, settings, floats, ints, blocks, logs, log,
-           log_status, out):
+def _batch(pts, theta, ref_v, ref_w, ref_len, ref_time, ref_of, ctl_of, start, settings, floats, ints, blocks, logs,
+           log, log_status, out):
     """Every robot, blocks of robots in parallel (``prange``); returns :data:`_STAMP` (see :func:`_kernel`)."""
     n_robots = ref_of.shape[0]
     n_blocks = blocks.shape[0] - 1
@@ -144,12 +131,14 @@ def _batch(pts, ref_v, ref_w, ref_len, ref_time, ref_of, ctl_of, start, settings
         tt = np.empty(width)
         lim = np.empty(6)
         tmp = np.empty(width)
+        st = np.empty(STATE_SIZE)
         for i in range(blocks[b], min(blocks[b + 1], n_robots)):
-            r = ref_of[i]
+            r, c = ref_of[i], ctl_of[i]
             rb = log[i] if logs else buf
             rs = log_status[i] if logs else status
-            _robot(pts[r], pts[ctl_of[i]], ref_v[r], ref_w[r], ref_len[r], ref_time[r, 1], ref_time[r, 0], start[i, 0],
-                   start[i, 1], start[i, 2], settings[i], floats[i], ints[i], rb, rs, tt, lim, tmp, out[i])
+            _robot(pts[r], pts[c], theta[r], theta[c], ref_v[r], ref_w[r], ref_len[r], ref_len[c] - 1,
+                   ref_time[r, 1], ref_time[r, 0], start[i, 0], start[i, 1], start[i, 2], settings[i], floats[i],
+                   ints[i], rb, rs, tt, lim, tmp, out[i], st)
     return _STAMP
 
 
@@ -157,7 +146,7 @@ def _source_stamp() -> int:
     """A 60-bit hash of the sources compiled into the kernel (the solver, plants, disturbances, metrics, this
     module)."""
     h = hashlib.sha256()
-    for mod in (exact, plants, disturbances, metrics, law, observer):
+    for mod in (exact, plants, disturbances, metrics, *sample.SOURCES, status_module):
         h.update(Path(str(mod.__file__)).read_bytes())
     h.update(Path(__file__).read_bytes())
     return int(h.hexdigest()[:15], 16)
@@ -171,9 +160,9 @@ _SOLVE: Any = None  # exact._solve, set by _kernel() (a global: numba compiles i
 _FILL: Any = None  # the metrics (metrics.jitable()), likewise
 _EQ26: Any = None  # disturbance.ProportionalToReference's step, likewise
 _SLIP: Any = None  # disturbance.WheelSlip's step, likewise
-_OBSERVE: Any = None  # the drift observer's update (control.observer.observe), likewise
-_SHIFT: Any = None  # and its window shift (control.observer.shift_window)
-_CHOOSE: Any = None  # the driving direction (core.law.choose_backward)
+_STEP: Any = None  # the controller's sample (control.sample.step), likewise
+_OPTIONS: Any = None  # its settings tuple (control.sample.options)
+_RESET: Any = None  # its state's reset (control.sample.reset)
 _prange: Callable[..., Any] = range  # numba.prange, set by _kernel()
 
 
@@ -181,7 +170,7 @@ _prange: Callable[..., Any] = range  # numba.prange, set by _kernel()
 def _kernel() -> Callable[..., int] | None:
     """The compiled batch kernel (compiled once per machine, then loaded from numba's disk cache), or None
     (with a one-time ``RuntimeWarning``) if numba cannot compile it."""
-    global _SOLVE, _FILL, _EQ26, _SLIP, _OBSERVE, _SHIFT, _CHOOSE, _prange
+    global _SOLVE, _FILL, _EQ26, _SLIP, _STEP, _OPTIONS, _RESET, _prange
     try:
         with warnings.catch_warnings():  # numba may warn on import, compilation, caching or its thread pool
             warnings.simplefilter("ignore")
@@ -190,13 +179,14 @@ def _kernel() -> Callable[..., int] | None:
 
             _SOLVE = exact.jitable()
             _FILL, _EQ26, _SLIP = metrics.jitable(), disturbances.eq26_step, disturbances.slip_step
-            _OBSERVE, _SHIFT, _CHOOSE = observer.observe, observer.shift_window, law.choose_backward
+            _STEP, _OPTIONS, _RESET = sample.jitable(), sample.options, sample.reset
             _prange = numba.prange
-            for fn in (euler_step, arc_step, clip_command, _EQ26, _SLIP, _OBSERVE, _SHIFT, _CHOOSE, _robot):
+            for fn in (euler_step, arc_step, clip_command, _EQ26, _SLIP, _robot):
                 register_jitable(fn)
             f8, i8, i1, b1 = numba.types.float64, numba.types.int64, numba.types.int8, numba.types.boolean
             arr = numba.types.Array
-            sig = i8(arr(f8, 3, "C"), arr(f8, 2, "C"), arr(f8, 2, "C"), arr(i8, 1, "C"), arr(f8, 2, "C"),
+            sig = i8(arr(f8, 3, "C"), arr(f8, 2, "C"), arr(f8, 2, "C"), arr(f8, 2, "C"), arr(i8, 1, "C"),
+                     arr(f8, 2, "C"),
                      arr(i8, 1, "C"), arr(i8, 1, "C"), arr(f8, 2, "C"), arr(numba.from_dtype(SETTINGS), 1, "C"),
                      arr(f8, 2, "C"),
                      arr(i8, 2, "C"), arr(i8, 1, "C"), b1, arr(f8, 3, "C"), arr(i1, 2, "C"), arr(f8, 2, "C"))
@@ -264,10 +254,11 @@ class Fleet:
     """N robots for :func:`simulate_batch`: one row per robot (build with :meth:`build`).
 
     ``reference (N,)``: index of each robot's reference; ``control (N,)``: index of the reference its controller
-    tracks (a corner preview of it, or the same); ``start (N, 3)``: pose (m, m, rad); ``settings (N,)``:
-    each robot's controller settings (:data:`boundtrack.solvers.exact.SETTINGS` records; ``sample_time`` NaN:
-    the reference's); ``floats (N, 7)`` and ``ints (N, 2)``: the loop's settings (disturbance, actuator,
-    metrics, observer; plant, disturbance kind) in the kernel's layout.
+    tracks (a corner preview of it, or the same; shorter: it ends there and the arrival follows); ``start (N,
+    3)``: pose (m, m, rad); ``settings (N,)``: each robot's controller settings
+    (:data:`boundtrack.solvers.exact.SETTINGS` records; ``sample_time`` NaN: the reference's); ``floats (N, 6)``
+    and ``ints (N, 2)``: the loop's settings (disturbance, actuator, metrics; plant, disturbance kind) in the
+    kernel's layout.
     """
 
     reference: np.ndarray
@@ -306,11 +297,14 @@ class Fleet:
         steady_after : start of the steady window, s (NaN: summarize's default).
         observer : the drift observer's gain in [0, 1) (0: off; :class:`boundtrack.control.observer.DriftObserver`).
         control_reference : (N,) index of the reference each controller tracks in place of its robot's (the
-            corner preview of :class:`~boundtrack.control.preview.PreviewController`); None: the robot's own.
+            corner preview of :class:`~boundtrack.control.preview.PreviewController`; or the robot's reference
+            without the held samples that follow it, which the controller then arrives through); None: the
+            robot's own.
         **settings : any other setting of the controller by its name in
             :data:`boundtrack.solvers.exact.SETTINGS` (``heading_lookahead``, ``keep_curvature``, ``speed_law``,
-            ``direction``, ``a_max``, ``alpha_max``, ``wheel_speed_max``, ``track_width``; None: off), one or one
-            per robot.
+            ``direction``, ``a_max``, ``alpha_max``, ``wheel_speed_max``, ``track_width``; None: off; the
+            arrival's ``goal_tolerance``, ``restart_tolerance``, ``goal_heading``, ``heading_tolerance``), one or
+            one per robot.
         """
         ref = np.asarray(reference, dtype=np.int64).reshape(-1)
         n = ref.shape[0]
@@ -319,7 +313,8 @@ class Fleet:
         act = _column("actuator", actuator, n, float, 2)
         thr = _column("threshold", threshold, n, float)
         steady = _column("steady_after", steady_after, n, float)
-        values = dict(settings, sample_time=_column("sample_time", sample_time, n, float))
+        values = dict(settings, sample_time=_column("sample_time", sample_time, n, float),
+                      observer=_column("observer", observer, n, float))
         for group, names, given in (("limits", ("v_max", "w_max"), limits),
                                     ("gains", ("kv_min", "kw_min", "kv_max", "kw_max"), gains)):
             if given is not None:
@@ -342,9 +337,12 @@ class Fleet:
             raise ValueError("gains: expected 0 <= kv_min <= kv_max <= 1 and 0 <= kw_min <= kw_max <= 1")
         if np.any(ref < 0):
             raise ValueError("reference: indices must be >= 0")
-        obs = _column("observer", observer, n, float)
-        if np.any(~((obs >= 0.0) & (obs < 1.0))):
+        if np.any(~((cfg["observer"] >= 0.0) & (cfg["observer"] < 1.0))):
             raise ValueError("observer: expected a gain in [0, 1)")
+        goal, restart, heading = cfg["goal_tolerance"], cfg["restart_tolerance"], cfg["heading_tolerance"]
+        if np.any(~(goal > 0) | ~(restart > goal) | ~(heading > 0) | ~(heading < math.pi)):
+            raise ValueError("goal_tolerance, restart_tolerance, heading_tolerance: expected 0 < goal_tolerance < "
+                             "restart_tolerance and 0 < heading_tolerance < pi")
         ctl = ref if control_reference is None else np.asarray(control_reference, dtype=np.int64).reshape(-1)
         if ctl.shape != ref.shape or np.any(ctl < 0):
             raise ValueError(f"control_reference: expected {n} indices >= 0, got shape {ctl.shape}")
@@ -353,7 +351,7 @@ class Fleet:
                 raise ValueError(f"{name}: must be > 0 (None: off)")
         if np.any(~np.isinf(cfg["wheel_speed_max"])) and "track_width" not in settings:
             raise ValueError("track_width: required with wheel_speed_max (wheel speeds are V +- W track_width/2)")
-        floats = np.column_stack((dp, act, thr, steady, obs))
+        floats = np.column_stack((dp, act, thr, steady))
         ints = np.column_stack((_codes("plant", plant, PLANTS, n), _codes("disturbance", disturbance, DISTURBANCES, n)))
         return cls(ref, st, cfg, np.ascontiguousarray(floats, dtype=float), np.ascontiguousarray(ints, dtype=np.int64),
                    np.ascontiguousarray(ctl))
@@ -372,8 +370,9 @@ class BatchResult:
 
     ``metrics``: :data:`boundtrack.sim.metrics.METRICS` and ``status_<name>`` counts by name, arrays of shape
     (N,) (``convergence_time`` NaN where the run never converges). ``log (N, 12, L)`` and ``status (N, L)``
-    (status codes of ``exact.STATUSES``): every robot's time series, padded to the longest reference (None in
-    metrics-only mode). ``wall_s``: the kernel's wall time; ``robot_samples``: the samples it simulated.
+    (status codes of :data:`boundtrack.control.sample.CODES`): every robot's time series, padded to the longest
+    reference (None in metrics-only mode). ``wall_s``: the kernel's wall time; ``robot_samples``: the samples it
+    simulated.
     """
 
     fleet: Fleet
@@ -398,7 +397,7 @@ class BatchResult:
         the ``solve_time_us_*`` entries hold the batch's wall time per robot-sample (:attr:`us_per_sample`).
         The path-following figures (:func:`~boundtrack.sim.metrics.path_following`) need the logs
         (``logs=True``); in metrics-only mode they are left out."""
-        values = np.array([self.metrics[k][i] for k in METRICS] + [self.metrics[f"status_{s}"][i] for s in STATUSES])
+        values = np.array([self.metrics[k][i] for k in METRICS] + [self.metrics[f"status_{s}"][i] for s in CODES])
         ref = self.references[int(self.fleet.reference[i])]
         start = (float(self.fleet.start[i, 0]), float(self.fleet.start[i, 1]))
         lim = self.fleet.limits(i)
@@ -412,7 +411,7 @@ class BatchResult:
             log = self.log[i]
             path = path_following(t, log[_L_X, :n], log[_L_Y, :n], log[_L_V, :n], log[_L_W, :n], ref.xy[:n],
                                   ref.sample_time, threshold)
-        return summary_dict(values, STATUSES, sample_time=ref.sample_time, limits=lim, reach=bound,
+        return summary_dict(values, CODES, sample_time=ref.sample_time, limits=lim, reach=bound,
                             threshold=threshold, solve_us=(us, us, us), path=path)
 
     def run(self, i: int, name: str = "run") -> RunResult:
@@ -428,7 +427,7 @@ class BatchResult:
         cols["x_ref"], cols["y_ref"], cols["theta_ref"] = ref.xy[k_ref, 0], ref.xy[k_ref, 1], ref.theta[k_ref]
         for c, key in enumerate(LOG_COLUMNS[3:], start=3):
             cols[key] = self.log[i, c, :n].copy()
-        cols["status"] = np.array(STATUSES, dtype=str)[self.status[i, :n]]
+        cols["status"] = np.array(CODES, dtype=str)[self.status[i, :n]]
         cols["solve_time_us"] = np.full(n, self.us_per_sample)
         t0 = float(self.fleet.settings[i]["sample_time"])
         plant = next(k for k, v in PLANTS.items() if v == self.fleet.ints[i, _I_PLANT])
@@ -441,29 +440,27 @@ class BatchResult:
                      float(cols["w_applied"][-1]))
         meta: dict[str, object] = {"controller": "boundtrack", "plant": plant,
                                    "disturbance": None if dist == "none" else dist, "final_state": list(final)}
-        lim = self.fleet.limits(i)
-        limits = lim if (lim.a_max, lim.alpha_max, lim.wheel_speed_max) != (None, None, None) else \
-            Limits(lim.v_max, lim.w_max)
         return RunResult(name=name, sample_time=ref.sample_time, columns=cols, reference=ref, meta=meta,
-                         limits=limits)
+                         limits=self.fleet.limits(i))
 
 
 def _pack(references: Sequence[Reference]) -> tuple[np.ndarray, ...]:
     """The references as padded arrays: points with the law's two look-ahead points (Reference.window),
-    Vd, Wd, lengths, and (t[0], T0)."""
+    headings, Vd, Wd, lengths, and (t[0], T0)."""
     width = max(len(r) for r in references)
     m = len(references)
     pts = np.zeros((m, width + 2, 2))
+    theta = np.zeros((m, width))
     rv = np.zeros((m, width))
     rw = np.zeros((m, width))
     for j, r in enumerate(references):
         n = len(r)
         pts[j, :n] = r.xy
         pts[j, n:n + 2] = r.window(n - 1)[1:]
-        rv[j, :n], rw[j, :n] = r.v, r.w
+        theta[j, :n], rv[j, :n], rw[j, :n] = r.theta, r.v, r.w
     lens = np.array([len(r) for r in references], dtype=np.int64)
     times = np.array([(float(r.t[0]), float(r.sample_time)) for r in references]).reshape(m, 2)
-    return pts, rv, rw, lens, times
+    return pts, theta, rv, rw, lens, times
 
 
 def _blocks(n: int, threads: int) -> np.ndarray:
@@ -474,7 +471,7 @@ def _blocks(n: int, threads: int) -> np.ndarray:
 
 def _run(kernel: Any, fleet: Fleet, references: Sequence[Reference], *, logs: bool,
          threads: int = 1) -> tuple[int, dict[str, np.ndarray], np.ndarray | None, np.ndarray | None]:
-    pts, rv, rw, lens, times = _pack(references)
+    pts, theta, rv, rw, lens, times = _pack(references)
     n = len(fleet)
     width = pts.shape[1] - 2
     log = np.empty((n, len(LOG_COLUMNS), width)) if logs else np.empty((0, len(LOG_COLUMNS), 1))
@@ -483,9 +480,9 @@ def _run(kernel: Any, fleet: Fleet, references: Sequence[Reference], *, logs: bo
     cfg = fleet.settings.copy()
     unset = np.isnan(cfg["sample_time"])
     cfg["sample_time"][unset] = times[fleet.reference[unset], 1]
-    stamp = kernel(pts, rv, rw, lens, times, fleet.reference, fleet.control, fleet.start, cfg, fleet.floats, fleet.ints,
-                   _blocks(n, threads), logs, log, status, out)
-    names = (*METRICS, *(f"status_{s}" for s in STATUSES))
+    stamp = kernel(pts, theta, rv, rw, lens, times, fleet.reference, fleet.control, fleet.start, cfg, fleet.floats,
+                   fleet.ints, _blocks(n, threads), logs, log, status, out)
+    names = (*METRICS, *(f"status_{s}" for s in CODES))
     return int(stamp), {k: out[:, j] for j, k in enumerate(names)}, (log if logs else None), \
         (status if logs else None)
 
@@ -516,8 +513,8 @@ def simulate_batch(fleet: Fleet, references: Sequence[Reference], *, logs: bool 
         if len(fleet) and int(idx.max()) >= len(refs):
             raise ValueError(f"{name}: index {int(idx.max())} out of range for {len(refs)} references")
     if len(fleet) and np.any(np.array([len(r) for r in refs])[fleet.control]
-                             < np.array([len(r) for r in refs])[fleet.reference]):
-        raise ValueError("control_reference: a robot's controller reference is shorter than its reference")
+                             > np.array([len(r) for r in refs])[fleet.reference]):
+        raise ValueError("control_reference: a robot's controller reference is longer than its reference")
     kernel = _kernel()
     if kernel is None:
         raise RuntimeError("the batched engine is not available (numba cannot compile it); use the scalar loop")

@@ -83,7 +83,7 @@ import numpy as np
 
 from boundtrack.core import status as status_module
 from boundtrack.core.law import GainProblem
-from boundtrack.core.params import PAPER_KV_MIN, PAPER_KW_MIN
+from boundtrack.core.params import GOAL_TOLERANCE, HEADING_TOLERANCE, PAPER_KV_MIN, PAPER_KW_MIN, RESTART_TOLERANCE
 from boundtrack.core.status import Status
 from boundtrack.solvers.result import GainSolution
 
@@ -109,20 +109,27 @@ LAWS: dict[str, int] = {"paper": PAPER, "projected": PROJECTED}
 FORWARD, REVERSE = 0, 1
 DIRECTION_CODES: dict[str, int] = {"forward": FORWARD, "reverse": REVERSE}
 
-#: The settings record the kernel takes (one value, built once per controller or robot by :func:`settings`):
-#: the settings fields of :class:`~boundtrack.core.law.GainProblem` of the same names, coded for numba, and
-#: ``keep_curvature``. A robot limit that is off is ``inf`` (``track_width``: 1.0).
+#: The constrained controller's settings record (one value, built once per controller or robot by
+#: :func:`settings`): the settings fields of :class:`~boundtrack.core.law.GainProblem` of the same names, coded
+#: for numba, and ``keep_curvature``, which the kernel reads; then the controller's :data:`CONTROLLER_SETTINGS`
+#: (the drift observer's gain, the arrival), which :mod:`boundtrack.control.sample` reads. A robot limit that
+#: is off is ``inf`` (``track_width``: 1.0).
 SETTINGS = np.dtype([
     ("sample_time", "f8"), ("v_max", "f8"), ("w_max", "f8"), ("kv_min", "f8"), ("kw_min", "f8"),
     ("kv_max", "f8"), ("kw_max", "f8"), ("heading_lookahead", "i8"), ("speed_law", "i8"), ("direction", "i8"),
     ("keep_curvature", "?"), ("a_max", "f8"), ("alpha_max", "f8"), ("wheel_speed_max", "f8"),
-    ("track_width", "f8"),
+    ("track_width", "f8"), ("observer", "f8"), ("goal_tolerance", "f8"), ("restart_tolerance", "f8"),
+    ("goal_heading", "?"), ("heading_tolerance", "f8"),
 ])
+#: The settings of the controller around the gain problem (not of :class:`~boundtrack.core.law.GainProblem`).
+CONTROLLER_SETTINGS: tuple[str, ...] = ("keep_curvature", "observer", "goal_tolerance", "restart_tolerance",
+                                        "goal_heading", "heading_tolerance")
 #: Each setting's value when not given (the paper's controller; the bounds and T0 have none).
 SETTING_DEFAULTS: dict[str, Any] = {
     "kv_min": PAPER_KV_MIN, "kw_min": PAPER_KW_MIN, "kv_max": 1.0, "kw_max": 1.0, "heading_lookahead": "predict",
     "speed_law": "paper", "direction": "forward", "keep_curvature": False, "a_max": None, "alpha_max": None,
-    "wheel_speed_max": None, "track_width": None,
+    "wheel_speed_max": None, "track_width": None, "observer": 0.0, "goal_tolerance": GOAL_TOLERANCE,
+    "restart_tolerance": RESTART_TOLERANCE, "goal_heading": False, "heading_tolerance": HEADING_TOLERANCE,
 }
 #: The settings' names, in the record's order.
 SETTING_NAMES: tuple[str, ...] = tuple(SETTINGS.names or ())
@@ -1129,7 +1136,7 @@ def settings(n: int = 1, **values: Any) -> np.ndarray:
 def settings_of(problem: GainProblem, *, keep_curvature: bool = False) -> np.ndarray:
     """``problem``'s settings as the kernel's record, shape (1,)."""
     return settings(1, keep_curvature=keep_curvature,
-                    **{name: getattr(problem, name) for name in SETTING_NAMES if name != "keep_curvature"})
+                    **{name: getattr(problem, name) for name in SETTING_NAMES if name not in CONTROLLER_SETTINGS})
 
 
 def _off(limit: float | None) -> float:
@@ -1245,6 +1252,14 @@ def _kernel() -> Callable[..., tuple[Any, ...]]:
             RuntimeWarning, stacklevel=3)
         return _solve_one
     return kernel
+
+
+def kernel() -> Callable[..., tuple[Any, ...]]:
+    """The compiled entry point (built or loaded once per process; the interpreted one without numba):
+    ``kernel(x, y, th, x0, y0, x1, y1, x2, y2, th_prev, backward, v_prev, w_prev, heading_drift, cfg)`` with
+    ``th_prev`` NaN at the first sample and ``cfg`` a (1,) :data:`SETTINGS` array; returns what
+    :func:`sampler`'s function returns."""
+    return _kernel()
 
 
 def compiled() -> bool:
