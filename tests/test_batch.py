@@ -27,7 +27,7 @@ from boundtrack.sim import batch, metrics
 from boundtrack.sim.disturbance import ProportionalToReference, WheelSlip
 from boundtrack.sim.loop import COLUMNS, simulate
 from boundtrack.sim.metrics import summarize
-from boundtrack.sim.plants import ActuatorLimits, make_plant
+from boundtrack.sim.plants import ActuatorLimits, ActuatorPlant, make_plant
 from boundtrack.solvers import exact
 from boundtrack.spec import load_spec, scenario_names, with_changes
 from conftest import examples
@@ -114,14 +114,21 @@ def paper_variants():
                     {("reference",): TURNING, ("run", "hold_after"): 3.0},
                     {**TUNED, ("reference",): TURNING, ("limits", "a_max"): 0.5, ("limits", "alpha_max"): 1.5,
                      ("run", "hold_after"): 3.0, ("disturbance",): {"kind": "eq26", "factor": 0.1}},
-                    {("reference",): TURNING, ("controller", "observer"): 0.4, ("plant", "kind"): "euler"}):
+                    {("reference",): TURNING, ("controller", "observer"): 0.4, ("plant", "kind"): "euler"},
+                    # Every plant: the Pioneer models, and inside the actuators.
+                    {("plant", "kind"): "pioneer"}, {**TUNED, ("plant", "kind"): "pioneer-p3dx"},
+                    {("plant",): {"kind": "actuator", "base": "pioneer"}, ("limits", "a_max"): 0.5,
+                     ("limits", "alpha_max"): 1.5, ("limits", "wheel_speed_max"): 0.6,
+                     ("limits", "track_width"): 0.381},
+                    {**TUNED, ("plant",): {"kind": "actuator", "base": "arc"}, ("limits", "a_max"): 0.4,
+                     ("run", "hold_after"): 4.0}):
         out.append(with_changes(base, changes).model_copy(update={"name": "variant"}))
     return out
 
 
 def test_paper_scenarios_are_bit_identical_to_the_scalar_loop_and_in_bounds():
     specs = paper_variants()
-    assert len(specs) >= 30
+    assert len(specs) >= 34
     refs = [s.build_reference() for s in specs]
     robots, distinct = fleet(specs, refs)
     res = batch.simulate_batch(robots, distinct, logs=True)
@@ -165,7 +172,8 @@ robot = st.fixed_dictionaries({
     "kw": st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0)).map(sorted),
     "mode": st.sampled_from(["predict", "previous", "same"]),
     "keep": st.booleans(),
-    "plant": st.sampled_from(["euler", "arc"]),
+    "plant": st.sampled_from(["euler", "arc", "pioneer", "pioneer-p3dx"]),
+    "actuated": st.booleans(),  # inside the actuators (where there are robot limits)
     "dist": st.sampled_from([("none", 0.0, 0.0), ("eq26", 0.1, 0.0), ("slip", 0.05, -0.1)]),
     "actuator": st.sampled_from([(math.inf, math.inf), (0.25, 0.3)]),
     "law": st.sampled_from(["paper", "projected"]),
@@ -189,6 +197,7 @@ def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
         gains=[(r["kv"][0], r["kw"][0], r["kv"][1], r["kw"][1]) for r in robots],
         heading_lookahead=[r["mode"] for r in robots], keep_curvature=[r["keep"] for r in robots],
         plant=[r["plant"] for r in robots], disturbance=[r["dist"][0] for r in robots],
+        actuated=[r["actuated"] and r["robot"] != (None,) * 4 for r in robots],
         disturbance_params=[r["dist"][1:] for r in robots], actuator=[r["actuator"] for r in robots],
         speed_law=[r["law"] for r in robots], direction=[r["direction"] for r in robots],
         observer=[r["observer"] for r in robots],
@@ -204,8 +213,11 @@ def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
         dist = {"none": None, "eq26": ProportionalToReference(a), "slip": WheelSlip(a, b)}[kind]
         act = None if math.isinf(r["actuator"][0]) else ActuatorLimits(*r["actuator"])
         ref = _REFS[r["ref"]]
-        run = simulate(ctl, make_plant(r["plant"], 0.1), ref, r["start"], disturbance=dist, actuator=act,
-                       limits=lim, steps=len(ref) + _HOLD * r["hold"])
+        plant = make_plant(r["plant"], 0.1)
+        if r["actuated"] and r["robot"] != (None,) * 4:
+            plant = ActuatorPlant(plant, lim)
+        run = simulate(ctl, plant, ref, r["start"], disturbance=dist, actuator=act, limits=lim,
+                       steps=len(ref) + _HOLD * r["hold"])
         assert_runs_equal(run, res.run(i))
         assert_summaries_equal(summarize(run), res.summary(i))
     assert_in_bounds(res, [r["limits"] for r in robots])
@@ -222,20 +234,22 @@ def test_pairwise_sum_is_numpy_s(values, lo):
 def test_what_is_not_batchable_says_why():
     base = load_spec("paper-4.4-nlp")
     cases = {("controller",): {"kind": "kanayama"}, ("controller", "method"): "slsqp",
-             ("plant", "kind"): "pioneer", ("disturbance",): {"kind": "gaussian"}}
+             ("run", "strict_reference"): True, ("disturbance",): {"kind": "gaussian"}}
     for path, value in cases.items():
         why = unbatchable(with_changes(base, {path: value}))
         assert why is not None and path[-1].split(".")[-1] in why + " kind method"
     assert unbatchable(base) is None and batchable(base)
     with pytest.raises(ValueError, match="not batchable"):
-        fleet([with_changes(base, {("plant", "kind"): "pioneer"})], [base.build_reference()])
+        fleet([with_changes(base, {("controller",): {"kind": "mpc"}})], [base.build_reference()])
 
 
 def test_fleet_rejects_bad_settings_naming_them():
     with pytest.raises(ValueError, match="gains"):
         batch.Fleet.build([0], [(0, 0, 0)], gains=(0.9, 0.9, 0.5, 1.0))
     with pytest.raises(ValueError, match="plant"):
-        batch.Fleet.build([0], [(0, 0, 0)], plant="pioneer")
+        batch.Fleet.build([0], [(0, 0, 0)], plant="unicycle")
+    with pytest.raises(ValueError, match="actuated"):
+        batch.Fleet.build([0], [(0, 0, 0)], actuated=True)  # the actuators need a robot limit to enforce
     with pytest.raises(ValueError, match="start"):
         batch.Fleet.build([0, 0], [(0, 0, 0)] * 3)
     with pytest.raises(ValueError, match="reference"):

@@ -18,7 +18,7 @@ from boundtrack.control.preview import PreviewCache
 from boundtrack.core.reference import Reference
 from boundtrack.sim import batch
 from boundtrack.solvers.exact import SETTING_NAMES
-from boundtrack.spec import ConstrainedSpec, RunSpec
+from boundtrack.spec import ActuatorPlantSpec, ConstrainedSpec, RunSpec
 
 #: Options of each section the engine knows: the controller's are its solver settings record's
 #: (:data:`boundtrack.solvers.exact.SETTINGS`), the preview and the observer; any other option (one added
@@ -26,7 +26,7 @@ from boundtrack.spec import ConstrainedSpec, RunSpec
 _KNOWN: dict[str, frozenset[str]] = {
     # A preset is its values.
     "controller": frozenset({"kind", "method", "preview", "preset", *SETTING_NAMES}),
-    "plant": frozenset({"kind", "actuator_v_max", "actuator_w_max"}),
+    "plant": frozenset({"kind", "base", "actuator_v_max", "actuator_w_max"}),
     "disturbance": frozenset({"kind", "factor", "slip_v", "slip_w"}),
     "metrics": frozenset({"convergence_threshold", "steady_after"}),
     "run": frozenset({"hold_after"}),
@@ -41,11 +41,17 @@ def _unknown_option(section: str, model: BaseModel) -> str | None:
     return None
 
 
+def _robot_plant(spec: RunSpec) -> str:
+    """The plant kind of the robot itself (an ``actuator`` plant's ``base``)."""
+    return spec.plant.base if isinstance(spec.plant, ActuatorPlantSpec) else spec.plant.kind
+
+
 def unbatchable(spec: RunSpec) -> str | None:
     """Why ``spec`` cannot run on the batched engine, in words; None if it can.
 
     Batchable: the constrained controller with the exact solver and any of its options (gains, look-ahead,
-    speed law, direction, preview, observer, robot limits, arrival), on the ``euler`` or ``arc`` plant, with no
+    speed law, direction, preview, observer, robot limits, arrival), on every plant (``euler``, ``arc``, the
+    Pioneer models, each inside the ``actuator`` plant or not), with no
     disturbance, ``eq26`` or ``slip`` (not ``gaussian``: its random stream is the scalar loop's), with or without
     actuator clipping, on any reference (turns in place included), held past its end or not
     (``run.hold_after``); not ``run.strict_reference``.
@@ -55,8 +61,9 @@ def unbatchable(spec: RunSpec) -> str | None:
         return f"controller kind {c.kind!r} (only constrained)"
     if c.method != "exact":
         return f"controller.method {c.method!r} (only exact)"
-    if spec.plant.kind not in batch.PLANTS:
-        return f"plant kind {spec.plant.kind!r} (only {', '.join(batch.PLANTS)})"
+    base = _robot_plant(spec)
+    if base not in batch.PLANTS:
+        return f"plant kind {base!r} (only {', '.join(batch.PLANTS)}, or one of them inside the actuators)"
     if spec.disturbance.kind not in batch.DISTURBANCES:
         return f"disturbance kind {spec.disturbance.kind!r} (only {', '.join(batch.DISTURBANCES)})"
     for section in _KNOWN:
@@ -87,7 +94,7 @@ def fleet(specs: Sequence[RunSpec], references: Sequence[Reference]) -> tuple[ba
     distinct: list[Reference] = []
     index: dict[int, int] = {}
     cols: dict[str, list[Any]] = {k: [] for k in (
-        "reference", "control_reference", "start", "plant", "disturbance", "disturbance_params", "actuator",
+        "reference", "control_reference", "start", "plant", "actuated", "disturbance", "disturbance_params", "actuator",
         "threshold", "steady_after", *SETTING_NAMES)}
     previewed: dict[tuple[int, float, float], int] = {}
     held: dict[tuple[int, int], int] = {}
@@ -124,7 +131,8 @@ def fleet(specs: Sequence[RunSpec], references: Sequence[Reference]) -> tuple[ba
                 owner = c if name in type(c).model_fields else spec.limits if name in type(spec.limits).model_fields \
                     else spec
                 cols[name].append(getattr(owner, name))
-        cols["plant"].append(p.kind)
+        cols["plant"].append(_robot_plant(spec))
+        cols["actuated"].append(p.kind == "actuator")
         cols["disturbance"].append(d.kind)
         cols["disturbance_params"].append({"eq26": (getattr(d, "factor", 0.0), 0.0),
                                            "slip": (getattr(d, "slip_v", 0.0), getattr(d, "slip_w", 0.0))}

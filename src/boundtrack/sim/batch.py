@@ -2,7 +2,8 @@
 
 Each robot is the closed loop of :func:`boundtrack.sim.loop.simulate` with a
 :class:`~boundtrack.control.tracker.ConstrainedController` (``method="exact"``, any of its options) on a
-kinematic plant (``euler``: Eq. 2, or ``arc``: exact Eq. 1), optionally with a deterministic disturbance
+plant (``euler``: Eq. 2, ``arc``: exact Eq. 1, ``pioneer`` and ``pioneer-p3dx``: the dynamic model; each
+inside the actuators of the ``actuator`` plant or not), optionally with a deterministic disturbance
 (``eq26``: Eq. 26, or ``slip``) and actuator clipping. Robots differ in start, reference, their controller's
 settings (one :data:`boundtrack.solvers.exact.SETTINGS` record each: bounds, gain intervals, heading look-ahead,
 speed law, direction, ``keep_curvature``, robot limits, the drift observer, the arrival), the reference their
@@ -47,27 +48,41 @@ from typing import Any
 import numpy as np
 
 from boundtrack.control import sample
-from boundtrack.control.sample import CODES, STATE_SIZE
+from boundtrack.control.sample import CODES, O_DV, O_DW, O_HALF, O_U, STATE_SIZE
 from boundtrack.core import status as status_module
+from boundtrack.core.limits import wheel_scale
 from boundtrack.core.params import Limits
 from boundtrack.core.reference import Reference
 from boundtrack.sim import disturbance as disturbances
 from boundtrack.sim import metrics, plants
 from boundtrack.sim.loop import RunResult
 from boundtrack.sim.metrics import METRICS, path_following, reach_bound, summary_dict
-from boundtrack.sim.plants import arc_step, clip_command, euler_step
+from boundtrack.sim.plants import (
+    PIONEER_INNER_STEP,
+    PIONEER_PARAMS,
+    actuate,
+    arc_step,
+    clip_command,
+    euler_step,
+    pioneer_step,
+    pioneer_steps,
+)
 from boundtrack.solvers import exact
 from boundtrack.solvers.exact import SETTINGS
 
 #: Plant kinds the engine integrates, by code.
-PLANTS: dict[str, int] = {"euler": 0, "arc": 1}
+PLANTS: dict[str, int] = {"euler": 0, "arc": 1, "pioneer": 2, "pioneer-p3dx": 3}
+#: The Pioneer models' parameters theta1..theta6, by plant code.
+_PIONEER = {PLANTS[name]: PIONEER_PARAMS[key] for name, key in (("pioneer", "p3dx-laser"), ("pioneer-p3dx", "p3dx"))}
 #: Disturbance kinds the engine applies, by code (``eq26``: factor; ``slip``: slip_v, slip_w).
 DISTURBANCES: dict[str, int] = {"none": 0, "eq26": 1, "slip": 2}
 
 # Columns of the per-robot float parameters of the loop (Fleet.floats) and int parameters (Fleet.ints); the
 # controller's settings are the robot's SETTINGS record (Fleet.settings).
-_F_D0, _F_D1, _F_AV, _F_AW, _F_THR, _F_STEADY = range(6)
-_I_PLANT, _I_DIST = range(2)
+_F_D0, _F_D1, _F_AV, _F_AW, _F_THR, _F_STEADY, _F_P1, _F_P2, _F_P3, _F_P4, _F_P5, _F_P6, _F_INNER = range(13)
+_I_PLANT, _I_DIST, _I_ACT = range(3)
+#: Length of a robot's final state (:attr:`BatchResult.final`): pose, the Pioneer's (u, omega), the applied command.
+_N_FINAL = 7
 # Rows of a robot's log (the float columns of RunResult, in this order).
 LOG_COLUMNS: tuple[str, ...] = ("x", "y", "theta", "v_cmd", "w_cmd", "v", "w", "v_applied", "w_applied", "kv",
                                 "kw", "error")
@@ -80,17 +95,24 @@ _N_OUT = len(METRICS) + len(CODES)  # the metrics, then one count per status cod
 
 
 def _robot(pts, ctl, th_ref, th_ctl, ref_v, ref_w, n_steps, end, t_ref, t_first, x, y, th, cfg, f, ip, buf, status,
-           tt, lim, tmp, out, st):
+           tt, lim, tmp, out, st, final):
     """One robot's run (``simulate``'s loop, sample by sample: the controller's sample is
     :func:`boundtrack.control.sample.step`, as :meth:`ConstrainedController.step` runs it) into ``buf``
     (12 x n_steps) and ``status``, and its metrics (``summarize``'s, :func:`boundtrack.sim.metrics.jitable`)
-    into ``out``. ``end``: the last sample of the controller's reference ``ctl`` (past it, the arrival)."""
-    plant, dist = ip[_I_PLANT], ip[_I_DIST]
+    into ``out``, its state after the last sample into ``final``. ``end``: the last sample of the controller's
+    reference ``ctl`` (past it, the arrival)."""
+    plant, dist, actuated = ip[_I_PLANT], ip[_I_DIST], ip[_I_ACT] != 0
     o = _OPTIONS(cfg)
     t0 = cfg["sample_time"]  # the controller's and plant's T0; t_ref: the reference's (the log's time axis)
     _RESET(st)
     goal = (pts[end, 0], pts[end, 1], th_ref[end])  # the reference's last point and heading
     cx0, cy0, x1, y1, x2, y2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # the controller's window (not read past the end)
+    u, om = 0.0, 0.0  # the Pioneer's velocities (at rest)
+    pv, pw = 0.0, 0.0  # the command the actuators applied at n-1 (at rest)
+    k, h = 1, t0  # the Pioneer's RK4 steps of a sample
+    if plant >= 2:
+        k = pioneer_steps(t0, f[_F_INNER])
+        h = t0 / k
     for n in range(n_steps):
         x0, y0 = pts[n, 0], pts[n, 1]
         if n <= end:
@@ -103,6 +125,9 @@ def _robot(pts, ctl, th_ref, th_ctl, ref_v, ref_w, n_steps, end, t_ref, t_first,
         elif dist == 2:
             va, wa = _SLIP(va, wa, f[_F_D0], f[_F_D1])
         va, wa = clip_command(va, wa, f[_F_AV], f[_F_AW])  # inf: no clipping
+        if actuated:  # the robot limits of the settings, enforced on what is applied
+            va, wa = actuate(pv, pw, va, wa, o[O_DV], o[O_DW], o[O_U], o[O_HALF])
+            pv, pw = va, wa
         err = np.hypot(x0 - x, y0 - y)
         buf[_L_X, n], buf[_L_Y, n], buf[_L_TH, n] = x, y, th
         buf[_L_VC, n], buf[_L_WC, n], buf[_L_V, n], buf[_L_W, n] = v_cmd, w_cmd, v, w
@@ -111,8 +136,12 @@ def _robot(pts, ctl, th_ref, th_ctl, ref_v, ref_w, n_steps, end, t_ref, t_first,
         tt[n] = t_first + t_ref * n  # t[n] = reference.t[0] + T0 n (the reference's T0), as simulate logs it
         if plant == 0:
             x, y, th = euler_step(x, y, th, t0, va, wa)
-        else:
+        elif plant == 1:
             x, y, th = arc_step(x, y, th, t0, va, wa)
+        else:
+            x, y, th, u, om = pioneer_step(x, y, th, u, om, va, wa, f[_F_P1], f[_F_P2], f[_F_P3], f[_F_P4], f[_F_P5],
+                                           f[_F_P6], k, h)
+    final[0], final[1], final[2], final[3], final[4], final[5], final[6] = x, y, th, u, om, pv, pw
     lim[0], lim[1], lim[2], lim[3] = cfg["v_max"], cfg["w_max"], cfg["a_max"], cfg["alpha_max"]
     lim[4], lim[5] = cfg["wheel_speed_max"], cfg["track_width"]
     _FILL(n_steps, tt, buf[_L_X], buf[_L_Y], pts[:, 0], pts[:, 1], buf[_L_V], buf[_L_W], buf[_L_VC], buf[_L_WC],
@@ -120,7 +149,7 @@ def _robot(pts, ctl, th_ref, th_ctl, ref_v, ref_w, n_steps, end, t_ref, t_first,
 
 
 def _batch(pts, theta, ref_v, ref_w, ref_len, ref_time, ref_of, ctl_of, start, settings, floats, ints, blocks, logs,
-           log, log_status, out):
+           log, log_status, out, final):
     """Every robot, blocks of robots in parallel (``prange``); returns :data:`_STAMP` (see :func:`_kernel`)."""
     n_robots = ref_of.shape[0]
     n_blocks = blocks.shape[0] - 1
@@ -138,7 +167,7 @@ def _batch(pts, theta, ref_v, ref_w, ref_len, ref_time, ref_of, ctl_of, start, s
             rs = log_status[i] if logs else status
             _robot(pts[r], pts[c], theta[r], theta[c], ref_v[r], ref_w[r], ref_len[r], ref_len[c] - 1,
                    ref_time[r, 1], ref_time[r, 0], start[i, 0], start[i, 1], start[i, 2], settings[i], floats[i],
-                   ints[i], rb, rs, tt, lim, tmp, out[i], st)
+                   ints[i], rb, rs, tt, lim, tmp, out[i], st, final[i])
     return _STAMP
 
 
@@ -181,7 +210,8 @@ def _kernel() -> Callable[..., int] | None:
             _FILL, _EQ26, _SLIP = metrics.jitable(), disturbances.eq26_step, disturbances.slip_step
             _STEP, _OPTIONS, _RESET = sample.jitable(), sample.options, sample.reset
             _prange = numba.prange
-            for fn in (euler_step, arc_step, clip_command, _EQ26, _SLIP, _robot):
+            for fn in (euler_step, arc_step, clip_command, _EQ26, _SLIP, pioneer_step, plants.pioneer_rates,
+                       pioneer_steps, wheel_scale, actuate, _robot):
                 register_jitable(fn)
             f8, i8, i1, b1 = numba.types.float64, numba.types.int64, numba.types.int8, numba.types.boolean
             arr = numba.types.Array
@@ -189,7 +219,8 @@ def _kernel() -> Callable[..., int] | None:
                      arr(f8, 2, "C"),
                      arr(i8, 1, "C"), arr(i8, 1, "C"), arr(f8, 2, "C"), arr(numba.from_dtype(SETTINGS), 1, "C"),
                      arr(f8, 2, "C"),
-                     arr(i8, 2, "C"), arr(i8, 1, "C"), b1, arr(f8, 3, "C"), arr(i1, 2, "C"), arr(f8, 2, "C"))
+                     arr(i8, 2, "C"), arr(i8, 1, "C"), b1, arr(f8, 3, "C"), arr(i1, 2, "C"), arr(f8, 2, "C"),
+                     arr(f8, 2, "C"))
 
             def build() -> Any:
                 try:
@@ -277,7 +308,7 @@ class Fleet:
         sample_time: Any = math.nan, plant: str | Sequence[str] = "arc", disturbance: str | Sequence[str] = "none",
         disturbance_params: Any = (0.0, 0.0), actuator: Any = (math.inf, math.inf), threshold: Any = 0.05,
         steady_after: Any = math.nan, observer: Any = 0.0, control_reference: Sequence[int] | np.ndarray | None = None,
-        **settings: Any,
+        actuated: Any = False, **settings: Any,
     ) -> Fleet:
         """Validate and pack. Each setting is one value for every robot or one per robot.
 
@@ -289,7 +320,11 @@ class Fleet:
         gains : (4,) or (N, 4): ``kv_min, kw_min, kv_max, kw_max`` (Eqs. 23-24); default the paper's.
         sample_time : T0 of the controller and plant, s (NaN: the reference's; ``simulate`` requires them to
             agree to 1e-12).
-        plant : ``euler`` or ``arc`` (or one per robot).
+        plant : ``euler``, ``arc``, ``pioneer`` or ``pioneer-p3dx`` (:func:`boundtrack.sim.plants.make_plant`'s;
+            or one per robot).
+        actuated : the plant inside the actuators of :class:`~boundtrack.sim.plants.ActuatorPlant`, which
+            enforce the robot's robot limits (its settings' ``a_max``, ``alpha_max``, ``wheel_speed_max``) on
+            what is applied (the ``actuator`` plant kind); one or one per robot.
         disturbance : ``none``, ``eq26`` (params: factor) or ``slip`` (params: slip_v, slip_w).
         disturbance_params : (2,) or (N, 2).
         actuator : (2,) or (N, 2): clipping of what is applied, m/s and rad/s (inf: none).
@@ -351,8 +386,15 @@ class Fleet:
                 raise ValueError(f"{name}: must be > 0 (None: off)")
         if np.any(~np.isinf(cfg["wheel_speed_max"])) and "track_width" not in settings:
             raise ValueError("track_width: required with wheel_speed_max (wheel speeds are V +- W track_width/2)")
-        floats = np.column_stack((dp, act, thr, steady))
-        ints = np.column_stack((_codes("plant", plant, PLANTS, n), _codes("disturbance", disturbance, DISTURBANCES, n)))
+        codes = _codes("plant", plant, PLANTS, n)
+        model = np.array([_PIONEER.get(int(c), (0.0,) * 6) for c in codes], dtype=float).reshape(n, 6)
+        inner = np.full(n, PIONEER_INNER_STEP)
+        acts = _column("actuated", actuated, n, bool)
+        limited = ~np.isinf(cfg["a_max"]) | ~np.isinf(cfg["alpha_max"]) | ~np.isinf(cfg["wheel_speed_max"])
+        if np.any(acts & ~limited):
+            raise ValueError("actuated: the actuators enforce a_max, alpha_max, wheel_speed_max; set at least one")
+        floats = np.column_stack((dp, act, thr, steady, model, inner))
+        ints = np.column_stack((codes, _codes("disturbance", disturbance, DISTURBANCES, n), acts.astype(np.int64)))
         return cls(ref, st, cfg, np.ascontiguousarray(floats, dtype=float), np.ascontiguousarray(ints, dtype=np.int64),
                    np.ascontiguousarray(ctl))
 
@@ -372,7 +414,8 @@ class BatchResult:
     (N,) (``convergence_time`` NaN where the run never converges). ``log (N, 12, L)`` and ``status (N, L)``
     (status codes of :data:`boundtrack.control.sample.CODES`): every robot's time series, padded to the longest
     reference (None in metrics-only mode). ``wall_s``: the kernel's wall time; ``robot_samples``: the samples it
-    simulated.
+    simulated. ``final (N, 7)``: each robot's state after its last sample (pose, the Pioneer's ``u, omega``,
+    the actuators' last applied command).
     """
 
     fleet: Fleet
@@ -382,6 +425,7 @@ class BatchResult:
     robot_samples: int
     log: np.ndarray | None = None
     status: np.ndarray | None = None
+    final: np.ndarray | None = None
     _reach: dict[int, float | None] = field(default_factory=dict, repr=False)
 
     def __len__(self) -> int:
@@ -429,17 +473,16 @@ class BatchResult:
             cols[key] = self.log[i, c, :n].copy()
         cols["status"] = np.array(CODES, dtype=str)[self.status[i, :n]]
         cols["solve_time_us"] = np.full(n, self.us_per_sample)
-        t0 = float(self.fleet.settings[i]["sample_time"])
         plant = next(k for k, v in PLANTS.items() if v == self.fleet.ints[i, _I_PLANT])
         dist = next(k for k, v in DISTURBANCES.items() if v == self.fleet.ints[i, _I_DIST])
-        x, y, th = cols["x"][-1], cols["y"][-1], cols["theta"][-1]
-        # The state after the last sample: one more plant step from the last pose with the last command.
-        step = euler_step if plant == "euler" else arc_step
-        t0 = t0 if not math.isnan(t0) else ref.sample_time
-        final = step(float(x), float(y), float(th), t0, float(cols["v_applied"][-1]),
-                     float(cols["w_applied"][-1]))
-        meta: dict[str, object] = {"controller": "boundtrack", "plant": plant,
-                                   "disturbance": None if dist == "none" else dist, "final_state": list(final)}
+        # The plant's state after the last sample, as the plant classes hold it.
+        end = [float(v) for v in self.final[i]] if self.final is not None else []
+        state = end[:5] if PLANTS[plant] >= 2 else end[:3]
+        actuated = bool(self.fleet.ints[i, _I_ACT])
+        if actuated:
+            state += end[5:7]
+        meta: dict[str, object] = {"controller": "boundtrack", "plant": "actuator" if actuated else plant,
+                                   "disturbance": None if dist == "none" else dist, "final_state": state}
         return RunResult(name=name, sample_time=ref.sample_time, columns=cols, reference=ref, meta=meta,
                          limits=self.fleet.limits(i))
 
@@ -470,21 +513,22 @@ def _blocks(n: int, threads: int) -> np.ndarray:
 
 
 def _run(kernel: Any, fleet: Fleet, references: Sequence[Reference], *, logs: bool,
-         threads: int = 1) -> tuple[int, dict[str, np.ndarray], np.ndarray | None, np.ndarray | None]:
+         threads: int = 1) -> tuple[int, dict[str, np.ndarray], np.ndarray | None, np.ndarray | None, np.ndarray]:
     pts, theta, rv, rw, lens, times = _pack(references)
     n = len(fleet)
     width = pts.shape[1] - 2
     log = np.empty((n, len(LOG_COLUMNS), width)) if logs else np.empty((0, len(LOG_COLUMNS), 1))
     status = np.zeros((n, width), dtype=np.int8) if logs else np.zeros((0, 1), dtype=np.int8)
     out = np.empty((n, _N_OUT))
+    final = np.empty((n, _N_FINAL))
     cfg = fleet.settings.copy()
     unset = np.isnan(cfg["sample_time"])
     cfg["sample_time"][unset] = times[fleet.reference[unset], 1]
     stamp = kernel(pts, theta, rv, rw, lens, times, fleet.reference, fleet.control, fleet.start, cfg, fleet.floats,
-                   fleet.ints, _blocks(n, threads), logs, log, status, out)
+                   fleet.ints, _blocks(n, threads), logs, log, status, out, final)
     names = (*METRICS, *(f"status_{s}" for s in CODES))
     return int(stamp), {k: out[:, j] for j, k in enumerate(names)}, (log if logs else None), \
-        (status if logs else None)
+        (status if logs else None), final
 
 
 def simulate_batch(fleet: Fleet, references: Sequence[Reference], *, logs: bool = False,
@@ -531,13 +575,13 @@ def simulate_batch(fleet: Fleet, references: Sequence[Reference], *, logs: bool 
     chunk = numba.set_parallel_chunksize(1)
     try:
         tic = time.perf_counter()
-        _, metrics, log, status = _run(kernel, fleet, refs, logs=logs, threads=use)
+        _, metrics, log, status, final = _run(kernel, fleet, refs, logs=logs, threads=use)
         wall = time.perf_counter() - tic
     finally:
         numba.set_parallel_chunksize(chunk)
         numba.set_num_threads(saved)
     samples = int(np.sum(metrics["samples"])) if len(fleet) else 0
-    return BatchResult(fleet, refs, metrics, wall, samples, log, status)
+    return BatchResult(fleet, refs, metrics, wall, samples, log, status, final)
 
 
 _WARM_REF = Reference(0.1, np.array([0.0, 0.1]), np.array([[0.0, 0.0], [0.01, 0.0]]), np.zeros(2), np.zeros(2),

@@ -41,6 +41,56 @@ def arc_step(x: float, y: float, th: float, t0: float, v: float, w: float) -> tu
     return (x + c * math.cos(th + half), y + c * math.sin(th + half), th + dth)
 
 
+#: The Pioneer model's RK4 step (s) unless given.
+PIONEER_INNER_STEP = 0.005
+
+
+def pioneer_steps(sample_time: float, inner_step: float) -> int:
+    """The RK4 steps of one sample of :class:`PioneerPlant`: ``T0 / inner_step`` rounded (at least 1)."""
+    return max(1, int(round(sample_time / inner_step)))
+
+
+def pioneer_rates(th: float, u: float, om: float, v: float, w: float, t1: float, t2: float, t3: float,
+                  t4: float, t5: float, t6: float) -> tuple[float, float, float, float, float]:
+    """The Pioneer model's state derivative (:class:`PioneerPlant`'s equations) at ``(th, u, om)``."""
+    return (u * math.cos(th), u * math.sin(th), om,
+            (t3 / t1) * om * om - (t4 / t1) * u + v / t1,
+            -(t5 / t2) * u * om - (t6 / t2) * om + w / t2)
+
+
+def pioneer_step(x: float, y: float, th: float, u: float, om: float, v: float, w: float, t1: float, t2: float,
+                 t3: float, t4: float, t5: float, t6: float, k: int, h: float
+                 ) -> tuple[float, float, float, float, float]:
+    """:class:`PioneerPlant`'s model over one sample: ``k`` RK4 steps of ``h`` s (``k h = T0``) from the state
+    ``(x, y, th, u, om)`` with the references ``v`` (m/s), ``w`` (rad/s); ``t1..t6`` its parameters."""
+    for _ in range(k):
+        a = pioneer_rates(th, u, om, v, w, t1, t2, t3, t4, t5, t6)
+        b = pioneer_rates(th + 0.5 * h * a[2], u + 0.5 * h * a[3], om + 0.5 * h * a[4], v, w, t1, t2, t3, t4, t5,
+                           t6)
+        c = pioneer_rates(th + 0.5 * h * b[2], u + 0.5 * h * b[3], om + 0.5 * h * b[4], v, w, t1, t2, t3, t4, t5,
+                           t6)
+        d = pioneer_rates(th + h * c[2], u + h * c[3], om + h * c[4], v, w, t1, t2, t3, t4, t5, t6)
+        x += h / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
+        y += h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
+        th += h / 6 * (a[2] + 2 * b[2] + 2 * c[2] + d[2])
+        u += h / 6 * (a[3] + 2 * b[3] + 2 * c[3] + d[3])
+        om += h / 6 * (a[4] + 2 * b[4] + 2 * c[4] + d[4])
+    return x, y, th, u, om
+
+
+def actuate(pv: float, pw: float, v: float, w: float, dv: float, dw: float, u: float,
+            half_track: float) -> tuple[float, float]:
+    """:class:`ActuatorPlant`'s steps 1-3 on floats: the command applied when ``(v, w)`` is sent after
+    ``(pv, pw)`` was applied (m/s, rad/s), with the per-sample steps ``dv, dw`` and the wheel limit ``u`` (m/s;
+    ``inf`` when off) at half track ``half_track`` (m)."""
+    if math.isfinite(u):
+        v, w = wheel_scale(v, w, u, half_track)
+    v, w = rate_limit(pv, pw, v, w, dv, dw)
+    if math.isfinite(u):
+        v, w = pull_inside_wheels(pv, pw, v, w, u, half_track)
+    return v, w
+
+
 class Plant(Protocol):
     """What the simulator integrates. ``step(state, v, w)`` advances one sample of ``sample_time`` s."""
 
@@ -116,7 +166,7 @@ class PioneerPlant:
 
     sample_time: float
     params: tuple[float, float, float, float, float, float] = PIONEER_PARAMS["p3dx-laser"]
-    inner_step: float = 0.005
+    inner_step: float = PIONEER_INNER_STEP
     name: str = "pioneer"
 
     def __post_init__(self) -> None:
@@ -131,27 +181,9 @@ class PioneerPlant:
 
     def step(self, state: State, v: float, w: float) -> State:
         """One sample of the dynamic model with ``v`` (m/s), ``w`` (rad/s) as the PID's references (RK4)."""
-        t1, t2, t3, t4, t5, t6 = self.params
-        k = max(1, int(round(self.sample_time / self.inner_step)))
-        h = self.sample_time / k
+        k = pioneer_steps(self.sample_time, self.inner_step)
         x, y, th, u, om = state
-
-        def f(th: float, u: float, om: float) -> tuple[float, float, float, float, float]:
-            return (u * math.cos(th), u * math.sin(th), om,
-                    (t3 / t1) * om * om - (t4 / t1) * u + v / t1,
-                    -(t5 / t2) * u * om - (t6 / t2) * om + w / t2)
-
-        for _ in range(k):
-            a = f(th, u, om)
-            b = f(th + 0.5 * h * a[2], u + 0.5 * h * a[3], om + 0.5 * h * a[4])
-            c = f(th + 0.5 * h * b[2], u + 0.5 * h * b[3], om + 0.5 * h * b[4])
-            d = f(th + h * c[2], u + h * c[3], om + h * c[4])
-            x += h / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
-            y += h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
-            th += h / 6 * (a[2] + 2 * b[2] + 2 * c[2] + d[2])
-            u += h / 6 * (a[3] + 2 * b[3] + 2 * c[3] + d[3])
-            om += h / 6 * (a[4] + 2 * b[4] + 2 * c[4] + d[4])
-        return (x, y, th, u, om)
+        return pioneer_step(x, y, th, u, om, v, w, *self.params, k, self.sample_time / k)
 
 
 def clip_command(v: float, w: float, v_max: float, w_max: float) -> tuple[float, float]:
@@ -233,13 +265,7 @@ class ActuatorPlant:
     def actuate(self, state: State, v: float, w: float) -> tuple[float, float]:
         """The command applied when ``(v, w)`` is sent in ``state`` (steps 1-3 of the class doc)."""
         lim = self._steps
-        pv, pw = state[-2], state[-1]
-        if math.isfinite(lim.u):
-            v, w = wheel_scale(v, w, lim.u, lim.half_track)
-        v, w = rate_limit(pv, pw, v, w, lim.dv, lim.dw)
-        if math.isfinite(lim.u):
-            v, w = pull_inside_wheels(pv, pw, v, w, lim.u, lim.half_track)
-        return v, w
+        return actuate(state[-2], state[-1], v, w, lim.dv, lim.dw, lim.u, lim.half_track)
 
     def step(self, state: State, v: float, w: float) -> State:
         """One sample of the base plant with the command :meth:`actuate` applies when ``v, w`` is sent."""
