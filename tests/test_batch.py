@@ -288,3 +288,19 @@ def test_execute_batch_matches_execute_for_batchable_specs():
     refs = [s.build_reference() for s in specs]
     for spec, ref, got in zip(specs, refs, execute_batch(specs, refs, threads=2), strict=True):
         assert_summaries_equal(execute(spec, reference=ref)[1], got)
+
+
+def test_execute_many_runs_batchable_specs_batched_and_the_others_through_execute():
+    from boundtrack.experiments.run import execute_many
+
+    base = load_spec("paper-4.4-nlp")
+    specs = [base, with_changes(base, {("controller",): {"kind": "kanayama"}}),
+             with_changes(base, {("run", "hold_after"): 3.0, ("plant", "kind"): "pioneer"})]
+    refs = [s.build_reference() for s in specs]
+    got = execute_many(specs, refs)
+    assert "spec" not in got[0] and "spec" in got[1]  # the kanayama run went through execute, the others not
+    for spec, ref, summary in zip(specs, refs, got, strict=True):
+        scalar = execute(spec, reference=ref)[1]
+        assert {k: v for k, v in summary.items() if not k.startswith("solve_time")} == {
+            k: scalar[k] for k in summary if not k.startswith("solve_time")}
+    assert execute_many(specs, refs, batched=False)[0]["spec"] == execute(base, reference=refs[0])[1]["spec"]

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import ctypes
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +62,31 @@ def execute(spec: RunSpec, *, reference: Reference | None = None,
     if isinstance(reference, TimedPath):
         summary["path"] = reference.report()
     return run, summary
+
+
+def execute_many(specs: Sequence[RunSpec], references: Sequence[Reference], *, batched: bool = True,
+                 threads: int | None = 1) -> list[dict[str, Any]]:
+    """The summaries of :func:`execute` for many specs, each on its built reference, in order.
+
+    ``batched``: the specs the batched engine can run (:func:`boundtrack.experiments.batched.unbatchable`) run
+    together in one compiled call on ``threads`` numba threads; their summaries hold the same metrics bit for
+    bit, except the wall-clock ``solve_time_us_*`` (the batch's time per robot-sample), and not what only
+    :func:`execute` adds (name, description, version, spec, ``reference_violations``, ``path``). The others,
+    or all with ``batched=False`` or without numba, run one by one through :func:`execute`.
+    """
+    from boundtrack.experiments.batched import batchable, execute_batch
+    from boundtrack.sim.batch import available
+
+    out: list[dict[str, Any] | None] = [None] * len(specs)
+    together = [i for i, spec in enumerate(specs) if batchable(spec)] if batched else []
+    if together and available():
+        got = execute_batch([specs[i] for i in together], [references[i] for i in together], threads=threads)
+        for i, summary in zip(together, got, strict=True):
+            out[i] = summary
+    for i, (spec, ref) in enumerate(zip(specs, references, strict=True)):
+        if out[i] is None:
+            out[i] = execute(spec, reference=ref)[1]
+    return [s for s in out if s is not None]
 
 
 def write_run(out_dir: str | Path, run: RunResult, summary: dict[str, Any], *, figures: bool = True,

@@ -40,9 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from boundtrack.control.tracker import turns_in_place
 from boundtrack.core.reference import Reference
-from boundtrack.experiments.batched import batchable, execute_batch
+from boundtrack.experiments.batched import batchable
 from boundtrack.experiments.compare.catalogue import (
     GROUPS,
     resolve_scenario_names,
@@ -60,10 +59,9 @@ from boundtrack.experiments.executor import (
     seed_value,
     spawn_seeds,
 )
-from boundtrack.experiments.run import execute
+from boundtrack.experiments.run import execute_many
 from boundtrack.io.atomic import staged_dir, write_bytes, write_text
 from boundtrack.io.tables import format_value, write_rows
-from boundtrack.sim.batch import available as batch_available
 from boundtrack.sim.metrics import PATH_FOLLOWING
 from boundtrack.spec import AXES, RunSpec, kind_model, load_spec, scenario_names, spec_to_json, with_changes
 
@@ -119,11 +117,6 @@ def _get(spec: RunSpec, path: tuple[str, ...]) -> Any:
     for key in path:
         node = getattr(node, key)
     return list(node) if isinstance(node, tuple) else node
-
-
-def _batched(spec: RunSpec, reference: Reference) -> bool:
-    """Whether the batched engine can run ``spec`` on ``reference`` (it has no turn in place)."""
-    return batchable(spec) and not turns_in_place(reference).size
 
 
 @dataclass(frozen=True)
@@ -251,7 +244,7 @@ class SweepPlan:
     @property
     def batched(self) -> bool:
         """True if some run goes through the batched engine (:func:`run_chunk`'s rule)."""
-        return self.settings.batched and any(_batched(r.spec, self.references[r.reference]) for r in self.runs)
+        return self.settings.batched and any(batchable(r.spec) for r in self.runs)
 
     def tasks(self) -> list[Task]:
         """Chunks of consecutive runs, one :class:`Task` of :func:`run_chunk` each."""
@@ -436,19 +429,7 @@ def run_chunk(specs: Sequence[RunSpec], references: Sequence[Reference],
     metrics bit for bit, except the wall-clock ``solve_time_us_*`` (the batch's time per robot-sample). The
     others, or all with ``batched=False`` or without numba, run one by one through the scalar loop.
     """
-    out: list[dict[str, Any] | None] = [None] * len(specs)
-    pairs = list(zip(specs, references, strict=True))
-    # A reference that turns in place is tracked by the controller's turn, which the engine does not have.
-    together = [i for i, (spec, ref) in enumerate(pairs) if _batched(spec, ref)] if batched else []
-    if together and batch_available():
-        for i, summary in zip(together, execute_batch([specs[i] for i in together],
-                                                      [references[i] for i in together], threads=1), strict=True):
-            out[i] = {k: summary[k] for k in METRICS}
-    for i, (spec, ref) in enumerate(pairs):
-        if out[i] is None:
-            _, summary = execute(spec, reference=ref)
-            out[i] = {k: summary[k] for k in METRICS}
-    return [m for m in out if m is not None]
+    return [{k: s[k] for k in METRICS} for s in execute_many(specs, references, batched=batched, threads=1)]
 
 
 # --- the best settings -----------------------------------------------------------------------------------
