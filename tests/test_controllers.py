@@ -292,3 +292,8 @@ def test_the_former_fixed_gain_signature_still_works_with_a_warning():
     assert old.step((-3.0, 0.0, 1.0), ref, 0) == new.step((-3.0, 0.0, 1.0), ref, 0)
     with pytest.raises(TypeError, match="missing sample_time"):
         FixedGainController(Limits(0.5, 0.45))
+
+
+def test_constrained_controller_names_limits_that_are_not_a_limits():
+    with pytest.raises(TypeError, match=r"limits: expected boundtrack.Limits"):
+        ConstrainedController((0.5, 0.45), 0.1)

@@ -60,11 +60,11 @@ class ConstrainedController:
 
     Parameters
     ----------
-    limits : the bounds |V| <= v_max (m/s), |W| <= w_max (rad/s); a
-        :class:`~boundtrack.core.params.Limits` adds the robot limits, held inside the per-sample NLP
-        (``docs/robot-limits-nlp.md``): ``|V(n) - V(n-1)| <= a_max T0``, ``|W(n) - W(n-1)| <= alpha_max T0``
-        from the command sent at n-1 (the robot starts at rest, ``(0, 0)``; :meth:`reset` restores that) and
-        the wheel speeds ``|V +- W track_width/2| <= wheel_speed_max``.
+    limits : :class:`~boundtrack.core.params.Limits`: the bounds |V| <= v_max (m/s), |W| <= w_max (rad/s),
+        and the robot limits set in them, held inside the per-sample NLP (``docs/robot-limits-nlp.md``):
+        ``|V(n) - V(n-1)| <= a_max T0``, ``|W(n) - W(n-1)| <= alpha_max T0`` from the command sent at n-1 (the
+        robot starts at rest, ``(0, 0)``; :meth:`reset` restores that) and the wheel speeds
+        ``|V +- W track_width/2| <= wheel_speed_max``.
     sample_time : T0, s.
     gains : the gain intervals of Eqs. 23-24.
     heading_lookahead : ``predict`` (default), ``previous`` or ``same``: how Eq. 11's th_ez(n+1) is formed
@@ -107,6 +107,8 @@ class ConstrainedController:
             raise ValueError(f"speed_law: expected one of {', '.join(SPEED_LAWS)}, got {speed_law!r}")
         if direction not in DIRECTIONS:
             raise ValueError(f"direction: expected one of {', '.join(DIRECTIONS)}, got {direction!r}")
+        if not isinstance(limits, Limits):
+            raise TypeError(f"limits: expected boundtrack.Limits(v_max, w_max, ...), got {limits!r}")
         self.limits = limits
         #: ``limits`` when it sets a robot limit (held in the NLP), or None (the paper's |V|, |W| bounds only).
         self.robot_limits = limits if limits.has_robot_limits else None
