@@ -412,3 +412,78 @@ def test_a_tampered_cache_entry_is_solved_again_and_named(tmp_path, edit, why):
     assert again.iae == first.iae and np.array_equal(again.v, first.v)
     fresh = OptimalCache(tmp_path)
     assert np.array_equal(fresh.get(entry.name).v, first.v) and fresh.rejected == []
+
+
+# --- the dynamic plants: a compiled step and a start from the kinematic optimum ------------------------------
+
+
+def test_compiled_pioneer_step_is_the_interpreted_one():
+    # The Pioneer's step compiled to C must be the same function as CasADi's interpreted one, derivatives too
+    # (the NLP's Jacobian and Hessian come from them); values agree to rounding.
+    import casadi as ca
+
+    from boundtrack.optimal import _nlp
+
+    plant = make_plant("pioneer", T0)
+    compiled, nx = _nlp._symbolic_step(ca, plant)
+    assert nx == 5
+    q, u = ca.SX.sym("q", 5), ca.SX.sym("u", 2)
+    plain = _plain_pioneer_step(ca, plant)
+    assert plain is not compiled
+    rng = np.random.default_rng(7)
+    jac_c = ca.Function("jc", [q, u], [ca.jacobian(compiled(q, u), ca.vertcat(q, u))])
+    jac_p = ca.Function("jp", [q, u], [ca.jacobian(plain(q, u), ca.vertcat(q, u))])
+    for _ in range(20):
+        qv = rng.uniform(-1, 1, 5)
+        uv = rng.uniform(-0.5, 0.5, 2)
+        np.testing.assert_allclose(np.asarray(compiled(qv, uv)), np.asarray(plain(qv, uv)), rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(np.asarray(jac_c(qv, uv)), np.asarray(jac_p(qv, uv)), rtol=1e-12, atol=1e-14)
+    # And it is the simulator's step.
+    qv, uv = np.array([0.1, -0.2, 0.3, 0.2, 0.1]), np.array([0.4, 0.2])
+    np.testing.assert_allclose(np.asarray(compiled(qv, uv)).ravel(), plant.step(tuple(qv), *uv), rtol=1e-13)
+
+
+def _plain_pioneer_step(ca, plant):
+    """The interpreted step (what _symbolic_step compiles), with the compile switched off."""
+    from boundtrack.optimal import _nlp
+
+    saved = dict(_nlp._COMPILED)
+    _nlp._COMPILED.clear()
+    real = _nlp._pioneer_step
+    try:
+        _nlp._pioneer_step = lambda ca_, plant_, step: step  # type: ignore[assignment]
+        f, _ = _nlp._symbolic_step(ca, plant)
+    finally:
+        _nlp._pioneer_step = real  # type: ignore[assignment]
+        _nlp._COMPILED.update(saved)
+    return f
+
+
+class _DictCache:
+    def __init__(self):
+        self.store = {}
+
+    def get(self, key):
+        return self.store.get(key)
+
+    def put(self, key, result):
+        self.store[key] = result
+
+
+def test_pioneer_optimum_starts_from_the_kinematic_one_and_matches_every_start():
+    # The dynamic plant's optimum from the arc plant's optimum (one start, the hops) reaches what every
+    # built-in start reaches; the arc problem is solved once and kept in the cache.
+    sc = Scn("k", from_segments((0.0, 0.0), [(0.3, 0.25, 6.0), (0.3, -0.3, 6.0)], T0), (0.0, -0.4, 0.5))
+    cache = _DictCache()
+    fast = optimal_for_scenario(sc, "pioneer", cache=cache, hops=1)
+    assert fast.success, fast.message
+    assert [a.start for a in fast.attempts] == ["given:kinematic", "hop-1"]
+    assert len(cache.store) == 2  # the arc twin and the pioneer problem
+    arc = optimal_for_scenario(sc, "arc", cache=cache, hops=1)
+    assert len(cache.store) == 2  # a hit
+    assert arc.success
+    full = optimal_for_scenario(sc, "pioneer", hops=1, kinematic_start=False)
+    assert full.success, full.message
+    assert len(full.attempts) > 3
+    assert fast.iae <= full.iae * (1 + 1e-6)
+    assert fast.iae <= closed_loop_iae(sc, "boundtrack", "pioneer")

@@ -17,9 +17,9 @@ from boundtrack.optimal._nlp import (
     OptimalResult,
     optimal_tracking,
 )
-from boundtrack.optimal.scenario import ResultCache, ScenarioLike, cache_key, optimal_for_scenario
+from boundtrack.optimal.scenario import KINEMATIC_TWIN, ResultCache, ScenarioLike, cache_key, optimal_for_scenario
 
 __all__ = [
     "FORMULATION_VERSION", "HOP_SCALE", "SOLVED", "STARTS", "VERIFY_ATOL", "VERIFY_RTOL", "Attempt", "OptimalResult",
-    "optimal_tracking", "ResultCache", "ScenarioLike", "cache_key", "optimal_for_scenario",
+    "optimal_tracking", "ResultCache", "ScenarioLike", "cache_key", "optimal_for_scenario", "KINEMATIC_TWIN",
 ]

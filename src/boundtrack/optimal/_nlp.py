@@ -187,6 +187,39 @@ def _check_disturbance(disturbance: Disturbance | None) -> None:
                          f"{getattr(disturbance, 'name', type(disturbance).__name__)!r}")
 
 
+#: The Pioneer's step compiled to C, by (T0, inner step, parameters): one compile per process (see
+#: :func:`_pioneer_step`). CasADi keeps a function's derivatives only while something uses them, so the last
+#: solver built on each is kept too (else every new problem compiles them again).
+_COMPILED: dict[tuple[float, ...], Any] = {}
+_IN_USE: dict[tuple[float, ...], Any] = {}
+#: C compiler flags of that compile.
+JIT_FLAGS: tuple[str, ...] = ("-O2",)
+
+
+def _pioneer_step(ca: Any, plant: PioneerPlant, step: Any) -> Any:
+    """``step`` (the Pioneer's SX step) and its derivatives compiled to C by the system's C compiler.
+
+    The NLP of a Pioneer group evaluates 20 RK4 sub-steps per sample and their second derivatives at every
+    IPOPT iteration; CasADi's interpreter takes ~0.25 s an iteration for 600 samples, the compiled step ~0.03 s.
+    The compile (~20 s, first solve of a process) is kept for the process. Without a working compiler the
+    interpreted ``step`` is returned: the same function, only slower."""
+    key = _pioneer_key(plant)
+    if key not in _COMPILED:
+        flags = {"flags": list(JIT_FLAGS), "verbose": False}
+        opts = {"jit": True, "compiler": "shell", "jit_options": flags, "jit_temp_suffix": True,
+                "der_options": {"jit": True, "compiler": "shell", "jit_options": flags}}
+        q, u = ca.SX.sym("q", 5), ca.SX.sym("u", 2)
+        try:
+            _COMPILED[key] = ca.Function("pioneer_step", [q, u], [step(q, u)], opts)
+        except RuntimeError:  # no C compiler (or it failed): interpret
+            _COMPILED[key] = step
+    return _COMPILED[key]
+
+
+def _pioneer_key(plant: PioneerPlant) -> tuple[float, ...]:
+    return (plant.sample_time, plant.inner_step, *plant.params)
+
+
 def _symbolic_step(ca: Any, plant: EulerPlant | ArcPlant | PioneerPlant) -> tuple[Any, int]:
     """The plant's ``step`` as a CasADi function ``F(q, u) -> q+`` and the state size (same maths as sim)."""
     t0 = plant.sample_time
@@ -211,7 +244,7 @@ def _symbolic_step(ca: Any, plant: EulerPlant | ArcPlant | PioneerPlant) -> tupl
             c = f(s + 0.5 * h * b)
             d = f(s + h * c)
             s = s + h / 6 * (a + 2 * b + 2 * c + d)
-        return ca.Function("step", [q, u], [s]), nx
+        return _pioneer_step(ca, plant, ca.Function("step", [q, u], [s])), nx
     nx = 3
     q = ca.SX.sym("q", nx)
     u = ca.SX.sym("u", 2)
@@ -310,6 +343,8 @@ class _Problem:
                 "expand": not isinstance(self.plant, PioneerPlant)}
         opts.update({f"ipopt.{k}": val for k, val in options.items()})
         self.solver = ca.nlpsol("optimal_tracking", "ipopt", {"x": z, "f": ca.sum1(e), "g": g}, opts)
+        if isinstance(self.plant, PioneerPlant):
+            _IN_USE[_pioneer_key(self.plant)] = self.solver
         inf = math.inf
         self.lbz = np.concatenate((np.full(nx * m, -inf), np.tile([-limits.v_max, -limits.w_max], m),
                                    np.zeros(m), np.full(2 * m, -inf)))

@@ -100,20 +100,32 @@ def _jsonable(obj: Any) -> Any:
     raise ValueError(f"options: {obj!r} cannot be part of a cache key (use numbers, strings, lists, dicts)")
 
 
+#: Dynamic plants whose optimum starts from the optimum of the same problem on a kinematic plant (see
+#: :func:`optimal_for_scenario`).
+KINEMATIC_TWIN: dict[str, str] = {"pioneer": "arc", "pioneer-p3dx": "arc"}
+
+
 def optimal_for_scenario(scenario: ScenarioLike, plant: str = "arc", *, disturbance: Disturbance | None = None,
                          cache: ResultCache | None = None, starts: Sequence[str] = STARTS, hops: int = 2,
                          seed: int = 0, max_iter: int = 3000, tol: float = 1e-10,
                          ipopt_options: Mapping[str, Any] | None = None,
-                         limits: Limits | None = None) -> OptimalResult:
+                         limits: Limits | None = None, kinematic_start: bool = True) -> OptimalResult:
     """:func:`optimal_tracking` on ``scenario``'s reference, start and limits, looked up in ``cache`` first.
 
     ``limits``: instead of ``scenario.limits``, e.g. a :class:`~boundtrack.core.params.Limits` with the
     robot limits the scenario's runs hold (acceleration, wheel speeds; the comparison passes them).
     A miss is solved and stored (successful or not: a failure is a result too, with ``success=False``, and is
     reported from the cache the same way). No ``warm_start`` here: the key covers only the named ``starts``.
+
+    ``kinematic_start``: on a plant of :data:`KINEMATIC_TWIN` (the Pioneer's dynamic models), solve the same
+    problem on its kinematic twin first (through ``cache``, with these ``starts``), then the dynamic problem
+    from that one solution and ``hops`` basin hops, instead of from every start: an IPOPT iteration on the
+    dynamic model costs several times more, and the kinematic optimum lies in the basin the starts find
+    (docs/optimal.md has the measurements). If the twin's solve fails, the ``starts`` are used.
     """
+    twin = KINEMATIC_TWIN.get(plant) if kinematic_start else None
     options = {"starts": list(starts), "hops": hops, "seed": seed, "max_iter": max_iter, "tol": tol,
-               "ipopt": dict(ipopt_options or {})}
+               "ipopt": dict(ipopt_options or {}), **({"kinematic_start": twin} if twin else {})}
     lim = scenario.limits if limits is None else limits
     key = None
     if cache is not None:
@@ -122,9 +134,16 @@ def optimal_for_scenario(scenario: ScenarioLike, plant: str = "arc", *, disturba
         hit = cache.get(key)
         if hit is not None:
             return hit
+    warm: dict[str, tuple[Any, Any]] = {}
+    if twin:
+        kin = optimal_for_scenario(scenario, twin, disturbance=disturbance, cache=cache, starts=starts, hops=hops,
+                                   seed=seed, max_iter=max_iter, tol=tol, ipopt_options=ipopt_options,
+                                   limits=limits)
+        if kin.success:
+            warm = {"kinematic": (kin.v, kin.w)}
     result = optimal_tracking(scenario.reference, scenario.start, plant, lim, disturbance=disturbance,
-                              starts=starts, hops=hops, seed=seed, max_iter=max_iter, tol=tol,
-                              ipopt_options=ipopt_options)
+                              starts=() if warm else starts, warm_start=warm, hops=hops, seed=seed,
+                              max_iter=max_iter, tol=tol, ipopt_options=ipopt_options)
     if cache is not None and key is not None:
         cache.put(key, result)
     return result

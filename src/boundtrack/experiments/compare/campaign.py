@@ -73,6 +73,7 @@ from boundtrack.experiments.executor import (
 )
 from boundtrack.io.atomic import staged_dir, write_json, write_text
 from boundtrack.io.tables import write_rows
+from boundtrack.optimal import KINEMATIC_TWIN
 from boundtrack.report import Section, Table, compare_sections, write_html_report
 from boundtrack.sim.plants import PLANTS
 from boundtrack.spec import spec_to_json
@@ -283,6 +284,8 @@ def _optima(stage: _Stage, settings: CompareSettings, scenarios: Sequence[Scenar
     every = [(sc, plant, dist) for sc in scenarios for plant in settings.plants for dist in settings.disturbances]
     # Task names index every group, so a resume with other optimal_plants finds the same tasks.
     numbered = [(i, g) for i, g in enumerate(every) if g[1] in solved_plants]
+    # The dynamic plants' groups start from their kinematic twin's optimum (read from the cache): last.
+    numbered.sort(key=lambda ig: ig[1][1] in KINEMATIC_TWIN)
     groups = [g for _, g in numbered]
     opt_tasks = [Task(f"optimum-{i:04d}", optimal_task,
                       (sc, plant, dist, cache, plant == first_plant and dist == first_dist,
