@@ -487,3 +487,22 @@ def test_pioneer_optimum_starts_from_the_kinematic_one_and_matches_every_start()
     assert len(full.attempts) > 3
     assert fast.iae <= full.iae * (1 + 1e-6)
     assert fast.iae <= closed_loop_iae(sc, "boundtrack", "pioneer")
+
+
+def test_a_pioneer_group_is_cached_only_when_its_own_problem_was(tmp_path):
+    # The comparison's optimum task says "cached" only when the group's own problem was found, not when only
+    # its kinematic twin (solved by the arc group before it) was.
+    from boundtrack.experiments.compare.catalogue import Scenario
+    from boundtrack.experiments.compare.optimum import optimal_task
+    from boundtrack.spec import spec_from_dict
+
+    spec = spec_from_dict({"name": "short", "start": [0.0, -0.3, 0.4],
+                           "reference": {"kind": "segments", "segments": [[0.3, 0.2, 5.0]], "start": [0.0, 0.0]}})
+    sc = Scenario(spec, "user")
+    opts = {"hops": 0, "seed": 0, "max_iter": 3000, "tol": 1e-10, "starts": ["boundtrack"]}
+    arc = optimal_task(sc, "arc", "none", str(tmp_path), options=opts)
+    assert arc["success"] and not arc["cached"]
+    first = optimal_task(sc, "pioneer", "none", str(tmp_path), options=opts)
+    assert first["success"] and not first["cached"] and first["seconds"] > 0
+    again = optimal_task(sc, "pioneer", "none", str(tmp_path), options=opts)
+    assert again["cached"] and again["seconds"] == 0.0 and again["iae"] == first["iae"]

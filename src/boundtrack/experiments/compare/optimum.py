@@ -55,14 +55,16 @@ def optimal_missing() -> str | None:
 
 
 class _Recording:
-    """A cache wrapper that remembers whether the last ``get`` was a hit."""
+    """A cache wrapper that remembers whether the first ``get`` (the group's own problem) was a hit; later ones
+    are a dynamic plant's look-up of its kinematic twin, which do not make the group's optimum cached."""
 
     def __init__(self, inner: Any) -> None:
-        self.inner, self.hit = inner, False
+        self.inner, self.hit, self._asked = inner, False, False
 
     def get(self, key: str) -> Any:
         found = self.inner.get(key)
-        self.hit = found is not None
+        if not self._asked:
+            self.hit, self._asked = found is not None, True
         return found
 
     def put(self, key: str, result: Any) -> None:
