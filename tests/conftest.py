@@ -170,3 +170,13 @@ def ref_44():
 def ref_square():
     """Square of Section 4.1: side 4 m, 0.3 m/s, counter-clockwise, 2 laps from (1, 1) (docs/design.md)."""
     return square((1.0, 1.0), 4.0, 0.3, T0, laps=2)
+
+
+def default_signals() -> None:
+    """``preexec_fn`` for a child that is sent SIGINT or SIGTERM: the default dispositions a user's shell gives
+    it. A test runner started as a background job has SIGINT ignored, and Python then never raises
+    KeyboardInterrupt in its children."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)

@@ -43,6 +43,7 @@ from boundtrack.experiments.run import execute  # noqa: E402
 from boundtrack.io.bags import read_reference_bag, stamp_ns  # noqa: E402
 from boundtrack.sim.loop import COLUMNS  # noqa: E402
 from boundtrack.spec import load_spec  # noqa: E402
+from conftest import default_signals  # noqa: E402
 
 SCENARIO = "paper-4.1-line-circle"
 REACH = ("--world", "room", "--seed", "1", "--time-limit", "10")
@@ -369,7 +370,8 @@ def test_ctrl_c_leaves_nothing_and_keeps_the_previous_bag(sim, tmp_path, name):
     before = sorted((p.name, p.read_bytes()) for p in ([target] if target.is_file() else target.iterdir()))
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "boundtrack", "export", str(big), "--to", str(target)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=default_signals)
     deadline = time.monotonic() + 120
     while not any(p.name.startswith(".") for p in out.iterdir()):  # its staging sibling: the bag is being written
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()

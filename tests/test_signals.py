@@ -17,6 +17,7 @@ import pytest
 from boundtrack.cli.interrupt import Terminated, stop_on_signals
 from boundtrack.cli.main import main
 from boundtrack.io.atomic import staged_dir
+from conftest import default_signals
 
 #: A liveness bound, not a timing measurement: a stopped command is done in well under a second; the margin is
 #: for a loaded CI machine (2 cores shared by many jobs).
@@ -28,11 +29,7 @@ CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
 
-def _default_signals() -> None:
-    """Give the child the default dispositions a user's shell gives it: a test runner started as a background
-    job has SIGINT ignored, and Python then never raises KeyboardInterrupt."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+_default_signals = default_signals
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:

@@ -29,6 +29,7 @@ from boundtrack.experiments.sweep import (
     run_sweep,
 )
 from boundtrack.spec import load_spec, with_changes
+from conftest import default_signals
 
 #: 2 scenarios x 3 settings x 4 seeds = 24 runs of ~830-1070 samples, one run per task.
 ARGS = ["--vary", "controller.kv_min=0.6:0.9:3", "--scenarios", "paper-4.1-square", "paper-4.4-nlp",
@@ -122,7 +123,8 @@ def test_interrupted_sweep_resumes_only_the_missing_tasks(tmp_path):
     out = tmp_path / "cut"
     cmd = [sys.executable, "-m", "boundtrack", "sweep", *ARGS, "--workers", "1", "--no-figures", "--out", str(out)]
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=default_signals)
     deadline = time.monotonic() + 120
     while len(_task_files(out) if (out / "tasks").is_dir() else ()) < 3:
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
