@@ -64,7 +64,7 @@ from boundtrack.core.reference import Reference
 from boundtrack.sim.disturbance import Disturbance, ProportionalToReference, WheelSlip
 from boundtrack.sim.loop import simulate
 from boundtrack.sim.metrics import summarize
-from boundtrack.sim.plants import ActuatorPlant, ArcPlant, EulerPlant, PioneerPlant, make_plant
+from boundtrack.sim.plants import ActuatorPlant, ArcPlant, EulerPlant, PioneerPlant, make_plant, pioneer_steps
 
 #: IPOPT return statuses that count as solved (anything else is a failure, reported as such).
 SOLVED: frozenset[str] = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
@@ -228,7 +228,7 @@ def _symbolic_step(ca: Any, plant: EulerPlant | ArcPlant | PioneerPlant) -> tupl
         q = ca.SX.sym("q", nx)
         u = ca.SX.sym("u", 2)
         t1, t2, t3, t4, t5, t6 = plant.params
-        k = max(1, int(round(plant.sample_time / plant.inner_step)))
+        k = pioneer_steps(plant.sample_time, plant.inner_step)
         h = plant.sample_time / k
 
         def f(s: Any) -> Any:
