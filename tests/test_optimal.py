@@ -506,3 +506,20 @@ def test_a_pioneer_group_is_cached_only_when_its_own_problem_was(tmp_path):
     assert first["success"] and not first["cached"] and first["seconds"] > 0
     again = optimal_task(sc, "pioneer", "none", str(tmp_path), options=opts)
     assert again["cached"] and again["seconds"] == 0.0 and again["iae"] == first["iae"]
+
+
+@pytest.mark.parametrize("heading", [0.5, 0.5 + math.pi])
+def test_the_comparisons_two_starts_reach_what_every_start_and_hop_reach(heading):
+    # The comparison solves from `boundtrack` and `boundtrack-reversed` only, without hops (OPTIMAL_OPTIONS,
+    # chosen from a full run's attempts); on a short group facing the reference and one facing away (where
+    # driving backwards wins) that reaches the best of all seven starts and two hops.
+    from boundtrack.experiments.compare.optimum import OPTIMAL_OPTIONS
+
+    sc = Scn("two", from_segments((0.0, 0.0), [(0.3, 0.25, 6.0), (0.3, -0.3, 6.0)], T0), (0.4, -0.6, heading))
+    two = optimal_for_scenario(sc, "arc", **OPTIMAL_OPTIONS)
+    assert two.success, two.message
+    assert [a.start for a in two.attempts] == ["boundtrack", "boundtrack-reversed"]
+    every = optimal_for_scenario(sc, "arc", hops=2)
+    assert every.success, every.message
+    assert len(every.attempts) >= 6
+    assert two.iae <= every.iae * (1 + 1e-6)

@@ -90,7 +90,7 @@ class CompareSettings:
     parameters directly (skips the search for those controllers). ``figures`` writes the PNG figures.
     ``optimal``: solve the open-loop optimum of every group (needs the ``optimal`` extra; False leaves its
     columns empty with status ``disabled``); ``optimal_options``: its solver settings (keys of
-    :data:`OPTIMAL_OPTIONS` and ``starts``, passed to :func:`boundtrack.optimal.optimal_for_scenario`);
+    :data:`OPTIMAL_OPTIONS`, passed to :func:`boundtrack.optimal.optimal_for_scenario`);
     ``optimal_plants``: the plants whose groups get the optimum (None: every plant; the others' rows get status
     ``not-requested``: the optimum of the dynamic Pioneer model costs minutes per group).
     With ``quick`` and no ``scenarios``: :data:`QUICK_SCENARIOS`.
@@ -129,10 +129,9 @@ class CompareSettings:
         if self.tuning_budget is not None and (int(self.tuning_budget) != self.tuning_budget
                                                or self.tuning_budget < 0):
             raise ValueError(f"tuning_budget: must be an integer >= 0, got {self.tuning_budget!r}")
-        bad = sorted(set(self.optimal_options) - {*OPTIMAL_OPTIONS, "starts"})
+        bad = sorted(set(self.optimal_options) - set(OPTIMAL_OPTIONS))
         if bad:
-            raise ValueError(f"optimal_options: unknown {', '.join(bad)}; accepted: "
-                             f"{', '.join((*OPTIMAL_OPTIONS, 'starts'))}")
+            raise ValueError(f"optimal_options: unknown {', '.join(bad)}; accepted: {', '.join(OPTIMAL_OPTIONS)}")
         bad = sorted(set(self.tuned) - set(self.controllers))
         if bad:
             raise ValueError(f"tuned: parameters given for controllers not selected: {', '.join(bad)}")

@@ -28,9 +28,14 @@ from boundtrack.experiments.compare.runs import OPTIMAL_COLUMNS, run_spec
 from boundtrack.io.optimal_cache import OptimalCache
 from boundtrack.optimal import optimal_for_scenario
 
-#: Solver settings of every optimum of the comparison (those of :func:`optimal_for_scenario`'s defaults,
-#: written out: they are part of the campaign's definition and of every cache key).
-OPTIMAL_OPTIONS: dict[str, Any] = {"hops": 2, "seed": 0, "max_iter": 3000, "tol": 1e-10}
+#: Solver settings of every optimum of the comparison (part of the campaign's definition and of every cache
+#: key). Two of :data:`~boundtrack.optimal.STARTS` and no basin hops, where :func:`optimal_for_scenario`'s
+#: defaults try seven and two: on the 84 groups of the default comparison (a cold run with every start and
+#: two hops) the best of ``boundtrack`` and ``boundtrack-reversed`` is within 2.2e-7 (relative) of the best
+#: of them all on every arc group, and the Pioneer's start from its arc twin within 1.3e-7 of itself plus two
+#: hops, at a quarter of the cost (docs/optimal.md).
+OPTIMAL_OPTIONS: dict[str, Any] = {"starts": ["boundtrack", "boundtrack-reversed"], "hops": 0, "seed": 0,
+                                   "max_iter": 3000, "tol": 1e-10}
 #: ``optimal_status`` when casadi is not installed, and when the optimum was switched off (``--no-optimal``).
 NOT_INSTALLED = "not-installed"
 DISABLED = "disabled"
