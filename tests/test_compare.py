@@ -410,7 +410,7 @@ COMPARE_TAMPERS = {
     "truncated": ("run-00000", lambda p, f: p.write_text(p.read_text()[:40]), "not valid JSON"),
     "swapped": ("run-00000", lambda p, f: p.write_text((f / "run-00003.json").read_text()),
                 "holds the result of task 'run-00003'"),
-    "tuning-objective-changed": ("tune-boundtrack-001", _edit(lambda r: r.update(objective=1e-9)),
+    "tuning-objective-changed": ("tune-boundtrack-001-1", _edit(lambda r: r.update(objective=1e-9)),
                                  "does not match its digest"),
 }
 

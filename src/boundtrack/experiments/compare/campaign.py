@@ -53,14 +53,16 @@ from boundtrack.experiments.compare.optimum import (
 from boundtrack.experiments.compare.report import evaluate_targets, path_summary, render_markdown
 from boundtrack.experiments.compare.runs import DISTURBANCES, OPTIMAL_COLUMNS, ROW_COLUMNS, run_spec, run_task
 from boundtrack.experiments.compare.tuning import (
+    KEEP_EVERY,
     QUICK_TUNING_BUDGET,
     SEARCH_SPACES,
     TUNING_BUDGET,
     TUNING_PLANTS,
     TUNING_PROCEDURE,
     VIOLATION_PENALTY,
-    choose,
-    tuning_tasks,
+    candidates,
+    rungs,
+    search,
 )
 from boundtrack.experiments.executor import (
     Executor,
@@ -217,6 +219,7 @@ def _tuning_record(settings: CompareSettings, tuning_set: Sequence[Scenario], bu
         "procedure": TUNING_PROCEDURE, "tuning_seed": settings.tuning_seed, "evaluation_seed": settings.seed,
         "budget": budget, "plants": list(TUNING_PLANTS), "violation_penalty": VIOLATION_PENALTY,
         "tuning_scenarios": [{"name": s.name, "description": s.description} for s in tuning_set],
+        "rungs": [[s.name for s in part] for part in rungs(tuning_set)], "keep_every": KEEP_EVERY,
         "search_spaces": {k: [{"name": p.name, "choices": list(p.choices)} if p.choices else
                               {"name": p.name, "low": p.low, "high": p.high, "log": p.log} for p in v]
                           for k, v in SEARCH_SPACES.items()},
@@ -228,19 +231,16 @@ def _tune(stage: _Stage, settings: CompareSettings, tuning_set: Sequence[Scenari
           fixed: Mapping[str, Mapping[str, Any]], tuning: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """Stage 1: the random search of every controller with a search space (one budget, one tuning set), or its
     given or default options; each controller's options, recorded in ``tuning["controllers"]``."""
-    searched = {name: tuning_tasks(name, tuning_set, budget=budget, seed=settings.tuning_seed,
-                                   fixed=fixed.get(name))
+    searched = {name: candidates(name, budget, settings.tuning_seed, fixed.get(name))
                 for name in settings.controllers
                 if name not in settings.tuned and name in SEARCH_SPACES and budget > 1}
-    chosen: dict[str, dict[str, Any]] = {}
-    if searched:
-        flat = [t for ts in searched.values() for t in ts]
-        per_candidate = len(tuning_set) * len(TUNING_PLANTS)
-        res = stage.run(flat, "tuning", weigh=lambda r: (per_candidate, r["samples"]),
-                        check=lambda _, r: missing_keys(r, ("objective", "samples")))
-        objectives = iter(r["objective"] for r in res.results)
-        chosen = {name: choose([t.args[3] for t in ts], [next(objectives) for _ in ts])
-                  for name, ts in searched.items()}
+
+    def run(tasks: list[Task], label: str, runs: int) -> list[Any]:
+        res = stage.run(tasks, label, weigh=lambda r: (runs, r["samples"]),
+                        check=lambda _, r: missing_keys(r, ("objective", "samples", "terms")))
+        return list(res.results)
+
+    chosen = search(searched, tuning_set, TUNING_PLANTS, run) if searched else {}
     params: dict[str, dict[str, Any]] = {}
     for name in settings.controllers:
         if name in settings.tuned:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +27,10 @@ VIOLATION_PENALTY = 1.0
 MIN_TERM = 1e-9
 #: Plants the tuning runs on.
 TUNING_PLANTS: tuple[str, ...] = ("arc", "pioneer")
+#: Successive halving: the tuning set is split into this many rungs (:func:`rungs`) ...
+RUNGS = 3
+#: ... and after each rung but the last, the best 1 / KEEP_EVERY of the candidates still in go on (rounded up).
+KEEP_EVERY = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,7 +102,12 @@ TUNING_PROCEDURE = (
     "drift observer gain; candidate 0: the paper's settings); controllers without a search space keep their "
     "defaults ('boundtrack-paper': the paper's controller as published; the unclipped 'fixed': kv = kw = 0.94). "
     "The Nav2 controllers' candidate 0 is Nav2's defaults. With --quick the options of quick_options (MPPI's "
-    "smaller batch) are fixed in every candidate."
+    "smaller batch) are fixed in every candidate. Successive halving spends the runs on the promising "
+    "candidates, the same way for every controller: the tuning set is split into 3 rungs (the first random "
+    "reference and the far start; the corners and the second random reference; the others), every candidate "
+    "runs the first rung, and after each rung the best third of the candidates still in (rounded up; "
+    "candidate 0 always, so the defaults are scored on the whole set) run the next one, scored by the "
+    "objective over all their runs so far; the candidate kept is the best of those that ran every rung."
 )
 
 
@@ -131,7 +140,8 @@ def candidates(controller: str, budget: int, seed: int = TUNING_SEED,
 def evaluate(controller: str, scenarios: Sequence[Scenario], plants: Sequence[str],
              candidate: Mapping[str, Any]) -> dict[str, Any]:
     """One candidate's objective (:data:`TUNING_PROCEDURE`): the task of the search. Returns
-    ``{"objective": float or None (not finite), "samples": int}``."""
+    ``{"objective": float or None (not finite), "samples": int, "terms": [float, ...]}`` (one term per run,
+    scenario-major, in m; NaN where not finite): :func:`combined` scores several such results as one."""
     terms = []
     samples = 0
     for sc in scenarios:
@@ -140,17 +150,77 @@ def evaluate(controller: str, scenarios: Sequence[Scenario], plants: Sequence[st
             mean_err = row["iae"] / (row["samples"] * sc.reference.sample_time)
             terms.append(mean_err + VIOLATION_PENALTY * row["violations"] / row["samples"])
             samples += int(row["samples"])
+    clean = [float(t) if math.isfinite(t) else math.nan for t in terms]
+    return {"objective": _geomean(clean), "samples": samples, "terms": clean}
+
+
+def _geomean(terms: Sequence[float]) -> float | None:
     # Geometric: a run's error counts by its ratio (the corners' errors are ~5x the smooth references').
-    obj = float(np.exp(np.mean(np.log(np.maximum(terms, MIN_TERM))))) if np.all(np.isfinite(terms)) else math.nan
-    return {"objective": obj if math.isfinite(obj) else None, "samples": samples}
+    if not terms or not np.all(np.isfinite(terms)):
+        return None
+    obj = float(np.exp(np.mean(np.log(np.maximum(terms, MIN_TERM)))))
+    return obj if math.isfinite(obj) else None
 
 
-def tuning_tasks(controller: str, scenarios: Sequence[Scenario], *, budget: int, seed: int = TUNING_SEED,
-                 plants: Sequence[str] = TUNING_PLANTS, fixed: Mapping[str, Any] | None = None) -> list[Task]:
-    """One :class:`~boundtrack.experiments.executor.Task` of :func:`evaluate` per candidate, keyed
-    ``tune-<controller>-<j>``; the candidate (with the ``fixed`` options) is the task's last argument."""
-    return [Task(f"tune-{controller}-{j:03d}", evaluate, (controller, tuple(scenarios), tuple(plants), cand))
-            for j, cand in enumerate(candidates(controller, budget, seed, fixed))]
+def combined(results: Sequence[Mapping[str, Any]]) -> float | None:
+    """The objective over the runs of several :func:`evaluate` results (one candidate's rungs so far): the
+    geometric mean of all their terms; None if any is not finite."""
+    return _geomean([float(t) for r in results for t in r["terms"]])
+
+
+def rungs(scenarios: Sequence[Scenario]) -> list[tuple[Scenario, ...]]:
+    """The tuning set split into :data:`RUNGS` consecutive parts, as equal as possible, after reordering it so
+    that the first rung holds the first scenario and the first one of another group name prefix (the far start),
+    the second the next kind (the corners): ``[random-01, far, corners, random-02, random-03, ...]``."""
+    first, *rest = scenarios
+    randoms = [s for s in rest if s.name.rsplit("-", 1)[0] == first.name.rsplit("-", 1)[0]]
+    others = [s for s in rest if s not in randoms]
+    order = [first, *others[:1], *others[1:2], *randoms[:1], *others[2:], *randoms[1:]]
+    parts = np.array_split(np.arange(len(order)), min(RUNGS, len(order)))
+    return [tuple(order[i] for i in part) for part in parts if len(part)]
+
+
+def survivors(objectives: Mapping[int, float | None]) -> list[int]:
+    """The candidates (indices) that run the next rung: the best 1 / :data:`KEEP_EVERY` of ``objectives``
+    (rounded up; ties by index; None, not finite, never), and candidate 0 always. Sorted."""
+    finite = sorted((o, j) for j, o in objectives.items() if o is not None)
+    keep = {j for _, j in finite[:math.ceil(len(objectives) / KEEP_EVERY)]}
+    return sorted(keep | ({0} & set(objectives)))
+
+
+RunTasks = Callable[[list[Task], str, int], list[Any]]
+
+
+def search(searched: Mapping[str, Sequence[Mapping[str, Any]]], scenarios: Sequence[Scenario],
+           plants: Sequence[str], run: RunTasks) -> dict[str, dict[str, Any]]:
+    """Successive halving (:data:`TUNING_PROCEDURE`) of every controller of ``searched`` (name: its
+    candidates, :func:`candidates`) at once: each rung of :func:`rungs` is one call ``run(tasks, label,
+    runs_per_task)`` that returns :func:`evaluate`'s results in task order (an executor's run), the tasks of
+    every controller together. Tasks are keyed ``tune-<controller>-<j>-<rung>``. Returns each controller's
+    :func:`choose` result, with every candidate's ``runs`` (how many it ran)."""
+    parts = rungs(scenarios)
+    alive = {name: list(range(len(cands))) for name, cands in searched.items()}
+    done: dict[str, dict[int, list[dict[str, Any]]]] = {name: {j: [] for j in js} for name, js in alive.items()}
+    for k, part in enumerate(parts):
+        tasks = [Task(f"tune-{name}-{j:03d}-{k + 1}", evaluate, (name, part, tuple(plants), searched[name][j]))
+                 for name, js in alive.items() for j in js]
+        results = iter(run(tasks, f"tuning {k + 1}/{len(parts)}" if len(parts) > 1 else "tuning",
+                           len(part) * len(plants)))
+        for name, js in alive.items():
+            for j in js:
+                done[name][j].append(next(results))
+        if k + 1 < len(parts):
+            alive = {name: survivors({j: combined(done[name][j]) for j in js}) for name, js in alive.items()}
+    out = {}
+    for name, cands in searched.items():
+        full = set(alive[name])
+        res = choose(cands, [combined(done[name][j]) if j in full else None for j in range(len(cands))])
+        for j, c in enumerate(res["candidates"]):
+            c["runs"] = sum(len(r["terms"]) for r in done[name][j])
+            if j not in full:
+                c["objective_so_far"] = combined(done[name][j])
+        out[name] = res
+    return out
 
 
 def choose(cands: Sequence[Mapping[str, Any]], objectives: Sequence[float | None]) -> dict[str, Any]:
@@ -169,9 +239,12 @@ def choose(cands: Sequence[Mapping[str, Any]], objectives: Sequence[float | None
 def tune(controller: str, scenarios: Sequence[Scenario], *, budget: int, seed: int = TUNING_SEED,
          plants: Sequence[str] = TUNING_PLANTS, executor: Executor | None = None,
          progress: ProgressCallback | None = None) -> dict[str, Any]:
-    """Random search of :data:`SEARCH_SPACES` [``controller``] (see :data:`TUNING_PROCEDURE`), its candidates
-    run by ``executor`` (default: in this process); see :func:`choose` for the result."""
-    tasks = tuning_tasks(controller, scenarios, budget=budget, seed=seed, plants=plants)
+    """Random search of :data:`SEARCH_SPACES` [``controller``] by successive halving (see
+    :data:`TUNING_PROCEDURE` and :func:`search`), its tasks run by ``executor`` (default: in this process);
+    see :func:`choose` for the result."""
     ex = executor if executor is not None else Executor(workers=0)
-    res = ex.run(tasks, label=f"tuning {controller}", progress=progress)
-    return choose([t.args[3] for t in tasks], [r["objective"] for r in res.results])
+
+    def run(tasks: list[Task], label: str, _runs: int) -> list[Any]:
+        return list(ex.run(tasks, label=f"{label} {controller}", progress=progress).results)
+
+    return search({controller: candidates(controller, budget, seed)}, scenarios, plants, run)[controller]
