@@ -145,6 +145,63 @@ def test_mppi_is_deterministic_under_its_seed():
     assert [ctl.step((0.3, -0.2, 0.1), ref, n).v for n in range(5)] == first
 
 
+def _kernel_args(u, noise, pose=(0.0, 0.0, 0.0), path=None, step=4, goal=(10.0, 0.0)):
+    """rollout_kernel's arguments: no acceleration limit, no reference (rx = ry = 0), bounds never binding."""
+    nt = u.shape[0]
+    path = np.column_stack((np.linspace(0.0, 3.0, 31), np.zeros(31))) if path is None else path
+    return (u, noise, *pose, 0.0, 0.0, math.inf, math.inf, math.inf, math.inf, 0.05, np.zeros(nt), np.zeros(nt),
+            np.array([-10.0, 10.0, 10.0, math.inf, 0.0]), path, step, np.asarray(goal, dtype=float))
+
+
+@given(seed=st.integers(0, 2**32 - 1), spin=st.floats(0.0, 8.0))
+@settings(max_examples=25, deadline=None)
+def test_mppi_rollouts_carry_the_heading_by_rotations_exactly(seed, spin):
+    # The kernel turns the heading's cos and sin by a rotation per step (no trigonometry per point); against
+    # the plain mid-heading integration with cos and sin of every heading, up to rounding, also where the
+    # half-turn is beyond the Taylor branch (|w| up to 8 rad/s: 0.2 rad at dt = 0.05 s).
+    from boundtrack.baselines.mppi import _compiled
+
+    rng = np.random.default_rng(seed)
+    nt, nb = 56, 8
+    u = np.column_stack((rng.uniform(-0.5, 0.5, nt), rng.uniform(-spin, spin, nt)))
+    noise = np.zeros((2, nb, nt))
+    noise[1] = rng.uniform(-1.0, 1.0, (nb, nt))
+    pose = (0.3, -0.2, float(rng.uniform(-7, 7)))
+    v, w, sums = _compiled("rollout_kernel")(*_kernel_args(u, noise, pose))
+    for b in range(nb):
+        x, y, th = pose
+        for j in range(nt):
+            mid = th + 0.5 * w[b, j] * 0.05
+            x, y, th = x + v[b, j] * math.cos(mid) * 0.05, y + v[b, j] * math.sin(mid) * 0.05, th + w[b, j] * 0.05
+        assert sums[b, 8] == pytest.approx(x, abs=1e-12) and sums[b, 9] == pytest.approx(y, abs=1e-12)
+    assert np.array_equal(w, u[None, :, 1] + noise[1]) and np.array_equal(v, np.broadcast_to(u[:, 0], v.shape))
+
+
+def test_mppi_path_align_matches_by_arc_length_as_nav2():
+    # A straight rollout at 1.2 m/s along y = 0.2, path points every 0.1 m on y = 0 from the origin: every 4th
+    # point (0.24 m of rollout apart) is matched to the path point nearest in arc length (the earlier one only
+    # when strictly nearer), not to the nearest point. By hand: rollout x = 0.06 + 0.24 p, along = 0.24 p.
+    from boundtrack.baselines.mppi import _compiled
+
+    nt = 56
+    u = np.column_stack((np.full(nt, 1.2), np.zeros(nt)))
+    v, w, sums = _compiled("rollout_kernel")(*_kernel_args(u, np.zeros((2, 1, nt)), (0.0, 0.2, 0.0)))
+    cum = np.arange(31) * 0.1
+    dists = []
+    for p in range(1, 14):  # strided points j = 4, 8, ..., 52
+        along = 0.24 * p
+        k = int(np.searchsorted(cum, along))  # first path point at or beyond `along`
+        k = k - 1 if k > 0 and (k == len(cum) or along - cum[k - 1] < cum[k] - along) else min(k, len(cum) - 1)
+        dists.append(math.hypot(0.06 + 0.24 * p - cum[k], 0.2))
+    assert sums[0, 5] == pytest.approx(np.mean(dists), rel=1e-12)
+    # nearest-point matching would give 0.2 + the rounding of x to the 0.1 m grid: a different number
+    nearest = np.mean([math.hypot((0.06 + 0.24 * p) - round((0.06 + 0.24 * p) * 10) / 10, 0.2) for p in range(1, 14)])
+    assert abs(sums[0, 5] - nearest) > 1e-3
+    # the last point (x = 0.06 x 56 = 3.36 m) is nearest to the path's end, index 30; summed distance to the goal
+    assert sums[0, 7] == 30 and sums[0, 8] == pytest.approx(3.36, rel=1e-12)
+    assert sums[0, 6] == pytest.approx(sum(math.hypot(10.0 - 0.06 * (j + 1), 0.2) for j in range(nt)), rel=1e-12)
+
+
 # --- RPP's regulated speed and Graceful's law against their formulas ---------------------------------------
 def test_rpp_regulated_speed_against_its_formula():
     # Curvature heuristic: R = 1/|kappa| = 0.5 m below r_min = 0.9 m -> v R / r_min; above it, v unchanged.

@@ -1,4 +1,5 @@
-"""Model Predictive Path Integral control as Nav2's ``nav2_mppi_controller`` does it, vectorised with numpy."""
+"""Model Predictive Path Integral control as Nav2's ``nav2_mppi_controller`` does it: the rollouts and critics
+in one numba kernel, the update in numpy."""
 
 from __future__ import annotations
 
@@ -22,70 +23,102 @@ SG_MIN_POINTS = 20
 REVERSE_RATIO = 0.7
 
 
-def rollout_kernel(cv: np.ndarray, cw: np.ndarray, x0: float, y0: float, th0: float, pv: float, pw: float,
-                   dv0: float, dw0: float, dv: float, dw: float, dt: float, rx: np.ndarray, ry: np.ndarray,
-                   bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The rollouts of the sampled controls ``cv, cw`` (B, T) from the pose ``(x0, y0, th0)``, and what the
-    per-point critics need of them, in one pass.
+#: Nav2's PathAlignCritic scores only once the rollouts reach this many path points (its offset_from_furthest).
+ALIGN_MIN_REACHED = 20
+#: Below this |half-turn| (rad) a rollout step rotates its heading by the Taylor series of cos and sin.
+ROTATION_TAYLOR = 0.1
+#: Columns of :func:`rollout_kernel`'s per-rollout sums.
+SUMS = ("track", "over", "back", "gamma_v", "gamma_w", "align", "goal", "reached", "x_end", "y_end")
 
-    Each control is clipped to the acceleration step from the one before (``dv0, dw0`` for the first, from the
-    last sent command ``pv, pw``; ``dv, dw`` after; ``inf`` for none), then integrated on the unicycle over
-    ``dt`` s along the mid-heading. ``rx, ry`` (T,): the timed reference at each point's time; ``bounds``:
-    ``(v_lo, v_hi, w_max, wheel_speed_max, half_track)``. Returns the applied ``v, w`` and positions ``x``
-    (B, T) (``y`` is not needed by the critics after this), and per rollout (B, 3): the summed distance to the
-    timed reference (m), the summed excess over the bounds and wheel limit (m/s + rad/s), the summed reverse
-    speed (m/s). Plain loops: compiled by numba (:func:`_compiled`)."""
-    nb, nt = cv.shape
+
+def rollout_kernel(u: np.ndarray, noise: np.ndarray, x0: float, y0: float, th0: float, pv: float, pw: float,
+                   dv0: float, dw0: float, dv: float, dw: float, dt: float, rx: np.ndarray, ry: np.ndarray,
+                   bounds: np.ndarray, path: np.ndarray, step: int, goal: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every rollout of the sampled controls ``u + noise`` and what each critic needs of it, in one pass.
+
+    ``u`` (T, 2): the mean sequence (v m/s, w rad/s); ``noise`` (2, B, T). Each control is clipped to the
+    acceleration step from the one before (``dv0, dw0`` for the first, from the last sent command ``pv, pw``;
+    ``dv, dw`` after; ``inf`` for none), then integrated on the unicycle over ``dt`` s along the mid-heading
+    (the heading's cos and sin carried by rotations: no trigonometry per point below
+    :data:`ROTATION_TAYLOR`). ``rx, ry`` (T,): the timed reference at each point's time; ``bounds``:
+    ``(v_lo, v_hi, w_max, wheel_speed_max, half_track)``; ``path`` (K, 2): the path points ahead; ``step``:
+    the path-align critic's stride; ``goal`` (2,): the reference's end.
+
+    Returns the applied ``v, w`` (B, T) and per rollout (B, :data:`SUMS`): the summed distance to the timed
+    reference (m), the summed excess over the bounds and the wheel limit (m/s + rad/s), the summed reverse
+    speed (m/s), the control cost's sums ``sum_t (v_t - u_t) u_t`` for v and for w, the path-align distance
+    (Nav2's PathAlignCritic: the mean over every ``step``-th point after the first of the distance to the
+    path point nearest in arc length, matched forwards; m), the summed distance to ``goal`` (m), the index of
+    the path point nearest to the last point, and the last point (m). Plain loops: compiled by numba
+    (:func:`_compiled`)."""
+    nb, nt = noise.shape[1], noise.shape[2]
     v = np.empty((nb, nt))
     w = np.empty((nb, nt))
-    x = np.empty((nb, nt))
-    y = np.empty((nb, nt))
-    sums = np.zeros((nb, 3))
+    sums = np.zeros((nb, 10))
     v_lo, v_hi, w_max, u_max, h = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4]
+    k_path = path.shape[0]
+    cum = np.zeros(k_path)  # arc length along the path to each of its points
+    for k in range(1, k_path):
+        cum[k] = cum[k - 1] + math.sqrt((path[k, 0] - path[k - 1, 0]) ** 2 + (path[k, 1] - path[k - 1, 1]) ** 2)
+    gx, gy = goal[0], goal[1]
     for b in range(nb):
         lv, lw = pv, pw
-        xx, yy, th = x0, y0, th0
-        track = over = back = 0.0
+        xx, yy = x0, y0
+        c, s = math.cos(th0), math.sin(th0)
+        track = over = back = gam_v = gam_w = to_goal = 0.0
+        along = align = 0.0
+        below = 0
+        n_align = 0
+        px, py = 0.0, 0.0
         for j in range(nt):
             sv = dv0 if j == 0 else dv
             sw = dw0 if j == 0 else dw
-            vv = min(max(cv[b, j], lv - sv), lv + sv)
-            ww = min(max(cw[b, j], lw - sw), lw + sw)
+            uv, uw = u[j, 0], u[j, 1]
+            vv = min(max(uv + noise[0, b, j], lv - sv), lv + sv)
+            ww = min(max(uw + noise[1, b, j], lw - sw), lw + sw)
             half = 0.5 * ww * dt
-            mid = th + half
-            xx += vv * math.cos(mid) * dt
-            yy += vv * math.sin(mid) * dt
-            th += 2.0 * half
-            v[b, j], w[b, j], x[b, j], y[b, j] = vv, ww, xx, yy
+            if abs(half) < ROTATION_TAYLOR:
+                h2 = half * half
+                # products, not quotients: a division per term would be on the loop's critical path
+                ch = 1.0 - h2 * 0.5 * (1.0 - h2 * (1 / 12) * (1.0 - h2 * (1 / 30) * (1.0 - h2 * (1 / 56))))
+                sh = half * (1.0 - h2 * (1 / 6) * (1.0 - h2 * (1 / 20) * (1.0 - h2 * (1 / 42) * (1.0 - h2 * (1 / 72)))))
+            else:
+                ch, sh = math.cos(half), math.sin(half)
+            cm, sm = c * ch - s * sh, s * ch + c * sh  # the mid-heading
+            xx += vv * cm * dt
+            yy += vv * sm * dt
+            c, s = cm * ch - sm * sh, sm * ch + cm * sh  # the new heading
+            v[b, j], w[b, j] = vv, ww
             lv, lw = vv, ww
             track += math.sqrt((xx - rx[j]) ** 2 + (yy - ry[j]) ** 2)
             aw = abs(ww)
             over += max(vv - v_hi, 0.0) + max(v_lo - vv, 0.0) + max(aw - w_max, 0.0)
             over += max(abs(vv) + h * aw - u_max, 0.0)
             back += max(-vv, 0.0)
-        sums[b, 0], sums[b, 1], sums[b, 2] = track, over, back
-    return v, w, x, y, sums
-
-
-def nearest_kernel(x: np.ndarray, y: np.ndarray, step: int, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For every ``step``-th point (from the ``step``-th) of the rollouts ``x, y`` (B, T): the distance (m) to
-    the nearest of the ``path`` points (K, 2) and that point's index. Returns (B, T // step) each. Plain loops:
-    compiled by numba (:func:`_compiled`)."""
-    nb, nt = x.shape
-    m = nt // step
-    dist = np.empty((nb, m))
-    index = np.empty((nb, m), dtype=np.int64)
-    for b in range(nb):
-        for i in range(m):
-            j = (i + 1) * step - 1
-            best, arg = np.inf, 0
-            for k in range(path.shape[0]):
-                d = (x[b, j] - path[k, 0]) ** 2 + (y[b, j] - path[k, 1]) ** 2
-                if d < best:
-                    best, arg = d, k
-            dist[b, i] = math.sqrt(best)
-            index[b, i] = arg
-    return dist, index
+            gam_v += (vv - uv) * uv
+            gam_w += (ww - uw) * uw
+            to_goal += math.sqrt((xx - gx) ** 2 + (yy - gy) ** 2)
+            if j % step == 0:
+                if j > 0:
+                    along += math.sqrt((xx - px) ** 2 + (yy - py) ** 2)
+                    while below + 1 < k_path and cum[below + 1] <= along:
+                        below += 1  # the last path point at most `along` in: the walk only goes forwards
+                    m = below
+                    if below + 1 < k_path and not along - cum[below] < cum[below + 1] - along:
+                        m = below + 1  # Nav2's rule: the point before only when strictly nearer
+                    align += math.sqrt((xx - path[m, 0]) ** 2 + (yy - path[m, 1]) ** 2)
+                    n_align += 1
+                px, py = xx, yy
+        best, arg = np.inf, 0
+        for k in range(k_path):
+            d = (xx - path[k, 0]) ** 2 + (yy - path[k, 1]) ** 2
+            if d < best:
+                best, arg = d, k
+        sums[b, 0], sums[b, 1], sums[b, 2], sums[b, 3], sums[b, 4] = track, over, back, gam_v, gam_w
+        sums[b, 5] = align / n_align if n_align else 0.0
+        sums[b, 6], sums[b, 7], sums[b, 8], sums[b, 9] = to_goal, arg, xx, yy
+    return v, w, sums
 
 
 _COMPILED: dict[str, Any] = {}
@@ -110,8 +143,10 @@ class MPPIParams:
     ``gamma / std^2 sum_t u_t eps_t``. Accelerations ``ax_max`` (m/s^2), ``az_max`` (rad/s^2) (the robot's
     a_max, alpha_max when given). ``reverse``: speeds down to ``-0.7 v_max`` (Nav2's vx_min / vx_max), else
     ``v >= 0``. Critic weights (power 1): ``constraint_weight`` (commands out of bounds),
-    ``goal_weight`` within ``goal_threshold`` m of the reference's end, ``path_align_weight`` (mean distance of
-    every ``point_step``-th point to the path), ``path_follow_weight`` (the end point to the path point
+    ``goal_weight`` within ``goal_threshold`` m of the reference's end, ``path_align_weight``
+    (Nav2's PathAlignCritic: mean
+    distance of every ``point_step``-th point to the path point nearest in arc length along the path, once
+    the rollouts reach :data:`ALIGN_MIN_REACHED` path points), ``path_follow_weight`` (the end point to the path point
     ``follow_offset`` samples beyond the furthest reached), ``prefer_forward_weight`` (reverse speed), and our
     time-indexed ``tracking_weight`` (mean distance of each point to the reference at its own time) [choice].
     ``seed``: the noise generator's (``numpy.random.default_rng``).
@@ -208,7 +243,8 @@ class MPPIController:
     Source: G. Williams, P. Drews, B. Goldfain, J. M. Rehg, E. A. Theodorou, "Aggressive driving with model
     predictive path integral control", IEEE ICRA 2016, and "Information theoretic MPC for model-based
     reinforcement learning", ICRA 2017; S. Macenski, A. Budyakov, Nav2 ``nav2_mppi_controller`` documentation
-    (parameters, critics, defaults). The time-indexed tracking critic is our addition for timed references.
+    (parameters, critics, defaults) and its PathAlignCritic's matching rule (read in its source, written here
+    anew). The time-indexed tracking critic is our addition for timed references.
 
     Parameters
     ----------
@@ -252,11 +288,21 @@ class MPPIController:
         eps[1] *= p.wz_std
         return eps
 
-    def _rollout(self, pose: tuple[float, float, float], cv: np.ndarray, cw: np.ndarray, reference: Reference,
-                 n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:func:`rollout_kernel` on these controls (Nav2's motion model: the first step one control period T0
-        after the last command, the rest ``model_dt`` apart), the timed reference at each point's time."""
-        dt, t0, lim = self.params.model_dt, self.sample_time, self.limits
+    def _path(self, reference: Reference, n: int) -> np.ndarray:
+        """The path points the path critics see (K, 2): the reference from sample ``n``, as far as twice the
+        rollouts reach in time plus the follow offset."""
+        p = self.params
+        span = int(math.ceil(p.time_steps * p.model_dt / self.sample_time)) + p.follow_offset + 1
+        return np.ascontiguousarray(reference.xy[n:min(n + 2 * span, len(reference) - 1) + 1])
+
+    def _scores(self, pose: tuple[float, float, float], reference: Reference,
+                n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`rollout_kernel` on the sampled sequences (Nav2's motion model: the first step one control
+        period T0 after the last command, the rest ``model_dt`` apart; the timed reference at each point's
+        time), and the critics' total score with the control cost (see :class:`MPPIParams`). Returns the
+        applied ``v, w`` (B, T) and the scores (B,)."""
+        p, lim = self.params, self.limits
+        dt, t0 = p.model_dt, self.sample_time
         ref = reference.xy
         last = len(reference) - 1
         f = n + self._t / t0
@@ -265,39 +311,30 @@ class MPPIController:
         a = f - i0  # past the end: extrapolated along the last step
         rx = ref[i0, 0] + a * (ref[i1, 0] - ref[i0, 0])
         ry = ref[i0, 1] + a * (ref[i1, 1] - ref[i0, 1])
-        u, h = self._wheel
-        bounds = np.array([self._v_lo, lim.v_max, lim.w_max, u, h])
+        u_max, h = self._wheel
+        bounds = np.array([self._v_lo, lim.v_max, lim.w_max, u_max, h])
         pv, pw = self._prev
-        out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] = _compiled("rollout_kernel")(
-            cv, cw, pose[0], pose[1], pose[2], pv, pw, self._ax * t0, self._az * t0, self._ax * dt,
-            self._az * dt, dt, rx, ry, bounds)
-        return out
-
-    def _costs(self, x: np.ndarray, y: np.ndarray, sums: np.ndarray, pose: tuple[float, float, float],
-               reference: Reference, n: int) -> np.ndarray:
-        """The critics' total score of every rollout (B,) (see :class:`MPPIParams`)."""
-        p = self.params
-        dt, t0 = p.model_dt, self.sample_time
-        ref = reference.xy
-        last = len(reference) - 1
+        path = self._path(reference, n)
+        v, w, sums = _compiled("rollout_kernel")(
+            self._u, self._noise, pose[0], pose[1], pose[2], pv, pw, self._ax * t0, self._az * t0,
+            self._ax * dt, self._az * dt, dt, rx, ry, bounds, path, p.point_step, np.ascontiguousarray(ref[last]))
         cost = (p.tracking_weight / p.time_steps) * sums[:, 0]
         cost += (p.constraint_weight * dt) * sums[:, 1] + (p.prefer_forward_weight * dt) * sums[:, 2]
+        if p.gamma > 0:
+            cost += (p.gamma / p.vx_std ** 2) * sums[:, 3] + (p.gamma / p.wz_std ** 2) * sums[:, 4]
         gx, gy = ref[last]
         to_goal = math.hypot(gx - pose[0], gy - pose[1])
         near_goal = to_goal < p.goal_threshold and self._length.to_end(reference, n) < p.goal_threshold
         if near_goal and p.goal_weight > 0:
-            cost += p.goal_weight * np.hypot(x - gx, y - gy).mean(axis=1)
-        if not near_goal and (p.path_align_weight > 0 or p.path_follow_weight > 0):
-            span = int(math.ceil(p.time_steps * dt / t0)) + p.follow_offset + 1
-            path = np.ascontiguousarray(ref[n:min(n + 2 * span, last) + 1])
-            dmin, nearest = _compiled("nearest_kernel")(x, y, p.point_step, path)
-            if p.path_align_weight > 0 and to_goal > 0.5:
-                cost += p.path_align_weight * dmin.mean(axis=1)
+            cost += (p.goal_weight / p.time_steps) * sums[:, 6]
+        if not near_goal:
+            furthest = int(sums[:, 7].max())
+            if p.path_align_weight > 0 and to_goal > 0.5 and furthest >= ALIGN_MIN_REACHED:
+                cost += p.path_align_weight * sums[:, 5]
             if p.path_follow_weight > 0:
-                furthest = int(nearest[:, -1].max())
                 k = min(furthest + p.follow_offset, path.shape[0] - 1)
-                cost += p.path_follow_weight * np.hypot(x[:, -1] - path[k, 0], y[:, -1] - path[k, 1])
-        return cost
+                cost += p.path_follow_weight * np.hypot(sums[:, 8] - path[k, 0], sums[:, 9] - path[k, 1])
+        return v, w, cost
 
     def _constrain(self, u: np.ndarray) -> np.ndarray:
         """Nav2's ``applyControlSequenceConstraints``: each control clipped to the bounds, then to the
@@ -335,14 +372,7 @@ class MPPIController:
         for _ in range(p.iteration_count):
             if p.regenerate_noises:
                 self._noise = self._draw()
-            cv = self._u[None, :, 0] + self._noise[0]
-            cw = self._u[None, :, 1] + self._noise[1]
-            v, w, x, y, sums = self._rollout(start, cv, cw, reference, n)
-            cost = self._costs(x, y, sums, start, reference, n)
-            if p.gamma > 0:
-                uv, uw = self._u[:, 0], self._u[:, 1]
-                cost += (p.gamma / p.vx_std ** 2) * ((v - uv) * uv).sum(axis=1)
-                cost += (p.gamma / p.wz_std ** 2) * ((w - uw) * uw).sum(axis=1)
+            v, w, cost = self._scores(start, reference, n)
             weights = softmax_weights(cost, p.temperature)
             mean = np.column_stack((weights @ v, weights @ w))
             smoothed = savitzky_golay(mean, self._history)
