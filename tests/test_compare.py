@@ -452,3 +452,64 @@ def test_a_missing_optional_dependency_of_the_line_up_is_one_line_before_any_wor
     assert len(err) == 1 and err[0].startswith("boundtrack: error: --controllers mpc: ") and \
         "pip install 'boundtrack[mpc]'" in err[0] and "--controllers boundtrack-paper," in err[0], err
     assert not out.exists()
+
+
+# --- successive halving ---------------------------------------------------------------------------------------
+def test_the_tuning_set_is_split_into_growing_rungs_the_far_start_first():
+    from boundtrack.experiments.compare.tuning import rungs
+
+    full = [[s.name for s in part] for part in rungs(tuning_scenarios())]
+    assert full == [["tune-far"], ["tune-corners", "tune-random-02"],
+                    ["tune-random-01", "tune-random-03", "tune-random-04"]]
+    quick = [[s.name for s in part] for part in rungs(tuning_scenarios(quick=True))]
+    assert quick == [["tune-far"], ["tune-corners", "tune-random-02"], ["tune-random-01"]]
+    # any other set: consecutive parts, as equal as possible, every scenario once
+    other = tuning_scenarios()[:4]
+    assert [[s.name for s in part] for part in rungs(other)] == [
+        ["tune-random-01", "tune-random-02"], ["tune-random-03"], ["tune-random-04"]]
+
+
+def test_survivors_are_the_best_third_rounded_up_and_the_defaults():
+    from boundtrack.experiments.compare.tuning import survivors
+
+    objs = {0: 5.0, 1: 1.0, 2: None, 3: 2.0, 4: 0.5, 5: 3.0, 6: 4.0}
+    assert survivors(objs) == [0, 1, 3, 4]  # ceil(7 / 3) = 3 best: 4, 1, 3; and 0
+    assert survivors({0: 0.1, 1: 0.2, 2: 0.3}) == [0]
+    assert survivors({0: None, 1: None}) == [0]
+    assert survivors({3: 1.0, 7: 1.0}) == [3]  # a tie goes to the lower index
+
+
+def test_halving_keeps_the_best_of_the_candidates_that_ran_every_rung():
+    # A fake task runner with known terms per (candidate, rung): the objective so far is the geometric mean of
+    # every term a candidate ran, and only those that ran all rungs can be chosen.
+    from boundtrack.experiments.compare.tuning import search
+
+    # candidate j's term on every run of rung k: j=1 best early, j=2 best over all, j=3 late.
+    terms = {0: (1.0, 1.0, 1.0), 1: (0.1, 10.0, 10.0), 2: (0.2, 0.01, 0.01), 3: (5.0, 0.0001, 0.0001),
+             4: (3.0, 3.0, 3.0), 5: (0.3, 1.0, 0.001)}
+    calls = []
+
+    def run(tasks, label, runs):
+        calls.append((label, runs, [t.key for t in tasks]))
+        out = []
+        for t in tasks:
+            j, k = int(t.key.split("-")[-2]), int(t.key.split("-")[-1]) - 1
+            out.append({"objective": terms[j][k], "samples": 10, "terms": [terms[j][k]] * runs})
+        return out
+
+    res = search({"x": [{"a": j} for j in range(6)]}, tuning_scenarios(), ("arc",), run)["x"]
+    assert [c[0] for c in calls] == ["tuning 1/3", "tuning 2/3", "tuning 3/3"]
+    assert [c[1] for c in calls] == [1, 2, 3]  # growing rungs: 1, 2, 3 scenarios x 1 plant
+    assert calls[0][2] == [f"tune-x-{j:03d}-1" for j in range(6)]
+    # after rung 1: the best ceil(6 / 3) = 2 of (1.0, 0.1, 0.2, 5.0, 3.0, 0.3): 1 and 2, and 0
+    assert calls[1][2] == ["tune-x-000-2", "tune-x-001-2", "tune-x-002-2"]
+    # after rung 2, geo-means over 3 runs: 0 -> 1, 1 -> (0.1 x 10^2)^(1/3) = 2.15, 2 -> (0.2 x 0.01^2)^(1/3)
+    # = 0.027: ceil(3 / 3) = 1 best, candidate 2, and 0
+    assert calls[2][2] == ["tune-x-000-3", "tune-x-002-3"]
+    assert res["params"] == {"a": 2}
+    assert res["objective"] == pytest.approx((0.2 * 0.01 ** 2 * 0.01 ** 3) ** (1 / 6), rel=1e-12)
+    assert res["default_objective"] == pytest.approx(1.0)
+    assert [c["runs"] for c in res["candidates"]] == [6, 3, 6, 1, 1, 1]
+    # candidate 3 would have won over every rung: halving dropped it after the first, as it is designed to
+    assert res["candidates"][3]["objective"] is None
+    assert res["candidates"][3]["objective_so_far"] == pytest.approx(5.0)

@@ -27,7 +27,7 @@ VIOLATION_PENALTY = 1.0
 MIN_TERM = 1e-9
 #: Plants the tuning runs on.
 TUNING_PLANTS: tuple[str, ...] = ("arc", "pioneer")
-#: Successive halving: the tuning set is split into this many rungs (:func:`rungs`) ...
+#: Successive halving: the tuning set is split into this many rungs (:func:`rungs`; the fall-back split) ...
 RUNGS = 3
 #: ... and after each rung but the last, the best 1 / KEEP_EVERY of the candidates still in go on (rounded up).
 KEEP_EVERY = 3
@@ -103,11 +103,11 @@ TUNING_PROCEDURE = (
     "defaults ('boundtrack-paper': the paper's controller as published; the unclipped 'fixed': kv = kw = 0.94). "
     "The Nav2 controllers' candidate 0 is Nav2's defaults. With --quick the options of quick_options (MPPI's "
     "smaller batch) are fixed in every candidate. Successive halving spends the runs on the promising "
-    "candidates, the same way for every controller: the tuning set is split into 3 rungs (the first random "
-    "reference and the far start; the corners and the second random reference; the others), every candidate "
-    "runs the first rung, and after each rung the best third of the candidates still in (rounded up; "
-    "candidate 0 always, so the defaults are scored on the whole set) run the next one, scored by the "
-    "objective over all their runs so far; the candidate kept is the best of those that ran every rung."
+    "candidates, the same way for every controller: the tuning set is split into 3 growing rungs (the far "
+    "start; the corners and the second random reference; the other random references), every candidate runs "
+    "the first rung, and after each rung the best third of the candidates still in (rounded up; candidate 0 "
+    "always, so the defaults are scored on the whole set) run the next one, scored by the objective over all "
+    "their runs so far; the candidate kept is the best of those that ran every rung."
 )
 
 
@@ -169,15 +169,18 @@ def combined(results: Sequence[Mapping[str, Any]]) -> float | None:
 
 
 def rungs(scenarios: Sequence[Scenario]) -> list[tuple[Scenario, ...]]:
-    """The tuning set split into :data:`RUNGS` consecutive parts, as equal as possible, after reordering it so
-    that the first rung holds the first scenario and the first one of another group name prefix (the far start),
-    the second the next kind (the corners): ``[random-01, far, corners, random-02, random-03, ...]``."""
-    first, *rest = scenarios
-    randoms = [s for s in rest if s.name.rsplit("-", 1)[0] == first.name.rsplit("-", 1)[0]]
-    others = [s for s in rest if s not in randoms]
-    order = [first, *others[:1], *others[1:2], *randoms[:1], *others[2:], *randoms[1:]]
-    parts = np.array_split(np.arange(len(order)), min(RUNGS, len(order)))
-    return [tuple(order[i] for i in part) for part in parts if len(part)]
+    """The tuning set in :data:`RUNGS` growing parts: the far start alone (a 3 m reversed start and then the
+    tracking of a random reference: the hardest single test), then the corners and the second random
+    reference, then the other random references. A set without those names is split into consecutive parts
+    as equal as possible."""
+    by = {s.name: s for s in scenarios}
+    randoms = [s for s in scenarios if s.name.startswith("tune-random-")]
+    if "tune-far" in by and "tune-corners" in by and len(randoms) >= 2 and len(scenarios) == len(randoms) + 2:
+        parts = [(by["tune-far"],), (by["tune-corners"], randoms[1]), (randoms[0], *randoms[2:])]
+    else:
+        split = np.array_split(np.arange(len(scenarios)), min(RUNGS, len(scenarios)))
+        parts = [tuple(scenarios[i] for i in part) for part in split]
+    return [part for part in parts if part]
 
 
 def survivors(objectives: Mapping[int, float | None]) -> list[int]:
