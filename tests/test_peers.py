@@ -164,17 +164,17 @@ def test_mppi_rollouts_carry_the_heading_by_rotations_exactly(seed, spin):
     rng = np.random.default_rng(seed)
     nt, nb = 56, 8
     u = np.column_stack((rng.uniform(-0.5, 0.5, nt), rng.uniform(-spin, spin, nt)))
-    noise = np.zeros((2, nt, nb))
-    noise[1] = rng.uniform(-1.0, 1.0, (nt, nb))
+    noise = np.zeros((2, nb, nt))
+    noise[1] = rng.uniform(-1.0, 1.0, (nb, nt))
     pose = (0.3, -0.2, float(rng.uniform(-7, 7)))
     v, w, sums = _compiled("rollout_kernel")(*_kernel_args(u, noise, pose))
     for b in range(nb):
         x, y, th = pose
         for j in range(nt):
-            mid = th + 0.5 * w[j, b] * 0.05
-            x, y, th = x + v[j, b] * math.cos(mid) * 0.05, y + v[j, b] * math.sin(mid) * 0.05, th + w[j, b] * 0.05
-        assert sums[8, b] == pytest.approx(x, abs=1e-12) and sums[9, b] == pytest.approx(y, abs=1e-12)
-    assert np.array_equal(w, u[:, 1:2] + noise[1]) and np.array_equal(v, np.broadcast_to(u[:, :1], v.shape))
+            mid = th + 0.5 * w[b, j] * 0.05
+            x, y, th = x + v[b, j] * math.cos(mid) * 0.05, y + v[b, j] * math.sin(mid) * 0.05, th + w[b, j] * 0.05
+        assert sums[b, 8] == pytest.approx(x, abs=1e-12) and sums[b, 9] == pytest.approx(y, abs=1e-12)
+    assert np.array_equal(w, u[None, :, 1] + noise[1]) and np.array_equal(v, np.broadcast_to(u[:, 0], v.shape))
 
 
 def test_mppi_path_align_matches_by_arc_length_as_nav2():
@@ -185,7 +185,7 @@ def test_mppi_path_align_matches_by_arc_length_as_nav2():
 
     nt = 56
     u = np.column_stack((np.full(nt, 1.2), np.zeros(nt)))
-    v, w, sums = _compiled("rollout_kernel")(*_kernel_args(u, np.zeros((2, nt, 1)), (0.0, 0.2, 0.0)))
+    v, w, sums = _compiled("rollout_kernel")(*_kernel_args(u, np.zeros((2, 1, nt)), (0.0, 0.2, 0.0)))
     cum = np.arange(31) * 0.1
     dists = []
     for p in range(1, 14):  # strided points j = 4, 8, ..., 52
@@ -193,13 +193,13 @@ def test_mppi_path_align_matches_by_arc_length_as_nav2():
         k = int(np.searchsorted(cum, along))  # first path point at or beyond `along`
         k = k - 1 if k > 0 and (k == len(cum) or along - cum[k - 1] < cum[k] - along) else min(k, len(cum) - 1)
         dists.append(math.hypot(0.06 + 0.24 * p - cum[k], 0.2))
-    assert sums[5, 0] == pytest.approx(np.mean(dists), rel=1e-12)
+    assert sums[0, 5] == pytest.approx(np.mean(dists), rel=1e-12)
     # nearest-point matching would give 0.2 + the rounding of x to the 0.1 m grid: a different number
     nearest = np.mean([math.hypot((0.06 + 0.24 * p) - round((0.06 + 0.24 * p) * 10) / 10, 0.2) for p in range(1, 14)])
-    assert abs(sums[5, 0] - nearest) > 1e-3
+    assert abs(sums[0, 5] - nearest) > 1e-3
     # the last point (x = 0.06 x 56 = 3.36 m) is nearest to the path's end, index 30; summed distance to the goal
-    assert sums[7, 0] == 30 and sums[8, 0] == pytest.approx(3.36, rel=1e-12)
-    assert sums[6, 0] == pytest.approx(sum(math.hypot(10.0 - 0.06 * (j + 1), 0.2) for j in range(nt)), rel=1e-12)
+    assert sums[0, 7] == 30 and sums[0, 8] == pytest.approx(3.36, rel=1e-12)
+    assert sums[0, 6] == pytest.approx(sum(math.hypot(10.0 - 0.06 * (j + 1), 0.2) for j in range(nt)), rel=1e-12)
 
 
 # --- RPP's regulated speed and Graceful's law against their formulas ---------------------------------------

@@ -37,7 +37,7 @@ def rollout_kernel(u: np.ndarray, noise: np.ndarray, x0: float, y0: float, th0: 
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every rollout of the sampled controls ``u + noise`` and what each critic needs of it, in one pass.
 
-    ``u`` (T, 2): the mean sequence (v m/s, w rad/s); ``noise`` (2, T, B). Each control is clipped to the
+    ``u`` (T, 2): the mean sequence (v m/s, w rad/s); ``noise`` (2, B, T). Each control is clipped to the
     acceleration step from the one before (``dv0, dw0`` for the first, from the last sent command ``pv, pw``;
     ``dv, dw`` after; ``inf`` for none), then integrated on the unicycle over ``dt`` s along the mid-heading
     (the heading's cos and sin carried by rotations: no trigonometry per point below
@@ -45,39 +45,38 @@ def rollout_kernel(u: np.ndarray, noise: np.ndarray, x0: float, y0: float, th0: 
     ``(v_lo, v_hi, w_max, wheel_speed_max, half_track)``; ``path`` (K, 2): the path points ahead; ``step``:
     the path-align critic's stride; ``goal`` (2,): the reference's end.
 
-    Returns the applied ``v, w`` (T, B) and per rollout (:data:`SUMS`, B): the summed distance to the timed
+    Returns the applied ``v, w`` (B, T) and per rollout (B, :data:`SUMS`): the summed distance to the timed
     reference (m), the summed excess over the bounds and the wheel limit (m/s + rad/s), the summed reverse
     speed (m/s), the control cost's sums ``sum_t (v_t - u_t) u_t`` for v and for w, the path-align distance
     (Nav2's PathAlignCritic: the mean over every ``step``-th point after the first of the distance to the
     path point nearest in arc length, matched forwards; m), the summed distance to ``goal`` (m), the index of
-    the path point nearest to the last point, and the last point (m). Plain loops, time outside and rollouts
-    inside (every rollout's step is independent of the others'): compiled by numba (:func:`_compiled`)."""
-    nt, nb = noise.shape[1], noise.shape[2]
-    v = np.empty((nt, nb))
-    w = np.empty((nt, nb))
-    sums = np.zeros((10, nb))
+    the path point nearest to the last point, and the last point (m). Plain loops: compiled by numba
+    (:func:`_compiled`)."""
+    nb, nt = noise.shape[1], noise.shape[2]
+    v = np.empty((nb, nt))
+    w = np.empty((nb, nt))
+    sums = np.zeros((nb, 10))
     v_lo, v_hi, w_max, u_max, h = bounds[0], bounds[1], bounds[2], bounds[3], bounds[4]
     k_path = path.shape[0]
     cum = np.zeros(k_path)  # arc length along the path to each of its points
     for k in range(1, k_path):
         cum[k] = cum[k - 1] + math.sqrt((path[k, 0] - path[k - 1, 0]) ** 2 + (path[k, 1] - path[k - 1, 1]) ** 2)
     gx, gy = goal[0], goal[1]
-    xx, yy = np.full(nb, x0), np.full(nb, y0)
-    c, s = np.full(nb, math.cos(th0)), np.full(nb, math.sin(th0))
-    lv, lw = np.full(nb, pv), np.full(nb, pw)
-    px, py = np.empty(nb), np.empty(nb)  # the last strided point
-    along = np.zeros(nb)
-    below = np.zeros(nb, dtype=np.int64)
-    n_align = 0
-    for j in range(nt):
-        sv = dv0 if j == 0 else dv
-        sw = dw0 if j == 0 else dw
-        uv, uw = u[j, 0], u[j, 1]
-        rxj, ryj = rx[j], ry[j]
-        strided = j % step == 0
-        for b in range(nb):
-            vv = min(max(uv + noise[0, j, b], lv[b] - sv), lv[b] + sv)
-            ww = min(max(uw + noise[1, j, b], lw[b] - sw), lw[b] + sw)
+    for b in range(nb):
+        lv, lw = pv, pw
+        xx, yy = x0, y0
+        c, s = math.cos(th0), math.sin(th0)
+        track = over = back = gam_v = gam_w = to_goal = 0.0
+        along = align = 0.0
+        below = 0
+        n_align = 0
+        px, py = 0.0, 0.0
+        for j in range(nt):
+            sv = dv0 if j == 0 else dv
+            sw = dw0 if j == 0 else dw
+            uv, uw = u[j, 0], u[j, 1]
+            vv = min(max(uv + noise[0, b, j], lv - sv), lv + sv)
+            ww = min(max(uw + noise[1, b, j], lw - sw), lw + sw)
             half = 0.5 * ww * dt
             if abs(half) < ROTATION_TAYLOR:
                 h2 = half * half
@@ -86,52 +85,43 @@ def rollout_kernel(u: np.ndarray, noise: np.ndarray, x0: float, y0: float, th0: 
                 sh = half * (1.0 - h2 * (1 / 6) * (1.0 - h2 * (1 / 20) * (1.0 - h2 * (1 / 42) * (1.0 - h2 * (1 / 72)))))
             else:
                 ch, sh = math.cos(half), math.sin(half)
-            cb, sb = c[b], s[b]
-            cm, sm = cb * ch - sb * sh, sb * ch + cb * sh  # the mid-heading
-            x = xx[b] + vv * cm * dt
-            y = yy[b] + vv * sm * dt
-            xx[b], yy[b] = x, y
-            c[b], s[b] = cm * ch - sm * sh, sm * ch + cm * sh  # the new heading
-            v[j, b], w[j, b] = vv, ww
-            lv[b], lw[b] = vv, ww
-            sums[0, b] += math.sqrt((x - rxj) ** 2 + (y - ryj) ** 2)
+            cm, sm = c * ch - s * sh, s * ch + c * sh  # the mid-heading
+            xx += vv * cm * dt
+            yy += vv * sm * dt
+            c, s = cm * ch - sm * sh, sm * ch + cm * sh  # the new heading
+            v[b, j], w[b, j] = vv, ww
+            lv, lw = vv, ww
+            track += math.sqrt((xx - rx[j]) ** 2 + (yy - ry[j]) ** 2)
             aw = abs(ww)
-            sums[1, b] += (max(vv - v_hi, 0.0) + max(v_lo - vv, 0.0) + max(aw - w_max, 0.0)
-                           + max(abs(vv) + h * aw - u_max, 0.0))
-            sums[2, b] += max(-vv, 0.0)
-            sums[3, b] += (vv - uv) * uv
-            sums[4, b] += (ww - uw) * uw
-            sums[6, b] += math.sqrt((x - gx) ** 2 + (y - gy) ** 2)
-            if strided:
+            over += max(vv - v_hi, 0.0) + max(v_lo - vv, 0.0) + max(aw - w_max, 0.0)
+            over += max(abs(vv) + h * aw - u_max, 0.0)
+            back += max(-vv, 0.0)
+            gam_v += (vv - uv) * uv
+            gam_w += (ww - uw) * uw
+            to_goal += math.sqrt((xx - gx) ** 2 + (yy - gy) ** 2)
+            if j % step == 0:
                 if j > 0:
-                    a = along[b] + math.sqrt((x - px[b]) ** 2 + (y - py[b]) ** 2)
-                    along[b] = a
-                    k = below[b]
-                    while k + 1 < k_path and cum[k + 1] <= a:
-                        k += 1  # the last path point at most `along` in: the walk only goes forwards
-                    below[b] = k
-                    if k + 1 < k_path and not a - cum[k] < cum[k + 1] - a:
-                        k += 1  # Nav2's rule: the point before only when strictly nearer
-                    sums[5, b] += math.sqrt((x - path[k, 0]) ** 2 + (y - path[k, 1]) ** 2)
-                px[b], py[b] = x, y
-        if strided and j > 0:
-            n_align += 1
-    for b in range(nb):
+                    along += math.sqrt((xx - px) ** 2 + (yy - py) ** 2)
+                    while below + 1 < k_path and cum[below + 1] <= along:
+                        below += 1  # the last path point at most `along` in: the walk only goes forwards
+                    m = below
+                    if below + 1 < k_path and not along - cum[below] < cum[below + 1] - along:
+                        m = below + 1  # Nav2's rule: the point before only when strictly nearer
+                    align += math.sqrt((xx - path[m, 0]) ** 2 + (yy - path[m, 1]) ** 2)
+                    n_align += 1
+                px, py = xx, yy
         best, arg = np.inf, 0
         for k in range(k_path):
-            d = (xx[b] - path[k, 0]) ** 2 + (yy[b] - path[k, 1]) ** 2
+            d = (xx - path[k, 0]) ** 2 + (yy - path[k, 1]) ** 2
             if d < best:
                 best, arg = d, k
-        sums[5, b] = sums[5, b] / n_align if n_align else 0.0
-        sums[7, b], sums[8, b], sums[9, b] = arg, xx[b], yy[b]
+        sums[b, 0], sums[b, 1], sums[b, 2], sums[b, 3], sums[b, 4] = track, over, back, gam_v, gam_w
+        sums[b, 5] = align / n_align if n_align else 0.0
+        sums[b, 6], sums[b, 7], sums[b, 8], sums[b, 9] = to_goal, arg, xx, yy
     return v, w, sums
 
 
 _COMPILED: dict[str, Any] = {}
-#: LLVM's fast-math flags for the kernel: reassociation and contraction (1.4x), but neither ``nnan`` nor
-#: ``ninf`` (an absent limit is an infinite bound). Sums may differ in the last bits from a strict build; a
-#: run is still bit-for-bit repeatable on one machine.
-FAST_MATH = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
 
 
 def _compiled(name: str) -> Any:
@@ -139,7 +129,7 @@ def _compiled(name: str) -> Any:
     if name not in _COMPILED:
         import numba
 
-        _COMPILED[name] = numba.njit(cache=True, fastmath=set(FAST_MATH))(globals()[name])
+        _COMPILED[name] = numba.njit(cache=True)(globals()[name])
     return _COMPILED[name]
 
 
@@ -292,12 +282,11 @@ class MPPIController:
         self._noise = self._draw()
 
     def _draw(self) -> np.ndarray:
-        """The noise (2, T, B): drawn as (2, B, T), laid out time-major for the kernel's inner loop."""
         p = self.params
         eps = self._rng.standard_normal((2, p.batch_size, p.time_steps))
         eps[0] *= p.vx_std
         eps[1] *= p.wz_std
-        return np.ascontiguousarray(eps.transpose(0, 2, 1))
+        return eps
 
     def _path(self, reference: Reference, n: int) -> np.ndarray:
         """The path points the path critics see (K, 2): the reference from sample ``n``, as far as twice the
@@ -311,7 +300,7 @@ class MPPIController:
         """:func:`rollout_kernel` on the sampled sequences (Nav2's motion model: the first step one control
         period T0 after the last command, the rest ``model_dt`` apart; the timed reference at each point's
         time), and the critics' total score with the control cost (see :class:`MPPIParams`). Returns the
-        applied ``v, w`` (T, B) and the scores (B,)."""
+        applied ``v, w`` (B, T) and the scores (B,)."""
         p, lim = self.params, self.limits
         dt, t0 = p.model_dt, self.sample_time
         ref = reference.xy
@@ -329,22 +318,22 @@ class MPPIController:
         v, w, sums = _compiled("rollout_kernel")(
             self._u, self._noise, pose[0], pose[1], pose[2], pv, pw, self._ax * t0, self._az * t0,
             self._ax * dt, self._az * dt, dt, rx, ry, bounds, path, p.point_step, np.ascontiguousarray(ref[last]))
-        cost = (p.tracking_weight / p.time_steps) * sums[0]
-        cost += (p.constraint_weight * dt) * sums[1] + (p.prefer_forward_weight * dt) * sums[2]
+        cost = (p.tracking_weight / p.time_steps) * sums[:, 0]
+        cost += (p.constraint_weight * dt) * sums[:, 1] + (p.prefer_forward_weight * dt) * sums[:, 2]
         if p.gamma > 0:
-            cost += (p.gamma / p.vx_std ** 2) * sums[3] + (p.gamma / p.wz_std ** 2) * sums[4]
+            cost += (p.gamma / p.vx_std ** 2) * sums[:, 3] + (p.gamma / p.wz_std ** 2) * sums[:, 4]
         gx, gy = ref[last]
         to_goal = math.hypot(gx - pose[0], gy - pose[1])
         near_goal = to_goal < p.goal_threshold and self._length.to_end(reference, n) < p.goal_threshold
         if near_goal and p.goal_weight > 0:
-            cost += (p.goal_weight / p.time_steps) * sums[6]
+            cost += (p.goal_weight / p.time_steps) * sums[:, 6]
         if not near_goal:
-            furthest = int(sums[7].max())
+            furthest = int(sums[:, 7].max())
             if p.path_align_weight > 0 and to_goal > 0.5 and furthest >= ALIGN_MIN_REACHED:
-                cost += p.path_align_weight * sums[5]
+                cost += p.path_align_weight * sums[:, 5]
             if p.path_follow_weight > 0:
                 k = min(furthest + p.follow_offset, path.shape[0] - 1)
-                cost += p.path_follow_weight * np.hypot(sums[8] - path[k, 0], sums[9] - path[k, 1])
+                cost += p.path_follow_weight * np.hypot(sums[:, 8] - path[k, 0], sums[:, 9] - path[k, 1])
         return v, w, cost
 
     def _constrain(self, u: np.ndarray) -> np.ndarray:
@@ -385,7 +374,7 @@ class MPPIController:
                 self._noise = self._draw()
             v, w, cost = self._scores(start, reference, n)
             weights = softmax_weights(cost, p.temperature)
-            mean = np.column_stack((v @ weights, w @ weights))
+            mean = np.column_stack((weights @ v, weights @ w))
             smoothed = savitzky_golay(mean, self._history)
             self._u = self._constrain(smoothed)
         v_law, w_law = float(smoothed[0, 0]), float(smoothed[0, 1])
