@@ -46,7 +46,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                     help="small run for CI: short random references (random-01 unless --scenarios), tuning "
                          "budget 4")
     sp.add_argument("--tuning-budget", type=int, metavar="N",
-                    help=f"candidates per tuned baseline (default {TUNING_BUDGET}; 0 keeps the defaults)")
+                    help=f"candidates per tuned baseline, searched by successive halving (default {TUNING_BUDGET}; 0 "
+                         "keeps the defaults)")
     sp.add_argument("--seed", type=int, metavar="SEED", help="root seed of the evaluation's random references")
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sp.add_argument("--no-optimal", action="store_true",
