@@ -54,7 +54,10 @@ def reference(plan):
 @pytest.fixture(scope="module")
 def cluster():
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as c:
+    # dashboard_address=None still binds the default port 8787 (and warns, an error here, when anything holds
+    # it); ":0" takes a free one. The scheduler listens on loopback only.
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=":0",
+                                  host="127.0.0.1") as c:
         yield c
 
 
@@ -191,9 +194,13 @@ def test_compare_and_reach_campaign_run_on_the_executor_and_resume(tmp_path):
     with Executor(workers=0) as ex:
         one = run_compare(tmp_path / "c0", s, executor=ex)
     assert rows(two) == rows(one) == rows(again)
-    assert [t.label for t in two.throughput] == ["tuning", "compare", "optimum"]
-    # tuning: boundtrack and kanayama-clip, 2 candidates each; then 4 runs; then the 2 groups' optima
-    assert [(t.resumed, t.computed) for t in again.throughput] == [(4, 0), (4, 0), (2, 0)]
+    assert [t.label for t in two.throughput] == ["tuning 1/3", "tuning 2/3", "tuning 3/3", "compare", "optimum"]
+    # tuning: boundtrack and kanayama-clip, 2 candidates each in rung 1, then the survivors of each rung (1 or 2
+    # per controller); then 4 runs; then the 2 groups' optima. The second run computes nothing.
+    resumed = [(t.resumed, t.computed) for t in again.throughput]
+    assert resumed[0] == (4, 0) and resumed[-2:] == [(4, 0), (2, 0)]
+    assert all(c == 0 and 2 <= r <= 4 for r, c in resumed[1:3])
+    assert [t.tasks for t in again.throughput] == [t.tasks for t in two.throughput]
     assert two.tuning["controllers"] == one.tuning["controllers"]
 
     world = builtin("free")
