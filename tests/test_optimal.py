@@ -443,6 +443,20 @@ def test_compiled_pioneer_step_is_the_interpreted_one():
     np.testing.assert_allclose(np.asarray(compiled(qv, uv)).ravel(), plant.step(tuple(qv), *uv), rtol=1e-13)
 
 
+def test_compiled_pioneer_step_leaves_the_working_directory_alone(tmp_path, monkeypatch):
+    # CasADi writes the C source and objects to the working directory unless told otherwise, and they live as
+    # long as the compiled function (the whole process): a run killed then left them in the user's folder.
+    import casadi as ca
+
+    from boundtrack.optimal import _nlp
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(_nlp, "_COMPILED", {})  # compile anew, whatever this process compiled before
+    compiled, _ = _nlp._symbolic_step(ca, make_plant("pioneer", T0))
+    np.testing.assert_allclose(np.asarray(compiled(np.zeros(5), np.zeros(2))).ravel(), np.zeros(5), atol=0)
+    assert list(tmp_path.iterdir()) == []
+
+
 def _plain_pioneer_step(ca, plant):
     """The interpreted step (what _symbolic_step compiles), with the compile switched off."""
     from boundtrack.optimal import _nlp

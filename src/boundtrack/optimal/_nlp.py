@@ -50,6 +50,8 @@ starts.
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -205,7 +207,9 @@ def _pioneer_step(ca: Any, plant: PioneerPlant, step: Any) -> Any:
     interpreted ``step`` is returned: the same function, only slower."""
     key = _pioneer_key(plant)
     if key not in _COMPILED:
-        flags = {"flags": list(JIT_FLAGS), "verbose": False}
+        # The C source and objects go to the system's temporary directory, not the caller's working directory
+        # (CasADi's default), where a run killed mid-compile would leave them.
+        flags = {"flags": list(JIT_FLAGS), "verbose": False, "directory": tempfile.gettempdir() + os.sep}
         opts = {"jit": True, "compiler": "shell", "jit_options": flags, "jit_temp_suffix": True,
                 "der_options": {"jit": True, "compiler": "shell", "jit_options": flags}}
         q, u = ca.SX.sym("q", 5), ca.SX.sym("u", 2)
