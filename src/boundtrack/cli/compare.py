@@ -1,4 +1,4 @@
-"""``boundtrack compare``: boundtrack against Kanayama, MPC, pure pursuit and the clipped original, in one run."""
+"""``boundtrack compare``: boundtrack against NMPC, MPPI, RPP, Graceful, MPC, Kanayama, pure pursuit and fixed gains."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     from boundtrack.sim.plants import PLANTS
 
     sp = subparsers.add_parser(
-        "compare", help="compare boundtrack with Kanayama, MPC, pure pursuit and the clipped original",
+        "compare", help="compare boundtrack with NMPC, MPPI, RPP, Graceful, MPC, Kanayama, pure pursuit, fixed gains",
         description="Tune the baselines on a separate tuning set, then run every controller on every scenario "
                     "x plant x disturbance and write DIR/comparison.csv, comparison.md (tables and verdict), "
                     "tuning.json and figures/, with the open-loop optimum of every group beside its rows "
