@@ -87,6 +87,20 @@ def test_cli_option_of_another_kind_is_refused(tmp_path: Path, capsys) -> None:
     assert rc == 2 and "--set reference.side: not an option of reference kind 'segments'" in err
 
 
+def test_error_names_the_option_that_set_the_field(tmp_path: Path, capsys) -> None:
+    # With --controller and --set controller.<option> both given, a bad option value is the --set's fault.
+    rc, err = _run(["run", "paper-4.4-nlp", "--controller", "nmpc", "--set", "controller.horizon=abc",
+                    "--out", str(tmp_path)], capsys)
+    assert rc == 2 and err == "boundtrack: error: --set controller.horizon: expected an integer, got 'abc'\n"
+    rc, err = _run(["run", "paper-4.4-nlp", "--controller", "mppi", "--set", "controller.batch_size=-3",
+                    "--out", str(tmp_path)], capsys)
+    assert rc == 2 and err.startswith("boundtrack: error: --set controller.batch_size: must be >= 1")
+    rc, err = _run(["run", "paper-4.4-nlp", "--controller", "nmpc", "--set", "controller.nosuch=1",
+                    "--out", str(tmp_path)], capsys)
+    assert rc == 2 and err.startswith("boundtrack: error: --set controller.nosuch: not an option of controller")
+    assert not any(tmp_path.iterdir())
+
+
 def test_toml_option_of_another_kind_is_refused(tmp_path: Path, capsys) -> None:
     f = tmp_path / "s.toml"
     f.write_text('[reference]\nkind = "segments"\nsegments = [[0.3, 0.0, 5.0]]\nside = 4\n')

@@ -55,13 +55,17 @@ def describe(exc: ValidationError, *, options: Mapping[Path, str] | None = None)
                 return f"{opt}: {msg0.split(':', 1)[1].strip()}"
         return msg0
     if options:
-        for p, opt in options.items():
+        # The most specific option wins: `--set controller.horizon=abc` beside `--controller nmpc`.
+        given = sorted(options.items(), key=lambda item: -len(item[0]))
+        for p, opt in given:
             if tuple(path[: len(p)]) == p:
                 where = opt if tuple(path) == p else f"{opt}: {where}"
                 break
-            if tuple(p[: len(path)]) == tuple(path):  # a check of a whole section an option is part of
-                where = opt
-                break
+        else:
+            for p, opt in given:
+                if tuple(p[: len(path)]) == tuple(path):  # a check of a whole section an option is part of
+                    where = opt
+                    break
     kind = err["type"]
     if kind == "extra_forbidden":
         if tag is not None:
