@@ -138,6 +138,9 @@ def test_spec_command_prints_the_resolved_spec_and_the_schema(capsys) -> None:
                                   "limit_mode": "none", "smoother": False}
     assert main(["spec", "--schema"]) == 0
     assert json.loads(capsys.readouterr().out)["title"] == "boundtrack run specification"
+    assert main(["spec", "--schema", "paper-4.4-fixed"]) == 2  # one schema for every run: a name is a mistake
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == "boundtrack: error: --schema: takes no SCENARIO|FILE, got 'paper-4.4-fixed'\n"
 
 
 def test_the_documented_schema_is_the_generated_one() -> None:

@@ -87,6 +87,8 @@ def _cmd_spec(args: argparse.Namespace) -> int:
     from boundtrack.spec import json_schema, load_spec, spec_to_json
 
     if args.schema:
+        if args.scenario is not None:  # the schema is one for every run: a name here is a mistake
+            raise ValueError(f"--schema: takes no SCENARIO|FILE, got {args.scenario!r}")
         print(json.dumps(json_schema(), indent=2))
         return 0
     if args.scenario is None:
