@@ -172,3 +172,15 @@ def test_decimate_keeps_ends_extremes_and_gaps(n, max_points, k, seed, nan_frac)
         if np.isfinite(s).any():
             assert np.nanmin(kept) == np.nanmin(s) and np.nanmax(kept) == np.nanmax(s)
         assert np.isnan(kept).any() == np.isnan(s).any()
+
+
+def test_every_controller_of_the_comparison_has_its_own_colour() -> None:
+    # Beyond the ten colours of the cycle, controllers without an entry took the cycle's and shared them
+    # (the NMPC was drawn in the paper's controller's pink).
+    from boundtrack.experiments.compare import CONTROLLERS
+    from boundtrack.plot.palette import CONTROLLER_COLORS, color
+
+    names = [*CONTROLLERS, "optimum"]
+    assert set(names) <= set(CONTROLLER_COLORS)
+    colours = [color(name, i).lower() for i, name in enumerate(names)]
+    assert len(set(colours)) == len(names)

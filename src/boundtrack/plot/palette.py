@@ -20,6 +20,10 @@ CONTROLLER_COLORS: dict[str, str] = {
     "mpc": "#2ca02c",
     "pure-pursuit": "#ff7f0e",
     "fixed": "#7f7f7f",
+    "nmpc": "#8c564b",
+    "mppi": "#bcbd22",
+    "rpp": "#ffbb78",  # pure pursuit's orange, lighter: its regulated variant
+    "graceful": "#393b79",
     "optimum": "#000000",
 }
 
