@@ -254,4 +254,6 @@ def test_cli_reverse_and_forward_only_flags(tmp_path):
     bad = _cli("run", "paper-4.1-square", "--forward-only", "--controller", "kanayama", "--no-figures",
                "--out", str(tmp_path / "k"))
     assert bad.returncode == 2
-    assert len(bad.stderr.strip().splitlines()) == 1 and "direction" in bad.stderr, bad.stderr
+    # The option given is named (a direction is an option of the constrained controller only).
+    assert bad.stderr.startswith("boundtrack: error: --forward-only: not an option of controller kind 'kanayama'")
+    assert len(bad.stderr.strip().splitlines()) == 1, bad.stderr
