@@ -115,6 +115,12 @@ def paper_variants():
                     {**TUNED, ("reference",): TURNING, ("limits", "a_max"): 0.5, ("limits", "alpha_max"): 1.5,
                      ("run", "hold_after"): 3.0, ("disturbance",): {"kind": "eq26", "factor": 0.1}},
                     {("reference",): TURNING, ("controller", "observer"): 0.4, ("plant", "kind"): "euler"},
+                    # The floor planning: alone, tuned, with robot limits, preview and a disturbance, past the end.
+                    {("controller", "plan"): 3.0, ("start",): (2.0, -1.0, 2.5)},
+                    {**TUNED, ("controller", "plan"): 5.0, ("start",): (-1.0, 2.0, -2.0)},
+                    {**TUNED, ("controller", "plan"): 2.0, ("limits", "a_max"): 0.5, ("limits", "alpha_max"): 1.5,
+                     ("disturbance",): {"kind": "eq26", "factor": 0.1}, ("run", "hold_after"): 4.0,
+                     ("plant", "kind"): "pioneer"},
                     # Every plant: the Pioneer models, and inside the actuators.
                     {("plant", "kind"): "pioneer"}, {**TUNED, ("plant", "kind"): "pioneer-p3dx"},
                     {("plant",): {"kind": "actuator", "base": "pioneer"}, ("limits", "a_max"): 0.5,
@@ -184,6 +190,7 @@ robot = st.fixed_dictionaries({
                               (0.4, None, 0.5, 0.381)]),
     "hold": st.booleans(),  # run _HOLD samples past the end: the arrival
     "goal_heading": st.booleans(),
+    "plan": st.sampled_from([0.0, 0.0, 1.0, 3.0]),  # the floor planning's window, s
 })
 
 
@@ -200,7 +207,7 @@ def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
         actuated=[r["actuated"] and r["robot"] != (None,) * 4 for r in robots],
         disturbance_params=[r["dist"][1:] for r in robots], actuator=[r["actuator"] for r in robots],
         speed_law=[r["law"] for r in robots], direction=[r["direction"] for r in robots],
-        observer=[r["observer"] for r in robots],
+        observer=[r["observer"] for r in robots], plan=[r["plan"] for r in robots],
         **{k: [r["robot"][j] for r in robots] for j, k in enumerate(("a_max", "alpha_max", "wheel_speed_max",
                                                                       "track_width"))})
     res = batch.simulate_batch(fl, _ALL, logs=True)
@@ -208,7 +215,8 @@ def test_random_robots_are_bit_identical_to_the_scalar_loop(robots):
         lim = Limits(*r["limits"]) if r["robot"] == (None,) * 4 else Limits(*r["limits"], *r["robot"])
         ctl = ConstrainedController(lim, 0.1, gains=GainBounds(r["kv"][0], r["kw"][0], r["kv"][1], r["kw"][1]),
                                     heading_lookahead=r["mode"], keep_curvature=r["keep"], speed_law=r["law"],
-                                    direction=r["direction"], observer=r["observer"], goal_heading=r["goal_heading"])
+                                    direction=r["direction"], observer=r["observer"], goal_heading=r["goal_heading"],
+                                    plan=r["plan"])
         kind, a, b = r["dist"]
         dist = {"none": None, "eq26": ProportionalToReference(a), "slip": WheelSlip(a, b)}[kind]
         act = None if math.isinf(r["actuator"][0]) else ActuatorLimits(*r["actuator"])

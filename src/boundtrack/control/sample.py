@@ -13,6 +13,13 @@
    the gain problem (``solve``: the exact solver's kernel, or a reference solver), then the record of the
    command for the next sample.
 
+With the ``plan`` setting (beyond the paper; a window in s, 0: off), while the robot is more than
+:data:`PLAN_ERROR` from the reference, the floor ``kv_min`` of Eq. 23 is chosen at every sample among the
+configured one and :data:`PLAN_FLOORS` by a rollout of this sample itself over the window, on the exact unicycle
+(:func:`boundtrack.sim.plants.arc_step`) from the measured pose and the controller's state: the floor whose
+rollout has the smallest sum of position errors (the IAE over the window) is the one of this sample
+(:func:`plan_floor`). ``docs/plan.md``.
+
 Everything a sample carries to the next is one mutable sequence of :data:`STATE_SIZE` floats (:func:`reset`
 fills it): a float64 array in the batched engine, a list in the controller (the interpreter reads a list's
 floats several times faster than an array's, and the compiled solver takes them without conversion);
@@ -38,9 +45,16 @@ from boundtrack.core import law, limits
 from boundtrack.core.law import choose_backward
 from boundtrack.core.limits import pull_inside_wheels, rate_limit
 from boundtrack.core.status import Status
+from boundtrack.sim import plants
+from boundtrack.sim.plants import arc_step
 
 #: A reference step shorter than this (m) does not move: with a heading change, it turns in place.
 STILL_STEP = 1e-9
+
+#: The floors of kv tried beside the configured ``kv_min`` by the ``plan`` setting (:func:`plan_floor`).
+PLAN_FLOORS: tuple[float, float] = (0.7, 0.5)
+#: The ``plan`` setting plans while the robot is farther than this (m) from the reference point of the sample.
+PLAN_ERROR = 0.02
 
 #: Status codes of :func:`step`: indices into this table (the solver's codes first, as it returns them).
 CODES: tuple[str, ...] = Status.ALL
@@ -57,21 +71,23 @@ STATE_SIZE = 18
 
 # The options tuple (options()): T0 s, the observer's gain, the s at which choose_backward looks at Delta,
 # reverse (0/1), robot limits held (0/1), v_max, w_max, the robot limits' steps dv, dw, u, half track (inf / 0
-# when off), a_max, alpha_max (inf when off), and the arrival's settings.
+# when off), a_max, alpha_max (inf when off), the arrival's settings, the plan's window (samples; 0: off) and
+# the configured kv_min.
 (O_T0, O_GAIN, O_SMIN, O_REVERSE, O_LIMITED, O_VMAX, O_WMAX, O_DV, O_DW, O_U, O_HALF, O_AMAX, O_ALPHA, O_GOAL,
- O_RESTART, O_GHEAD, O_HTOL) = range(17)
+ O_RESTART, O_GHEAD, O_HTOL, O_PLAN, O_KVMIN) = range(19)
 
 
 def options(cfg: Any) -> tuple[float, ...]:
     """The settings :func:`step` reads, from one :data:`boundtrack.solvers.exact.SETTINGS` record ``cfg``
-    (robot limits that are off are ``inf``), as a tuple of 17 floats (layout ``O_*``)."""
+    (robot limits that are off are ``inf``), as a tuple of 19 floats (layout ``O_*``)."""
     t0 = cfg["sample_time"]
     a_max, alpha_max, u = cfg["a_max"], cfg["alpha_max"], cfg["wheel_speed_max"]
     limited = a_max < math.inf or alpha_max < math.inf or u < math.inf
     return (t0, cfg["observer"], 1.0 - cfg["kv_min"], 1.0 if cfg["direction"] == 1 else 0.0,
             1.0 if limited else 0.0, cfg["v_max"], cfg["w_max"], a_max * t0, alpha_max * t0, u,
             0.5 * cfg["track_width"] if u < math.inf else 0.0, a_max, alpha_max, cfg["goal_tolerance"],
-            cfg["restart_tolerance"], 1.0 if cfg["goal_heading"] else 0.0, cfg["heading_tolerance"])
+            cfg["restart_tolerance"], 1.0 if cfg["goal_heading"] else 0.0, cfg["heading_tolerance"],
+            float(round(cfg["plan"] / t0)), cfg["kv_min"])
 
 
 def reset(st: Any) -> None:
@@ -122,8 +138,64 @@ def _sent(st: Any, o: tuple[float, ...], x: float, y: float, th: float, v: float
 
 def step(st: Any, o: tuple[float, ...], x: float, y: float, th: float, n: int, end: int, x0: float,
          y0: float, x1: float, y1: float, x2: float, y2: float, theta: Any, goal: tuple[float, float, float],
-         solve: Any, cfg: Any) -> tuple[float, float, float, float, float, float, int]:
+         solve: Any, cfg: Any, pts: Any) -> tuple[float, float, float, float, float, float, int]:
     """Sample ``n`` (the module docstring's three cases), updating the state ``st`` in place.
+
+    ``pts``: the points of the reference the window is read from (m, shape (N, 2), N > end), read by the
+    ``plan`` setting only. The other arguments and the return value are :func:`sample`'s. With ``plan`` on
+    (``o[O_PLAN] > 0``) and the robot farther than :data:`PLAN_ERROR` from ``(x0, y0)``, with the whole window
+    before the last sample, the sample runs with the floor :func:`plan_floor` chooses (``cfg["kv_min"]`` is
+    set for it and restored after it).
+    """
+    h = o[O_PLAN]
+    if h > 0.0 and n + h + 1.0 <= end and np.hypot(x0 - x, y0 - y) > PLAN_ERROR:
+        cfg["kv_min"] = plan_floor(st, o, x, y, th, n, end, pts, theta, goal, solve, cfg)
+        out = sample(st, o, x, y, th, n, end, x0, y0, x1, y1, x2, y2, theta, goal, solve, cfg)
+        cfg["kv_min"] = o[O_KVMIN]
+        return out
+    return sample(st, o, x, y, th, n, end, x0, y0, x1, y1, x2, y2, theta, goal, solve, cfg)
+
+
+def plan_floor(st: Any, o: tuple[float, ...], x: float, y: float, th: float, n: int, end: int, pts: Any,
+               theta: Any, goal: tuple[float, float, float], solve: Any, cfg: Any) -> float:
+    """The floor of kv for sample ``n``: of the configured ``kv_min`` (``o[O_KVMIN]``) and
+    :data:`PLAN_FLOORS`, the one whose rollout over the next ``o[O_PLAN]`` samples has the smallest sum of
+    position errors ``|pd(k) - p(k)|``, k = n..n+H-1 (m; ties: the earlier, the configured floor first).
+
+    A rollout is :func:`sample` on a copy of the state ``st``, from ``(x, y, th)``, on the exact unicycle
+    (:func:`boundtrack.sim.plants.arc_step`), with the window read from ``pts`` (m, shape (N, 2);
+    ``n + H + 1 <= end``). ``cfg["kv_min"]`` is changed during the rollouts and restored; ``st`` is unchanged.
+    A rollout stops once its sum passes the best so far (the choice is the same).
+    """
+    h = int(o[O_PLAN])
+    t0 = o[O_T0]
+    trial = st.copy()
+    best, best_sum = o[O_KVMIN], math.inf
+    for i in range(len(PLAN_FLOORS) + 1):
+        floor = o[O_KVMIN] if i == 0 else PLAN_FLOORS[i - 1]
+        cfg["kv_min"] = floor
+        for j in range(STATE_SIZE):
+            trial[j] = st[j]
+        px, py, pth = x, y, th
+        total = 0.0
+        for k in range(n, n + h):
+            total += np.hypot(pts[k, 0] - px, pts[k, 1] - py)  # as the metrics' error
+            if total >= best_sum:
+                break
+            v, w, _, _, _, _, _ = sample(trial, o, px, py, pth, k, end, pts[k, 0], pts[k, 1], pts[k + 1, 0],
+                                         pts[k + 1, 1], pts[k + 2, 0], pts[k + 2, 1], theta, goal, solve, cfg)
+            px, py, pth = arc_step(px, py, pth, t0, v, w)
+        if total < best_sum:
+            best, best_sum = floor, total
+    cfg["kv_min"] = o[O_KVMIN]
+    return best
+
+
+def sample(st: Any, o: tuple[float, ...], x: float, y: float, th: float, n: int, end: int, x0: float,
+           y0: float, x1: float, y1: float, x2: float, y2: float, theta: Any, goal: tuple[float, float, float],
+           solve: Any, cfg: Any) -> tuple[float, float, float, float, float, float, int]:
+    """Sample ``n`` (the module docstring's three cases) with the floors of ``cfg``, updating the state ``st``
+    in place.
 
     ``o``: :func:`options`; ``(x, y, th)``: the robot's pose (m, m, rad); ``end``: the reference's last
     sample N-1; ``(x0, y0), (x1, y1), (x2, y2)``: its window ``pd(n), pd(n+1), pd(n+2)`` (m; the previewed
@@ -190,13 +262,14 @@ def jitable() -> Callable[..., tuple[Any, ...]]:
     (:mod:`boundtrack.sim.batch`). ImportError without numba."""
     from numba.extending import register_jitable
 
-    for fn in (options, reset, reset_arrival, _observer_update, _sent, step, *arrival.JITABLE, observe,
-               shift_window, choose_backward, rate_limit, pull_inside_wheels):
+    for fn in (options, reset, reset_arrival, _observer_update, _sent, sample, plan_floor, step, *arrival.JITABLE,
+               observe, shift_window, choose_backward, rate_limit, pull_inside_wheels, arc_step):
         register_jitable(fn)
     return step
 
 
 #: The modules whose code :func:`jitable` compiles in (a compiled cache of it must notice their edits).
-SOURCES = (sys.modules[__name__], arrival, observer, law, limits)
+SOURCES = (sys.modules[__name__], arrival, observer, law, limits, plants)
 
-__all__ = ["STILL_STEP", "CODES", "STATE_SIZE", "options", "reset", "reset_arrival", "new_state", "step", "jitable"]
+__all__ = ["STILL_STEP", "PLAN_FLOORS", "PLAN_ERROR", "CODES", "STATE_SIZE", "options", "reset", "reset_arrival",
+           "new_state", "step", "plan_floor", "sample", "jitable"]

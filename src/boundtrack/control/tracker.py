@@ -81,6 +81,11 @@ class ConstrainedController:
     preview : None (default, off) or a margin in (0, 2]: track the reference averaged over time around its
         corners, whose turns then ask at most ``preview * w_max`` (beyond the paper;
         :func:`boundtrack.core.preview.corner_preview`), so the robot starts turning before a corner.
+    plan : a window in s (beyond the paper; 0, the default, is off): while the robot is more than
+        :data:`~boundtrack.control.sample.PLAN_ERROR` (2 cm) from the reference, the floor ``kv_min`` of the
+        sample is the one, of the configured floor and :data:`~boundtrack.control.sample.PLAN_FLOORS`, whose
+        rollout of this controller over the window on the exact unicycle has the smallest IAE
+        (:func:`boundtrack.control.sample.plan_floor`; ``docs/plan.md``). Needs ``method="exact"``.
     kv_min, kw_min, kv_max, kw_max : the bounds of the gain intervals one by one (each overrides ``gains``).
     goal_tolerance, restart_tolerance, goal_heading, heading_tolerance : the arrival at the end of the
         reference (m, m, bool, rad; defaults 0.05, 0.15, False, 0.05): past its last sample the controller
@@ -99,7 +104,7 @@ class ConstrainedController:
         kv_min: float | None = None, kw_min: float | None = None, kv_max: float | None = None,
         kw_max: float | None = None, goal_tolerance: float = GOAL_TOLERANCE,
         restart_tolerance: float = RESTART_TOLERANCE, goal_heading: bool = False,
-        heading_tolerance: float = HEADING_TOLERANCE, name: str = "boundtrack",
+        heading_tolerance: float = HEADING_TOLERANCE, plan: float = 0.0, name: str = "boundtrack",
     ) -> None:
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
@@ -132,6 +137,12 @@ class ConstrainedController:
         self.name = name
         #: The drift observer's gain in [0, 1) (0: off).
         self.observer = DriftObserver(observer, self.sample_time).gain  # validated there
+        if not 0.0 <= check_finite("plan", plan):
+            raise ValueError(f"plan: must be >= 0 s (0: off), got {plan!r}")
+        if plan > 0.0 and method != "exact":
+            raise ValueError(f"plan: needs method 'exact' (the rollouts run its kernel), got method {method!r}")
+        #: The window of the floor planning, s (0: off; :func:`boundtrack.control.sample.plan_floor`).
+        self.plan = float(plan)
         rl = self.robot_limits
         # The sample's NLP with this controller's settings, validated once.
         self._problem = GainProblem(
@@ -146,7 +157,7 @@ class ConstrainedController:
         for key, value in (("observer", self.observer), ("goal_tolerance", self.arrival.goal_tolerance),
                            ("restart_tolerance", self.arrival.restart_tolerance),
                            ("goal_heading", self.arrival.goal_heading),
-                           ("heading_tolerance", self.arrival.heading_tolerance)):
+                           ("heading_tolerance", self.arrival.heading_tolerance), ("plan", self.plan)):
             self.settings[key] = value
         self._options = tuple(float(v) for v in sample.options(self.settings[0]))
         # The gain problem's solver, in the signature sample.step calls: the exact kernel, or a reference one.
@@ -232,7 +243,7 @@ class ConstrainedController:
             (x0, y0), (x1, y1), (x2, y2) = reference.window(n)
         v, w, v_cmd, w_cmd, kv, kw, code = sample.step(self._state, self._options, x, y, th, n, self._end, x0, y0,
                                                        x1, y1, x2, y2, reference.theta, self._goal, self._solver,
-                                                       self.settings)
+                                                       self.settings, reference.xy)
         return Command(v, w, v_cmd, w_cmd, kv, kw, CODES[code])
 
 

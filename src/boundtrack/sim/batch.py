@@ -118,7 +118,7 @@ def _robot(pts, ctl, th_ref, th_ctl, ref_v, ref_w, n_steps, end, t_ref, t_first,
         if n <= end:
             cx0, cy0, x1, y1, x2, y2 = ctl[n, 0], ctl[n, 1], ctl[n + 1, 0], ctl[n + 1, 1], ctl[n + 2, 0], ctl[n + 2, 1]
         v, w, v_cmd, w_cmd, kv, kw, code = _STEP(st, o, x, y, th, n, end, cx0, cy0, x1, y1, x2, y2, th_ctl, goal,
-                                                 _SOLVE, cfg)
+                                                 _SOLVE, cfg, ctl)
         va, wa = v, w
         if dist == 1:
             va, wa = _EQ26(va, wa, f[_F_D0], ref_v[n], ref_w[n])
@@ -210,7 +210,7 @@ def _kernel() -> Callable[..., int] | None:
             _FILL, _EQ26, _SLIP = metrics.jitable(), disturbances.eq26_step, disturbances.slip_step
             _STEP, _OPTIONS, _RESET = sample.jitable(), sample.options, sample.reset
             _prange = numba.prange
-            for fn in (euler_step, arc_step, clip_command, _EQ26, _SLIP, pioneer_step, plants.pioneer_rates,
+            for fn in (euler_step, clip_command, _EQ26, _SLIP, pioneer_step, plants.pioneer_rates,
                        pioneer_steps, wheel_scale, actuate, _robot):
                 register_jitable(fn)
             f8, i8, i1, b1 = numba.types.float64, numba.types.int64, numba.types.int8, numba.types.boolean
@@ -374,6 +374,8 @@ class Fleet:
             raise ValueError("reference: indices must be >= 0")
         if np.any(~((cfg["observer"] >= 0.0) & (cfg["observer"] < 1.0))):
             raise ValueError("observer: expected a gain in [0, 1)")
+        if np.any(~(cfg["plan"] >= 0.0) | np.isinf(cfg["plan"])):
+            raise ValueError("plan: expected a window >= 0 s (0: off)")
         goal, restart, heading = cfg["goal_tolerance"], cfg["restart_tolerance"], cfg["heading_tolerance"]
         if np.any(~(goal > 0) | ~(restart > goal) | ~(heading > 0) | ~(heading < math.pi)):
             raise ValueError("goal_tolerance, restart_tolerance, heading_tolerance: expected 0 < goal_tolerance < "

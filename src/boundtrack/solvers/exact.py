@@ -119,17 +119,18 @@ SETTINGS = np.dtype([
     ("kv_max", "f8"), ("kw_max", "f8"), ("heading_lookahead", "i8"), ("speed_law", "i8"), ("direction", "i8"),
     ("keep_curvature", "?"), ("a_max", "f8"), ("alpha_max", "f8"), ("wheel_speed_max", "f8"),
     ("track_width", "f8"), ("observer", "f8"), ("goal_tolerance", "f8"), ("restart_tolerance", "f8"),
-    ("goal_heading", "?"), ("heading_tolerance", "f8"),
+    ("goal_heading", "?"), ("heading_tolerance", "f8"), ("plan", "f8"),
 ])
 #: The settings of the controller around the gain problem (not of :class:`~boundtrack.core.law.GainProblem`).
 CONTROLLER_SETTINGS: tuple[str, ...] = ("keep_curvature", "observer", "goal_tolerance", "restart_tolerance",
-                                        "goal_heading", "heading_tolerance")
+                                        "goal_heading", "heading_tolerance", "plan")
 #: Each setting's value when not given (the paper's controller; the bounds and T0 have none).
 SETTING_DEFAULTS: dict[str, Any] = {
     "kv_min": PAPER_KV_MIN, "kw_min": PAPER_KW_MIN, "kv_max": 1.0, "kw_max": 1.0, "heading_lookahead": "predict",
     "speed_law": "paper", "direction": "forward", "keep_curvature": False, "a_max": None, "alpha_max": None,
     "wheel_speed_max": None, "track_width": None, "observer": 0.0, "goal_tolerance": GOAL_TOLERANCE,
     "restart_tolerance": RESTART_TOLERANCE, "goal_heading": False, "heading_tolerance": HEADING_TOLERANCE,
+    "plan": 0.0,
 }
 #: The settings' names, in the record's order.
 SETTING_NAMES: tuple[str, ...] = tuple(SETTINGS.names or ())

@@ -297,6 +297,9 @@ class ConstrainedSpec(Kind):
     See ``docs/speed-laws.md``.
     ``observer`` (beyond the paper; 0: off): gain in [0, 1) of the drift observer, the law's integral action
     (:class:`boundtrack.control.observer.DriftObserver`).
+    ``plan`` (beyond the paper; s, 0: off): while the robot is more than 2 cm from the reference, choose the
+    floor ``kv_min`` at every sample among the configured one, 0.7 and 0.5 by a rollout of the law over this
+    window (:func:`boundtrack.control.sample.plan_floor`; docs/plan.md).
     ``goal_tolerance`` (m), ``restart_tolerance`` (m), ``goal_heading``, ``heading_tolerance`` (rad): the
     arrival past the reference's last sample (:mod:`boundtrack.control.arrival`): at rest, ``V = W = 0``,
     within ``goal_tolerance`` of the last point until pushed beyond ``restart_tolerance``; with
@@ -318,6 +321,7 @@ class ConstrainedSpec(Kind):
     speed_law: SpeedLawName = "paper"
     direction: DirectionName = "forward"
     observer: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    plan: Annotated[float, Field(ge=0.0, le=60.0)] = 0.0
     goal_tolerance: Positive = GOAL_TOLERANCE
     restart_tolerance: Positive = RESTART_TOLERANCE
     goal_heading: bool = False
@@ -340,6 +344,8 @@ class ConstrainedSpec(Kind):
             raise ValueError(f"restart_tolerance: must be > goal_tolerance ({self.goal_tolerance} m), got "
                              f"{self.restart_tolerance}")
         self.gains()  # raises ValueError naming the inverted bound
+        if self.plan > 0.0 and self.method != "exact":
+            raise ValueError(f"plan: needs method 'exact' (the rollouts run its kernel), got method {self.method!r}")
         return self
 
     def gains(self) -> GainBounds:

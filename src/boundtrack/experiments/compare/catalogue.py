@@ -81,7 +81,8 @@ HIGHLIGHTS: tuple[str, ...] = ("paper-4.1-square", "far-figure-eight")
 #: The controllers of the comparison, by the name the report uses, in report order.
 LINEUP: dict[str, ControllerSpec] = {
     "boundtrack-paper": ConstrainedSpec(),
-    "boundtrack": ConstrainedSpec(),
+    # Tuned over its options with the floor planning on (a 5 s window) in every candidate.
+    "boundtrack": ConstrainedSpec(plan=5.0),
     "fixed-clipped": FixedSpec(limit_mode="clip"),
     "kanayama-clip": KanayamaSpec(limit_mode="clip"),
     "kanayama-scale": KanayamaSpec(limit_mode="scale"),
@@ -100,8 +101,8 @@ QUICK_OPTIONS: dict[str, dict[str, Any]] = {"mppi": {"batch_size": 500}}
 
 DESCRIPTIONS: dict[str, str] = {
     "boundtrack-paper": "Eq. 11 with gains chosen each sample by the NLP of Sec. 3.2, the paper's settings",
-    "boundtrack": ("the same NLP tracker, its options (gain intervals, corner preview, speed law, direction, "
-                   "observer) tuned like every baseline"),
+    "boundtrack": ("the same NLP tracker with the floor planning (5 s rollouts), its options (gain intervals, "
+                   "corner preview, speed law, direction, observer) tuned like every baseline"),
     "fixed-clipped": "the paper's original fixed-gain law (refs [1], [6]), commands clipped per axis",
     "kanayama-clip": "Kanayama et al. 1990, commands clipped per axis",
     "kanayama-scale": "Kanayama et al. 1990, v and w scaled by one factor (curvature kept)",
