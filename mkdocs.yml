@@ -28,6 +28,7 @@ nav:
       - The exact solver: solver.md
       - Speed laws and driving direction: speed-laws.md
       - Corners, the corner preview: corners.md
+      - Floor planning: plan.md
       - Robot limits in the NLP: robot-limits-nlp.md
       - The batched engine: batched.md
       - Optimal bounded tracking: optimal.md

@@ -16,7 +16,7 @@
 With the ``plan`` setting (beyond the paper; a window in s, 0: off), while the robot is more than
 :data:`PLAN_ERROR` from the reference, the floor ``kv_min`` of Eq. 23 is chosen at every sample among the
 configured one and :data:`PLAN_FLOORS` by a rollout of this sample itself over the window, on the exact unicycle
-(:func:`boundtrack.sim.plants.arc_step`) from the measured pose and the controller's state: the floor whose
+(:func:`boundtrack.core.unicycle.arc_step`) from the measured pose and the controller's state: the floor whose
 rollout has the smallest sum of position errors (the IAE over the window) is the one of this sample
 (:func:`plan_floor`). ``docs/plan.md``.
 
@@ -41,12 +41,11 @@ import numpy as np
 from boundtrack.control import arrival, observer
 from boundtrack.control.arrival import ARRIVAL_RESET, arrive, turn_command
 from boundtrack.control.observer import observe, shift_window
-from boundtrack.core import law, limits
+from boundtrack.core import law, limits, unicycle
 from boundtrack.core.law import choose_backward
 from boundtrack.core.limits import pull_inside_wheels, rate_limit
 from boundtrack.core.status import Status
-from boundtrack.sim import plants
-from boundtrack.sim.plants import arc_step
+from boundtrack.core.unicycle import arc_step
 
 #: A reference step shorter than this (m) does not move: with a heading change, it turns in place.
 STILL_STEP = 1e-9
@@ -163,7 +162,7 @@ def plan_floor(st: Any, o: tuple[float, ...], x: float, y: float, th: float, n: 
     position errors ``|pd(k) - p(k)|``, k = n..n+H-1 (m; ties: the earlier, the configured floor first).
 
     A rollout is :func:`sample` on a copy of the state ``st``, from ``(x, y, th)``, on the exact unicycle
-    (:func:`boundtrack.sim.plants.arc_step`), with the window read from ``pts`` (m, shape (N, 2);
+    (:func:`boundtrack.core.unicycle.arc_step`), with the window read from ``pts`` (m, shape (N, 2);
     ``n + H + 1 <= end``). ``cfg["kv_min"]`` is changed during the rollouts and restored; ``st`` is unchanged.
     A rollout stops once its sum passes the best so far (the choice is the same).
     """
@@ -269,7 +268,7 @@ def jitable() -> Callable[..., tuple[Any, ...]]:
 
 
 #: The modules whose code :func:`jitable` compiles in (a compiled cache of it must notice their edits).
-SOURCES = (sys.modules[__name__], arrival, observer, law, limits, plants)
+SOURCES = (sys.modules[__name__], arrival, observer, law, limits, unicycle)
 
 __all__ = ["STILL_STEP", "PLAN_FLOORS", "PLAN_ERROR", "CODES", "STATE_SIZE", "options", "reset", "reset_arrival",
            "new_state", "step", "plan_floor", "sample", "jitable"]

@@ -16,8 +16,8 @@ reference that holds its last point).
 :func:`boundtrack.control.sample.step`, the function :meth:`ConstrainedController.step` runs (the arrival, the
 turn in place, the observer, the direction, then the gain problem, solved by the exact solver's one source
 (:func:`boundtrack.solvers.exact.jitable`, i.e. ``_solve``, on the robot's settings record)), the plant by the
-plant classes' functions (:func:`~boundtrack.sim.plants.euler_step`,
-:func:`~boundtrack.sim.plants.arc_step`), the disturbances and the actuator clipping by the functions their
+plant classes' functions (:func:`~boundtrack.core.unicycle.euler_step`,
+:func:`~boundtrack.core.unicycle.arc_step`), the disturbances and the actuator clipping by the functions their
 classes call (:func:`~boundtrack.sim.disturbance.eq26_step`, :func:`~boundtrack.sim.disturbance.slip_step`,
 :func:`~boundtrack.sim.plants.clip_command`), the metrics by the function
 :func:`~boundtrack.sim.metrics.summarize` runs (:func:`boundtrack.sim.metrics.jitable`) on the robot's logs.

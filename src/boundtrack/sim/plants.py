@@ -13,32 +13,14 @@ from typing import Protocol, runtime_checkable
 
 from boundtrack.core.limits import AT_REST, SampleSteps, pull_inside_wheels, rate_limit, wheel_scale
 from boundtrack.core.params import Limits, check_positive
+from boundtrack.core.unicycle import ARC_EPS as ARC_EPS  # re-exported: the plants' steps are the model's
+from boundtrack.core.unicycle import arc_step, euler_step
 
 State = tuple[float, ...]
 
-#: Below this |W T0| (rad) the arc is integrated as a straight line (the arc formula's 0/0 limit).
-ARC_EPS = 1e-9
-
-
 # The plants' steps on plain floats: the methods below call them, and so does the batched engine
-# (boundtrack.sim.batch, which compiles them with numba): one implementation of each.
-def euler_step(x: float, y: float, th: float, t0: float, v: float, w: float) -> tuple[float, float, float]:
-    """Eq. 2 over one sample of ``t0`` s: ``x + t0 v cos(theta)``, ``y + t0 v sin(theta)``, ``theta + t0 w``."""
-    return (x + t0 * v * math.cos(th), y + t0 * v * math.sin(th), th + t0 * w)
-
-
-def arc_step(x: float, y: float, th: float, t0: float, v: float, w: float) -> tuple[float, float, float]:
-    """The arc driven at constant ``v`` (m/s), ``w`` (rad/s) for ``t0`` s (chord along the mid-heading)."""
-    dth = w * t0
-    if abs(dth) < ARC_EPS:
-        # Straight-line limit; the second-order term keeps the two branches continuous.
-        c = v * t0
-        return (x + c * math.cos(th + 0.5 * dth), y + c * math.sin(th + 0.5 * dth), th + dth)
-    # Chord of the arc, 2 (v/w) sin(dth/2), along the mid-heading: the same as
-    # rho (sin th1 - sin th), -rho (cos th1 - cos th) but without their cancellation for small dth.
-    half = 0.5 * dth
-    c = v * t0 * math.sin(half) / half
-    return (x + c * math.cos(th + half), y + c * math.sin(th + half), th + dth)
+# (boundtrack.sim.batch, which compiles them with numba): one implementation of each. The unicycle's two are the
+# model's own (boundtrack.core.unicycle), which the controller's floor planning predicts with too.
 
 
 #: The Pioneer model's RK4 step (s) unless given.
