@@ -62,6 +62,11 @@ def test_a_far_start_plans_a_lower_floor_than_the_configured_one():
     got = sample.plan_floor(list(ctl._state), ctl._options, 0.8, -0.8, 2.0, 0, len(REF) - 1, REF.xy, REF.theta,
                             (0.0, 0.0, 0.0), ctl._solver, ctl.settings)
     assert got == 0.7
+    # The choice holds in the controller's state until the next planning sample; reset forgets it.
+    ctl.step((0.8, -0.8, 2.0), REF, 0)
+    assert ctl._state[sample.PLAN_KV] == 0.7
+    ctl.reset()
+    assert math.isnan(ctl._state[sample.PLAN_KV])
     # And the planned run, re-choosing at every sample, converges faster than the configured floor's.
     planned = simulate(ConstrainedController(LIMITS, T0, plan=3.0), ArcPlant(T0), REF, (0.8, -0.8, 2.0), steps=30)
     assert float(np.sum(planned["error"])) < 0.95 * sums[0]
@@ -97,12 +102,12 @@ def test_planning_leaves_a_robot_on_the_reference_alone():
 
 def test_planning_shortens_the_convergence_where_docs_measure_it():
     # docs/results.md: on random-02 (arc, no disturbance) the tuned options' IAE is 0.391 m s without the
-    # planning and 0.227 with a 5 s window (measured 2026-12-21); 5 % tolerance.
+    # planning and 0.211 with a 5 s window (measured 2026-12-21); 5 % tolerance.
     scn = scenario_catalogue()["random-02"]
     off = run_one(scn, "boundtrack", "arc", "none", {**TUNED, "preview": 0.8919, "plan": 0.0}).row
     on = run_one(scn, "boundtrack", "arc", "none", {**TUNED, "preview": 0.8919, "plan": 5.0}).row
     assert off["iae"] == pytest.approx(0.391, rel=0.05)
-    assert on["iae"] == pytest.approx(0.227, rel=0.05)
+    assert on["iae"] == pytest.approx(0.211, rel=0.05)
     assert on["violations"] == off["violations"] == 0
 
 

@@ -18,7 +18,7 @@ With the ``plan`` setting (beyond the paper; a window in s, 0: off), while the r
 configured one and :data:`PLAN_FLOORS` by a rollout of this sample itself over the window, on the exact unicycle
 (:func:`boundtrack.core.unicycle.arc_step`) from the measured pose and the controller's state: the floor whose
 rollout has the smallest sum of position errors (the IAE over the window) is the one of this sample
-(:func:`plan_floor`). ``docs/plan.md``.
+(:func:`plan_floor`), and stays in use until the next planning sample. ``docs/plan.md``.
 
 Everything a sample carries to the next is one mutable sequence of :data:`STATE_SIZE` floats (:func:`reset`
 fills it): a float64 array in the batched engine, a list in the controller (the interpreter reads a list's
@@ -62,11 +62,12 @@ _TURN, _APPROACH, _ARRIVED = (CODES.index(s) for s in (Status.TURN, Status.APPRO
 # The state, one float64 array: th_ez of the previous sample (NaN: none), the previous driving direction
 # (-1: none, 0: forwards, 1: backwards), the command the solver sees as sent at n-1 (only with robot limits;
 # else at rest), the command sent at n-1, the observer's drift (bx, by, bth), its record of the previous
-# sample (x, y, th, v, w) and whether it has one, and the arrival's state (ARRIVAL_RESET).
+# sample (x, y, th, v, w) and whether it has one, the arrival's state (ARRIVAL_RESET), and the floor of kv the
+# floor planning chose last (NaN: none yet).
 (TH_PREV, BACKWARD, V_PREV, W_PREV, SENT_V, SENT_W, BX, BY, BTH, LX, LY, LTH, LV, LW, HAS_LAST, CAPTURED, ARRIVED,
- ARR_BACKWARD) = range(18)
+ ARR_BACKWARD, PLAN_KV) = range(19)
 #: Length of the state array.
-STATE_SIZE = 18
+STATE_SIZE = 19
 
 # The options tuple (options()): T0 s, the observer's gain, the s at which choose_backward looks at Delta,
 # reverse (0/1), robot limits held (0/1), v_max, w_max, the robot limits' steps dv, dw, u, half track (inf / 0
@@ -94,6 +95,7 @@ def reset(st: Any) -> None:
     for i in range(STATE_SIZE):
         st[i] = 0.0
     st[TH_PREV] = math.nan
+    st[PLAN_KV] = math.nan
     st[BACKWARD] = -1.0
     reset_arrival(st)
 
@@ -143,15 +145,19 @@ def step(st: Any, o: tuple[float, ...], x: float, y: float, th: float, n: int, e
     ``pts``: the points of the reference the window is read from (m, shape (N, 2), N > end), read by the
     ``plan`` setting only. The other arguments and the return value are :func:`sample`'s. With ``plan`` on
     (``o[O_PLAN] > 0``) and the robot farther than :data:`PLAN_ERROR` from ``(x0, y0)``, with the whole window
-    before the last sample, the sample runs with the floor :func:`plan_floor` chooses (``cfg["kv_min"]`` is
-    set for it and restored after it).
+    before the last sample, :func:`plan_floor` chooses the floor of kv (kept in the state, ``PLAN_KV``); the
+    sample runs with the last floor chosen (``cfg["kv_min"]`` is set for it and restored after it), the
+    configured one until the first choice.
     """
     h = o[O_PLAN]
-    if h > 0.0 and n + h + 1.0 <= end and np.hypot(x0 - x, y0 - y) > PLAN_ERROR:
-        cfg["kv_min"] = plan_floor(st, o, x, y, th, n, end, pts, theta, goal, solve, cfg)
-        out = sample(st, o, x, y, th, n, end, x0, y0, x1, y1, x2, y2, theta, goal, solve, cfg)
-        cfg["kv_min"] = o[O_KVMIN]
-        return out
+    if h > 0.0:
+        if n + h + 1.0 <= end and np.hypot(x0 - x, y0 - y) > PLAN_ERROR:
+            st[PLAN_KV] = plan_floor(st, o, x, y, th, n, end, pts, theta, goal, solve, cfg)
+        if not math.isnan(st[PLAN_KV]):  # the last choice holds until the next planning sample
+            cfg["kv_min"] = st[PLAN_KV]
+            out = sample(st, o, x, y, th, n, end, x0, y0, x1, y1, x2, y2, theta, goal, solve, cfg)
+            cfg["kv_min"] = o[O_KVMIN]
+            return out
     return sample(st, o, x, y, th, n, end, x0, y0, x1, y1, x2, y2, theta, goal, solve, cfg)
 
 
