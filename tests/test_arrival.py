@@ -254,8 +254,8 @@ def test_tuned_is_the_preset_and_options_override_it():
     tuned = ConstrainedController.tuned(lim, 0.1)
     p = PRESETS["tuned"]
     assert (tuned.gains.kv_min, tuned.gains.kw_min, tuned.preview, tuned.speed_law, tuned.direction,
-            tuned.observer) == (p["kv_min"], p["kw_min"], p["preview"], p["speed_law"], p["direction"],
-                                     p["observer"])
+            tuned.observer, tuned.plan) == (p["kv_min"], p["kw_min"], p["preview"], p["speed_law"], p["direction"],
+                                            p["observer"], p["plan"])
     assert ConstrainedController.tuned(lim, 0.1, kv_min=0.95).gains.kv_min == 0.95
     paper = ConstrainedController.from_preset("paper", lim, 0.1)
     ref = from_segments((0.0, 0.0), [(0.3, 0.0, 3.0), (0.3, 0.25, 3.0)], 0.1)
@@ -270,8 +270,8 @@ def test_spec_preset_fills_in_and_explicit_options_win():
     base = {"reference": {"kind": "segments", "segments": [[0.3, 0.0, 5.0]]}}
     spec = spec_from_dict({**base, "controller": {"preset": "tuned", "kv_min": 0.9}})
     c = spec.controller
-    assert (c.kv_min, c.kw_min, c.preview, c.speed_law, c.direction, c.observer) == (
-        0.9, 0.8474, 0.8919, "projected", "reverse", 0.1716)
+    assert (c.kv_min, c.kw_min, c.preview, c.speed_law, c.direction, c.observer, c.plan) == (
+        0.9, 0.8474, 0.8919, "projected", "reverse", 0.1716, 5.0)
     assert spec_from_dict(spec.model_dump(mode="json")) == spec  # the resolved spec reruns as itself
     changed = with_changes(load_spec("paper-4.4-nlp"), {("controller", "preset"): "tuned",
                                                         ("controller", "observer"): 0.3})

@@ -193,7 +193,7 @@ class ConstrainedController:
     def tuned(cls, limits: Limits, sample_time: float, **options: Any) -> ConstrainedController:
         """The tuned settings of the latest full comparison (preset ``"tuned"``: ``kv_min = 0.913,
         kw_min = 0.8474, preview = 0.8919, speed_law = "projected", direction = "reverse",
-        observer = 0.1716``; docs/results.md); ``options`` override them."""
+        observer = 0.1716, plan = 5.0``; docs/results.md); ``options`` override them."""
         return cls.from_preset("tuned", limits, sample_time, **options)
 
     def warmup(self) -> None:

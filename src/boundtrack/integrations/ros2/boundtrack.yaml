@@ -38,6 +38,7 @@ boundtrack:
       speed_law: paper
       direction: forward
       observer: 0.0
+      plan: 0.0                   # s: the floor planning's window (docs/plan.md); 0: off
       # preview: 0.8              # corner preview, turns at preview * w_max (off by default)
       goal_tolerance: 0.05        # m: at the plan's end, at rest within this (status arrived) ...
       restart_tolerance: 0.15     # m: ... until pushed beyond this
